@@ -1,0 +1,29 @@
+"""Plans in the IPC text form: one ``(name arg1 arg2)`` per line; ``;`` starts a comment."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ip_runtime.errors import InputError
+from ip_runtime.sim.model import GroundAction, Task, read_text
+
+__all__ = ["parse_plan", "read_plan"]
+
+
+def parse_plan(task: Task, text: str, source: str = "<plan>") -> list[GroundAction]:
+    """Ground every line of a plan; an unparseable line, unknown action or object, or wrong arity is
+    an InputError naming the file and line."""
+    plan = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split(";", 1)[0].strip()
+        if not line:
+            continue
+        try:
+            plan.append(task.parse_action(line, where="action"))
+        except InputError as exc:
+            raise InputError(str(exc), source=source, line=lineno) from None
+    return plan
+
+
+def read_plan(task: Task, path: str | Path) -> list[GroundAction]:
+    return parse_plan(task, read_text(path, "plan"), source=str(path))
