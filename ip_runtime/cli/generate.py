@@ -1,0 +1,63 @@
+"""``ip-generate domain=<d> n=<N> count=<k> seed=<s> out=<dir>``: write a problem set.
+
+Writes ``domain.pddl`` and per problem ``pNN.pddl``, ``pNN.txt`` (the task in natural language) and
+``pNN.plan`` (an optimal reference plan), then prints the mean reference plan length.
+"""
+
+from __future__ import annotations
+
+import sys
+from statistics import mean
+
+from ip_runtime.cli._common import cli_main
+from ip_runtime.errors import InputError
+
+DEFAULTS = {"domain": "blocksworld", "n": 3, "count": 20, "seed": 0, "out": None}
+USAGE = "usage: ip-generate [domain=NAME|PATH] [n=N] [count=K] [seed=S] [out=DIR]"
+
+
+def parse_overrides(argv: list[str], defaults: dict) -> dict:
+    """Hydra-style ``key=value`` overrides onto `defaults`; unknown keys and bad integers are errors."""
+    cfg = dict(defaults)
+    for arg in argv:
+        if arg in ("-h", "--help"):
+            raise SystemExit(print(USAGE) or 0)
+        key, sep, value = arg.partition("=")
+        key = key.lstrip("+")
+        if not sep or not key:
+            raise InputError(f"expected key=value, got {arg!r} ({USAGE})")
+        if key not in cfg:
+            raise InputError(f"unknown key {key!r} (known: {', '.join(cfg)})")
+        if isinstance(defaults[key], int):
+            try:
+                cfg[key] = int(value)
+            except ValueError:
+                raise InputError(f"{key}: expected an integer, got {value!r}") from None
+        else:
+            cfg[key] = value
+    return cfg
+
+
+def generate_main(argv: list[str]) -> int:
+    from ip_runtime.domains import load_domain
+    from ip_runtime.generators import generate, write_problem_set
+
+    cfg = parse_overrides(argv, DEFAULTS)
+    domain = load_domain(cfg["domain"])
+    out = cfg["out"] or f"outputs/problems/{domain.name}-n{cfg['n']}-s{cfg['seed']}"
+    problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"])
+    write_problem_set(domain, problems, out)
+    lengths = [len(p.plan) for p in problems]
+    print(
+        f"{domain.name} n={cfg['n']}: {len(problems)} problems in {out}; "
+        f"mean reference plan length {mean(lengths):.2f} (min {min(lengths)}, max {max(lengths)})"
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli_main(generate_main, argv, prog="ip-generate")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
