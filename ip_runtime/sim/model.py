@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import re
+import sys
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
@@ -197,6 +198,26 @@ def _domain_parser():
     return DomainParser()
 
 
+def _parse_with(parser, text: str):
+    """Parse with a reused `pddl` parser, starting from a clean transformer.
+
+    The `pddl` transformers keep per-file state (types, constants, requirements) across calls: a
+    syntax error leaves it half set, so every later parse fails with "parser is in an unexpected
+    state", and a file without ``:constants`` would see the previous file's constants. The parser also
+    leaves ``sys.tracebacklimit`` at 0 after an error.
+    """
+    parser._transformer.__init__()
+    limit = getattr(sys, "tracebacklimit", None)
+    try:
+        return parser(text)
+    finally:
+        if limit is None:
+            if hasattr(sys, "tracebacklimit"):
+                del sys.tracebacklimit
+        else:
+            sys.tracebacklimit = limit
+
+
 @functools.cache
 def _problem_parser():
     from pddl.parser.problem import ProblemParser
@@ -233,7 +254,7 @@ class DomainModel:
     @classmethod
     def parse(cls, text: str, source: str = "<domain>") -> "DomainModel":
         try:
-            d = _domain_parser()(text)
+            d = _parse_with(_domain_parser(), text)
         except Exception as exc:  # lark and pddl raise many kinds; all are syntax errors for us
             raise _parse_error(exc, source) from None
         types = {str(k).lower(): (str(v).lower() if v else None) for k, v in dict(d.types).items()}
@@ -355,7 +376,7 @@ class ProblemModel:
     @classmethod
     def parse(cls, text: str, source: str = "<problem>") -> "ProblemModel":
         try:
-            p = _problem_parser()(text)
+            p = _parse_with(_problem_parser(), text)
         except Exception as exc:
             raise _parse_error(exc, source) from None
         objects = {str(o.name).lower(): (str(o.type_tag).lower() if o.type_tag else "object") for o in p.objects}
