@@ -11,15 +11,19 @@ __all__ = ["parse_plan", "read_plan"]
 
 
 def parse_plan(task: Task, text: str, source: str = "<plan>") -> list[GroundAction]:
-    """Ground every line of a plan; an unparseable line, unknown action or object, or wrong arity is
-    an InputError naming the file and line."""
+    """Ground every line of a plan; an unparseable line, unknown action or object, wrong arity or a
+    virtual action is an InputError naming the file and line."""
     plan = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split(";", 1)[0].strip()
         if not line:
             continue
         try:
-            plan.append(task.parse_action(line, where="action"))
+            ga = task.parse_action(line, where="action")
+            if ga.name not in task.domain.schemas:  # a virtual action exists only in the validator's reasoning
+                known = ", ".join(sorted(task.domain.schemas))
+                raise InputError(f"action: {ga.name!r} is a virtual action and cannot appear in a plan (known: {known})")
+            plan.append(ga)
         except InputError as exc:
             raise InputError(str(exc), source=source, line=lineno) from None
     return plan
