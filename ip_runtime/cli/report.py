@@ -1,0 +1,52 @@
+"""``ip-report RUN_DIR... [--out DIR]``: the tables and the plot of one or many runs or sweeps.
+
+Reads every ``episodes.jsonl`` under the given directories (a Hydra sweep directory holds one per job),
+counts each episode once, and writes ``report.md``, ``table1.csv``, ``table2.csv``, ``steps.csv``,
+``cost.csv``, ``attempts.csv`` and ``attempts.png`` into ``--out`` (default: the run directory when one
+is given, ``./report`` for several). The Markdown is printed too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ip_runtime.cli._common import cli_main
+
+__all__ = ["main", "report_main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ip-report",
+        description="Success rate (Table I), self-correction accuracy (Table II), planning attempts (Fig. 4), "
+        "the validator's per-step confusion against the simulator, and cost, with 95%% Wilson intervals.",
+    )
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="a run or sweep directory (searched recursively)")
+    p.add_argument("--out", metavar="DIR", help="where to write the report (default: RUN_DIR, or ./report for several)")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print the Markdown")
+    return p
+
+
+def report_main(argv: list[str]) -> int:
+    from ip_runtime.report import build_report, load_records
+    from ip_runtime.report_render import render_markdown, write_report
+
+    args = _parser().parse_args(argv)
+    records = load_records(args.run_dirs)
+    out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
+    rep = build_report(records, sources=args.run_dirs)
+    paths = write_report(rep, out)
+    if not args.quiet:
+        print(render_markdown(rep, image=None))
+    print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli_main(report_main, argv, prog="ip-report")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

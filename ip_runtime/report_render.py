@@ -1,0 +1,203 @@
+"""Writing a `Report` out: Markdown for people, CSV for tools, a PNG for Fig. 4.
+
+CSV files are long-form (one row per cell, counts beside rates) so a spreadsheet or pandas can re-pivot
+them; the Markdown tables are shaped like the paper's.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from ip_runtime.report import METHOD_LABELS, Rate, Report, Scenario
+
+__all__ = ["render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
+
+OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png")
+
+DASH = "—"
+
+
+def _label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def _scenario(sc: Scenario | None) -> str:
+    return "Average" if sc is None else f"{sc[0]} N={sc[1]}"
+
+
+def _pct(x: float, digits: int) -> str:
+    return f"{100 * x:.{digits}f}"
+
+
+def fmt_rate(r: Rate | None, digits: int = 0, counts: bool = False) -> str:
+    """'75% [53–89] (20)'; with counts, '15/20 = 75% [53–89]'; an empty rate is a dash."""
+    if r is None or not r.n:
+        return DASH
+    lo, hi = r.interval  # type: ignore[misc]
+    body = f"{_pct(r.value, digits)}% [{_pct(lo, digits)}–{_pct(hi, digits)}]"  # type: ignore[arg-type]
+    return f"{r.k}/{r.n} = {body}" if counts else f"{body} ({r.n})"
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def _num(x: float | None, digits: int = 1) -> str:
+    return DASH if x is None else f"{x:,.{digits}f}"
+
+
+def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
+    out: list[str] = ["# InversePrompt report", ""]
+    out.append(f"{rep.episodes} episodes; models: {', '.join(rep.models)}.")
+    if rep.sources:
+        out.append("Sources: " + ", ".join(f"`{s}`" for s in rep.sources) + ".")
+    out += ["", "Rates are percentages with their 95 % Wilson interval in brackets and the number of episodes "
+            "M in parentheses. Averages pool the counts of the scenarios.", ""]
+
+    for model in rep.models:
+        methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
+        rows_sc: list[Scenario | None] = [*scenarios, None]
+
+        out += [f"## Table I: success rate — {model}", ""]
+        cell = {(c.scenario, c.method): c.success for c in rep.success if c.model == model}
+        out += _table(["scenario", *map(_label, methods)],
+                      ([_scenario(sc), *(fmt_rate(cell.get((sc, m))) for m in methods)] for sc in rows_sc))
+        out.append("")
+
+        out += [f"## Table II: self-correction accuracy (TP+TN)/M — {model}", ""]
+        acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
+        out += _table(["scenario", *map(_label, methods)],
+                      ([_scenario(sc), *(fmt_rate(acc[(sc, m)].accuracy) if (sc, m) in acc else DASH
+                                          for m in methods)] for sc in rows_sc))
+        out += ["", "TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
+                f"{DASH}: the method has no validator.", ""]
+
+        out += [f"## Validator per step against the simulator — {model}", ""]
+        rows = []
+        for s in rep.steps:
+            if s.model != model or s.steps == 0:
+                continue
+            rows.append([_label(s.method), s.domain or "all", str(s.steps),
+                         str(s.truly_bad), fmt_rate(s.false_accept_rate, 1, counts=True),
+                         str(s.truly_ok), fmt_rate(s.false_reject_rate, 1, counts=True),
+                         fmt_rate(s.accuracy, 1, counts=True)])
+        if rows:
+            out += _table(["method", "domain", "steps judged", "truly infeasible", "false accepts",
+                           "truly feasible", "false rejects", "step accuracy"], rows)
+            out += ["", "A step is truly feasible when its action is applicable and the claimed state is "
+                    "right. False accepts are over the truly infeasible steps; false rejects over the truly "
+                    "feasible ones.", ""]
+        else:
+            out += ["No step carries a validator verdict.", ""]
+
+        out += [f"## Cost — {model}", ""]
+        out += _table(
+            ["method", "episodes", "solved", "errors", "LM calls", "calls / solved", "tokens",
+             "tokens / solved", "mean wall s", "mean attempts"],
+            ([_label(c.method), str(c.episodes), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
+              _num(c.calls_per_solved), f"{c.tokens:,}", _num(c.tokens_per_solved, 0), _num(c.mean_wall_s, 2),
+              _num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
+        out += ["", "Per solved task: everything spent (failed episodes included) over the tasks solved.", ""]
+
+        out += [f"## Fig. 4: planning attempts — {model}", ""]
+        att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
+        out += _table(["scenario", *map(_label, methods)],
+                      ([_scenario(sc), *(_num(att[(sc, m)].mean, 2) if (sc, m) in att else DASH
+                                          for m in methods)] for sc in scenarios))
+        out.append("")
+    if image:
+        out += [f"![planning attempts per scenario and method]({image})", ""]
+    return "\n".join(out)
+
+
+def _write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def _rate_cols(r: Rate | None) -> list[object]:
+    if r is None or not r.n:
+        return ["", "", ""]
+    lo, hi = r.interval  # type: ignore[misc]
+    return [round(r.value, 6), round(lo, 6), round(hi, 6)]  # type: ignore[arg-type]
+
+
+def _sc_cols(sc: Scenario | None) -> list[object]:
+    return [_scenario(sc), "" if sc is None else sc[0], "" if sc is None else sc[1]]
+
+
+def write_csvs(rep: Report, out: Path) -> list[Path]:
+    paths = [out / n for n in ("table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv")]
+    _write_csv(paths[0], ["model", "scenario", "domain", "n", "method", "successes", "M", "rate", "ci_low", "ci_high"],
+               ([c.model, *_sc_cols(c.scenario), c.method, c.success.k, c.success.n, *_rate_cols(c.success)]
+                for c in rep.success))
+    _write_csv(paths[1], ["model", "scenario", "domain", "n", "method", "tp", "tn", "fp", "fn", "M",
+                          "accuracy", "ci_low", "ci_high"],
+               ([c.model, *_sc_cols(c.scenario), c.method, c.tp, c.tn, c.fp, c.fn, c.m, *_rate_cols(c.accuracy)]
+                for c in rep.accuracy))
+    _write_csv(paths[2], ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject",
+                          "false_reject", "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate",
+                          "fr_ci_low", "fr_ci_high", "accuracy", "acc_ci_low", "acc_ci_high"],
+               ([s.model, s.method, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
+                 s.false_reject, *_rate_cols(s.false_accept_rate), *_rate_cols(s.false_reject_rate),
+                 *_rate_cols(s.accuracy)] for s in rep.steps))
+    _write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
+                          "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
+                          "wall_s_mean", "attempts_mean"],
+               ([c.model, c.method, c.episodes, c.solved, c.errors, c.lm_calls, c.prompt_tokens,
+                 c.completion_tokens, c.tokens, "" if c.calls_per_solved is None else round(c.calls_per_solved, 4),
+                 "" if c.tokens_per_solved is None else round(c.tokens_per_solved, 2), round(c.wall_s, 4),
+                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4)] for c in rep.cost))
+    _write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
+               ([a.model, *_sc_cols(a.scenario), a.method, a.episodes, round(a.mean, 4), round(a.sd, 4)]
+                for a in rep.attempts))
+    return paths
+
+
+def plot_attempts(rep: Report, path: Path) -> Path:
+    """Fig. 4 as a grouped bar chart: one panel per model, scenarios on x, one bar per method.
+
+    Uses the object API with the Agg canvas, so no pyplot state and no display are involved.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    models = rep.models
+    widest = max(len(rep.scenarios_of(m)) for m in models)
+    fig = Figure(figsize=(max(7.0, 1.6 * widest + 3.5), 3.6 * len(models)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(models), 1, squeeze=False)[:, 0]
+    for ax, model in zip(axes, models):
+        methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
+        att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
+        width = 0.8 / max(1, len(methods))
+        for j, m in enumerate(methods):
+            shift = (j - (len(methods) - 1) / 2) * width
+            cells = [(i + shift, att[(sc, m)]) for i, sc in enumerate(scenarios) if (sc, m) in att]
+            ax.bar([x for x, _ in cells], [c.mean for _, c in cells], width,
+                   yerr=[c.sd for _, c in cells], capsize=2, label=_label(m))
+        ax.set_xticks(range(len(scenarios)), [_scenario(sc) for sc in scenarios], rotation=20, ha="right")
+        ax.set_ylabel("planning attempts (mean ± sd)")
+        ax.set_title(model)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def write_report(rep: Report, out: str | Path) -> dict[str, Path]:
+    """Write report.md, the CSVs and attempts.png into `out` (created); returns name → path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {p.name: p for p in write_csvs(rep, out)}
+    paths["attempts.png"] = plot_attempts(rep, out / "attempts.png")
+    md = out / "report.md"
+    md.write_text(render_markdown(rep), encoding="utf-8")
+    paths["report.md"] = md
+    return paths
