@@ -1,0 +1,11 @@
+# Answers from an earlier run's transcripts, without any model:
+#   lm=replay lm.path=outputs/<date>/<time>/transcripts.jsonl   (a run directory works too)
+# Requests are matched by messages + per-call settings; an unrecorded request is an error.
+name: replay
+backend: replay
+model: replay                # replaced by replay/<recorded model>
+api_base: null
+path: ???                    # mandatory
+temperature_range: [0.0, 2.0]
+cache: false                 # every call is answered from the recording
+num_retries: 0

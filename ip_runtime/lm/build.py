@@ -1,0 +1,185 @@
+"""`build_lm`: the one way the project turns an `lm` config node into a `dspy.LM`."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import pydantic
+import yaml
+
+from ip_runtime.lm.errors import LMConfigError
+from ip_runtime.lm.recording import TranscribedLM
+from ip_runtime.lm.transcripts import TranscriptWriter
+
+log = logging.getLogger(__name__)
+
+MISSING = "???"  # Hydra's spelling of a mandatory value
+
+
+def conf_dir() -> Path:
+    import ip_runtime
+
+    return Path(ip_runtime.__file__).resolve().parent.parent / "conf" / "lm"
+
+
+def available() -> list[str]:
+    """The names of the files in conf/lm/."""
+    return sorted(p.stem for p in conf_dir().glob("*.yaml"))
+
+
+class LMSettings(pydantic.BaseModel):
+    """The `lm` config node. Unknown keys are errors, so a typo fails loudly."""
+
+    model_config = pydantic.ConfigDict(extra="forbid")
+
+    name: str
+    backend: Literal["embedded", "litellm", "replay"]
+    model: str
+    api_base: str | None = None
+    api_key_env: str | None = None
+    api_key_required: bool = True
+    engine: Literal["auto", "lm15", "litellm"] = "auto"
+    timeout_s: float | None = None
+    num_retries: int = pydantic.Field(3, ge=0)
+    max_tokens: int | None = pydantic.Field(None, gt=0)
+    temperature: float | None = 0.0
+    temperature_range: tuple[float, float] = (0.0, 2.0)
+    cache: bool = True
+    # embedded
+    model_path: str | None = None
+    n_ctx: int = pydantic.Field(8192, gt=0)
+    n_threads: int | None = None
+    n_batch: int = pydantic.Field(512, gt=0)
+    seed: int = 0
+    max_string_length: int | None = 400
+    max_array_items: int | None = 64
+    # replay
+    path: str | None = None
+
+    @pydantic.field_validator("temperature_range")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float]) -> tuple[float, float]:
+        low, high = value
+        if not (0 <= low <= high) or math.isnan(high):
+            raise ValueError(f"temperature_range must be [low, high] with 0 <= low <= high, got {list(value)}")
+        return value
+
+
+def _as_mapping(cfg: Any) -> dict[str, Any]:
+    if isinstance(cfg, (str, os.PathLike)):
+        text = str(cfg)
+        path = Path(text) if text.endswith((".yaml", ".yml")) else conf_dir() / f"{text}.yaml"
+        if not path.is_file():
+            raise LMConfigError(f"no lm config {text!r}: choose one of {available()} (files in {conf_dir()})")
+        loaded = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        loaded.setdefault("name", path.stem)
+        return loaded
+    try:
+        from omegaconf import DictConfig, OmegaConf
+
+        if isinstance(cfg, DictConfig):
+            return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    except ImportError:  # pragma: no cover - hydra-core is a dependency
+        pass
+    if isinstance(cfg, Mapping):
+        return dict(cfg)
+    raise LMConfigError(f"build_lm takes an lm config node, a mapping or a conf/lm name, not {type(cfg).__name__}")
+
+
+def load_settings(cfg: Any, **overrides: Any) -> LMSettings:
+    """The validated settings of an `lm` node, a mapping, or a conf/lm name, with `overrides` applied."""
+    data = {**_as_mapping(cfg), **overrides}
+    data = {k: (None if v == MISSING else v) for k, v in data.items()}
+    try:
+        return LMSettings(**data)
+    except pydantic.ValidationError as exc:
+        raise LMConfigError(f"invalid lm config {data.get('name', '?')!r}: {exc}") from exc
+
+
+def _writer(transcript: TranscriptWriter | str | os.PathLike[str] | None) -> TranscriptWriter | None:
+    if transcript is None or isinstance(transcript, TranscriptWriter):
+        return transcript
+    return TranscriptWriter(transcript)
+
+
+def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | None = None,
+             **overrides: Any) -> TranscribedLM:
+    """A `dspy.LM` for an `lm` config node (or a conf/lm name such as "embedded").
+
+    Checks everything that can be checked without work first: a hosted model without its key, a
+    replay without a recording, a missing model file or a temperature outside the provider's range
+    raise `LMConfigError` naming what to set. Nothing is loaded or sent here; the embedded model
+    loads at its first call (or `lm.engine.load()`).
+
+    Args:
+        cfg: the `lm` node (DictConfig or mapping), or a conf/lm file name.
+        transcript: a `TranscriptWriter` or a path to the run's transcripts.jsonl.
+        **overrides: settings replacing those of `cfg` (e.g. `model=...`, `api_base=...`).
+    """
+    settings = load_settings(cfg, **overrides)
+    writer = _writer(transcript)
+    common: dict[str, Any] = {
+        "transcript": writer,
+        "temperature_range": settings.temperature_range,
+        "lm_name": settings.name,
+        "cache": settings.cache,
+        "num_retries": settings.num_retries,
+    }
+    if settings.backend == "embedded":
+        return _embedded(settings, common)
+    if settings.backend == "replay":
+        return _replay(settings, common)
+    return _hosted(settings, common)
+
+
+def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
+    from ip_runtime.lm.engine import AsyncLlamaCppEngine, LlamaCppEngine
+
+    engine = LlamaCppEngine(
+        settings.model_path, n_ctx=settings.n_ctx, n_threads=settings.n_threads, n_batch=settings.n_batch,
+        seed=settings.seed, temperature=settings.temperature or 0.0, max_tokens=settings.max_tokens or 512,
+        max_string_length=settings.max_string_length, max_array_items=settings.max_array_items,
+    )
+    return TranscribedLM(settings.model, engine=engine, async_engine=AsyncLlamaCppEngine(engine),
+                         temperature=settings.temperature, max_tokens=settings.max_tokens, **common)
+
+
+def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
+    kwargs: dict[str, Any] = {"engine": settings.engine, "temperature": settings.temperature,
+                              "max_tokens": settings.max_tokens}
+    if settings.api_key_env:
+        key = os.environ.get(settings.api_key_env, "").strip()
+        if key:
+            kwargs["api_key"] = key
+        elif settings.api_key_required:
+            raise LMConfigError(
+                f"lm={settings.name} ({settings.model}) needs an API key in the environment variable "
+                f"{settings.api_key_env}, which is not set: export {settings.api_key_env}=... "
+                "or run offline with lm=embedded"
+            )
+    if settings.api_base:
+        kwargs["api_base"] = settings.api_base
+    if settings.timeout_s is not None:
+        kwargs["timeout"] = settings.timeout_s
+    return TranscribedLM(settings.model, **kwargs, **common)
+
+
+def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
+    from ip_runtime.lm.replay import AsyncReplayEngine, ReplayEngine
+
+    if not settings.path:
+        raise LMConfigError("lm=replay needs the recording: lm.path=<earlier run dir>/transcripts.jsonl")
+    path = Path(settings.path)
+    if path.is_dir():
+        path = path / "transcripts.jsonl"
+    engine = ReplayEngine(path)
+    # The recorded LM's defaults, so predictors derive the same per-call settings from them.
+    defaults = engine.recording.records[0].get("lm_defaults") or {}
+    common = {**common, "cache": False, "num_retries": 0}
+    return TranscribedLM(f"replay/{engine.recording.model}", engine=engine, async_engine=AsyncReplayEngine(engine),
+                         temperature=defaults.get("temperature"), max_tokens=defaults.get("max_tokens"), **common)
