@@ -161,3 +161,11 @@ def test_other_domains_follow_the_simulator(domain):
         assert obs.executed and not obs.fault
         assert perceived == symbolic, (step, sorted(perceived - symbolic), sorted(symbolic - perceived))
     assert task.is_goal(rows[-1][0])
+
+
+def test_unsupported_domain_is_an_input_error():
+    from types import SimpleNamespace
+
+    fake = SimpleNamespace(domain=SimpleNamespace(name="sokoban"))
+    with PyBulletRuntime() as rt, pytest.raises(InputError, match="runtime=pybullet supports: blocksworld"):
+        rt.reset(fake)  # type: ignore[arg-type]

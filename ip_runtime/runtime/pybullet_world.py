@@ -202,25 +202,24 @@ class World:
     # -------------------------------------------------------------------------------------- snapshot
     def snapshot(self, path: str | Path, width: int = 320, height: int = 240) -> None:
         c = self.client
-        view = c.computeViewMatrix([0.75, -0.75, TABLE_Z + 0.7], [-0.1, 0.0, TABLE_Z + 0.05], [0, 0, 1])
+        view = c.computeViewMatrix([0.45, -0.55, TABLE_Z + 0.5], [-0.15, 0.0, TABLE_Z + 0.1], [0, 0, 1])
         proj = c.computeProjectionMatrixFOV(55, width / height, 0.05, 5.0)
         _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)
-        data = bytes(bytearray(int(v) & 0xFF for v in _flat(rgba)))
-        rows = bytearray()
-        for y in range(height):
-            rows.append(0)
-            row = data[y * width * 4 : (y + 1) * width * 4]
-            rows += bytes(b for i, b in enumerate(row) if i % 4 != 3)
-        write_png(path, width, height, bytes(rows))
+        write_png(path, width, height, _rgb_rows(rgba, width, height))
 
 
-def _flat(rgba):
+def _rgb_rows(rgba, width: int, height: int) -> bytes:
+    """PNG scanlines (filter byte 0, then RGB) from getCameraImage's RGBA pixels."""
     try:
-        import numpy as np  # pybullet returns numpy arrays when it was built with numpy
-
-        return np.asarray(rgba, dtype=np.uint8).reshape(-1).tolist()
+        import numpy as np  # pybullet returns a numpy array when it was built with numpy
     except ImportError:  # pragma: no cover
-        return list(rgba)
+        flat = bytes(int(v) & 0xFF for v in rgba)
+        return b"".join(
+            b"\x00" + bytes(b for i, b in enumerate(flat[y * width * 4 : (y + 1) * width * 4]) if i % 4 != 3)
+            for y in range(height)
+        )
+    img = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].reshape(height, width * 3)
+    return np.concatenate([np.zeros((height, 1), dtype=np.uint8), img], axis=1).tobytes()
 
 
 def write_png(path: str | Path, width: int, height: int, filtered_rows: bytes) -> None:
