@@ -30,6 +30,8 @@ generator:
   item_predicate: at
   location_type: room
   agents: {robot1: robot-at}
+# External-validator messages (ip_runtime.external_validator): per action, the first rule whose `when`
+# precondition the step violates (and whose lookups all find an atom) wins, so rules go by priority.
 feedback:
   - action: pick
     when: "(arm-empty)"
@@ -42,10 +44,14 @@ feedback:
   - action: pick
     when: "(at ?b ?room)"
     lookup: {where: "(at ?b ?where)"}
-    message: "Step {step} {action} is wrong: {b} is in {where}, not in {room}."
+    message: "Step {step} {action} is wrong: {b} is in {where}, not in {room}. Go to {where} to pick it."
   - action: drop
     when: "(carry robot1 ?b)"
-    message: "Step {step} {action} is wrong: the robot is not carrying {b}. Pick {b} up before dropping it."
+    lookup: {held: "(carry robot1 ?held)"}
+    message: "Step {step} {action} is wrong: the robot is carrying {held}, not {b}. Drop {held} instead."
+  - action: drop
+    when: "(carry robot1 ?b)"
+    message: "Step {step} {action} is wrong: the robot is not carrying anything. Pick {b} up before dropping it."
   - action: drop
     when: "(robot-at robot1 ?room)"
     lookup: {here: "(robot-at robot1 ?here)"}

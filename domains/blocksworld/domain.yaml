@@ -29,36 +29,50 @@ inverse:
 generator:
   kind: towers
   type: block
+# External-validator messages (ip_runtime.external_validator): per action, the first rule whose `when`
+# precondition the step violates (and whose lookups all find an atom) wins, so rules go by priority.
 feedback:
   - action: pickup
     when: "(arm-empty)"
     lookup: {held: "(holding ?held)"}
-    message: "Step {step} {action} is wrong: the arm is already holding {held}. Put {held} down (putdown {held}) or stack it first."
+    message: "Step {step} {action} is wrong: the arm is already holding {held}. Put {held} down first with (putdown {held}), or stack it."
+  - action: pickup
+    when: "(clear ?ob)"
+    lookup: {top: "(on ?top ?ob)"}
+    message: "Step {step} {action} is wrong: {ob} is not clear, {top} is on top of it. Unstack {top} first."
   - action: pickup
     when: "(on-table ?ob)"
     lookup: {under: "(on ?ob ?under)"}
     message: "Step {step} {action} is wrong: {ob} is on {under}, not on the table. Use (unstack {ob} {under}) instead."
-  - action: pickup
-    when: "(clear ?ob)"
-    lookup: {top: "(on ?top ?ob)"}
-    message: "Step {step} {action} is wrong: {ob} is not clear, {top} is on top of it. Unstack {top} first."
   - action: unstack
     when: "(arm-empty)"
     lookup: {held: "(holding ?held)"}
-    message: "Step {step} {action} is wrong: the arm is already holding {held}. Put {held} down first."
-  - action: unstack
-    when: "(on ?ob ?underob)"
-    message: "Step {step} {action} is wrong: {ob} is not on {underob}. If {ob} is on the table use (pickup {ob}); otherwise unstack it from the block it is on."
+    message: "Step {step} {action} is wrong: the arm is already holding {held}. Put {held} down first with (putdown {held}), or stack it."
   - action: unstack
     when: "(clear ?ob)"
     lookup: {top: "(on ?top ?ob)"}
     message: "Step {step} {action} is wrong: {ob} is not clear, {top} is on top of it. Unstack {top} first."
+  - action: unstack
+    when: "(on ?ob ?underob)"
+    lookup: {under: "(on ?ob ?under)"}
+    message: "Step {step} {action} is wrong: {ob} is on {under}, not on {underob}. Use (unstack {ob} {under}) instead."
+  - action: unstack
+    when: "(on ?ob ?underob)"
+    message: "Step {step} {action} is wrong: {ob} is on the table, not on {underob}. Use (pickup {ob}) instead."
   - action: putdown
     when: "(holding ?ob)"
-    message: "Step {step} {action} is wrong: the arm is not holding {ob}. Pick up or unstack {ob} before putting it down."
+    lookup: {held: "(holding ?held)"}
+    message: "Step {step} {action} is wrong: the arm is holding {held}, not {ob}. Put down {held} instead, or pick up {ob} first."
+  - action: putdown
+    when: "(holding ?ob)"
+    message: "Step {step} {action} is wrong: the arm is empty, it is not holding {ob}. Pick up or unstack {ob} before putting it down."
   - action: stack
     when: "(holding ?ob)"
-    message: "Step {step} {action} is wrong: the arm is not holding {ob}. Pick up or unstack {ob} before stacking it."
+    lookup: {held: "(holding ?held)"}
+    message: "Step {step} {action} is wrong: the arm is holding {held}, not {ob}. Stack {held}, or put it down and pick up {ob} first."
+  - action: stack
+    when: "(holding ?ob)"
+    message: "Step {step} {action} is wrong: the arm is empty, it is not holding {ob}. Pick up or unstack {ob} before stacking it."
   - action: stack
     when: "(clear ?underob)"
     lookup: {top: "(on ?top ?underob)"}

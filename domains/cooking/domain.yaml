@@ -53,20 +53,30 @@ generator:
   predicate: contain
   min_items: 2
   max_items: 4
+# External-validator messages (ip_runtime.external_validator): per action, the first rule whose `when`
+# precondition the step violates (and whose lookups all find an atom) wins, so rules go by priority.
 feedback:
+  - action: pick
+    when: "(not (picked ?i))"
+    message: "Step {step} {action} is wrong: {i} has already been picked once and cannot be picked again. Add it to every pot that needs it while holding it."
   - action: pick
     when: "(arm-empty)"
     lookup: {held: "(holding ?held)"}
     message: "Step {step} {action} is wrong: the arm is already holding {held}. Put {held} down first (putdown {held})."
-  - action: pick
-    when: "(not (picked ?i))"
-    message: "Step {step} {action} is wrong: {i} has already been picked once and cannot be picked again. Add it to every pot that needs it while holding it."
   - action: putdown
     when: "(holding ?i)"
-    message: "Step {step} {action} is wrong: the arm is not holding {i}."
+    lookup: {held: "(holding ?held)"}
+    message: "Step {step} {action} is wrong: the arm is holding {held}, not {i}. Put down {held} instead."
+  - action: putdown
+    when: "(holding ?i)"
+    message: "Step {step} {action} is wrong: the arm is empty, it is not holding {i}."
   - action: add
     when: "(holding ?i)"
-    message: "Step {step} {action} is wrong: the arm is not holding {i}. Pick {i} up before adding it."
+    lookup: {held: "(holding ?held)"}
+    message: "Step {step} {action} is wrong: the arm is holding {held}, not {i}. Put {held} down and pick {i} up before adding it."
+  - action: add
+    when: "(holding ?i)"
+    message: "Step {step} {action} is wrong: the arm is empty, it is not holding {i}. Pick {i} up before adding it."
 goal_feedback:
   - when: "(contain ?p ?i)"
     message: "The goal is not reached: {p} should contain {i} but does not."
