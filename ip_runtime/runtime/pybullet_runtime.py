@@ -50,7 +50,10 @@ class PyBulletRuntime:
         speed: float = 0.5,
         tolerance: float = 0.01,
         align_tolerance: float = 0.015,
+        name: str = "pybullet",
     ) -> None:
+        if name != "pybullet":  # `name` is accepted so that hydra.utils.instantiate(cfg.runtime) works too
+            raise InputError(f"runtime.name: {name!r} does not match _target_ PyBulletRuntime (use pybullet)")
         if not 0.0 <= float(grasp_fault_rate) <= 1.0:
             raise InputError(f"runtime.grasp_fault_rate: must be in [0, 1], got {grasp_fault_rate}")
         if not 0.0 < float(time_step) <= 0.05:

@@ -119,13 +119,18 @@ class BlocksScene(Scene):
     SIZE = 0.05
     SLOT_X = -0.1
     SLOT_DY = 0.12
+    MAX_BLOCKS = 9
     grasp_actions = ("pickup", "unstack")
 
     def __init__(self, world: World, task: Task, rt: "PyBulletRuntime") -> None:
         super().__init__(world, task, rt)
         self.blocks = task.objects_of("block")
         n = len(self.blocks)
+        if n > self.MAX_BLOCKS:
+            raise InputError(f"runtime=pybullet: blocksworld lays out at most {self.MAX_BLOCKS} blocks on the table, got {n}")
         self.n_slots = max(n, 3)
+        # slots along y, 12 cm apart, closer for many blocks so every slot stays on the table and in reach
+        self.slot_dy = min(self.SLOT_DY, 0.8 / (self.n_slots - 1))
         init = task.init
         below = {x: y for x, y in self._args(init, "on")}
         above = {y: x for x, y in below.items()}
@@ -160,7 +165,7 @@ class BlocksScene(Scene):
         return PALETTE[self.blocks.index(b) % len(PALETTE)]
 
     def slot_xy(self, i: int) -> tuple[float, float]:
-        return self.SLOT_X, (i - (self.n_slots - 1) / 2) * self.SLOT_DY
+        return self.SLOT_X, (i - (self.n_slots - 1) / 2) * self.slot_dy
 
     def travel_z(self) -> float:
         return TABLE_Z + (len(self.blocks) + 1) * self.SIZE + 0.08
@@ -434,14 +439,15 @@ class CookingScene(Scene):
             over = (px, py, TABLE_Z + self.POT_H + self.SIZE / 2 + 0.03)
             self.w.move((px, py, self.travel_z()))
             self.ee_errors.append(self.w.move(over))
-            body = self.w.held
+            body, over_pot = self.w.held, False
             if body is not None:
                 x, y, z = self.w.pose(body)[0]
                 inner = self.POT_HALF - self.WALL
-                if abs(x - px) < inner and abs(y - py) < inner and z > TABLE_Z + self.POT_H:
+                over_pot = abs(x - px) < inner and abs(y - py) < inner and z > TABLE_Z + self.POT_H
+                if over_pot:
                     self.contain.add((pot, it))
             self.w.move((px, py, self.travel_z()))
-            return "" if (pot, it) in self.contain else f"{it} was not over {pot}: nothing added"
+            return "" if over_pot else f"{it} was not over {pot}: nothing added"
         raise InputError(f"runtime=pybullet: cooking has no action {name!r}")
 
 
