@@ -72,7 +72,10 @@ def _towers(g: TowersGenerator, objs: dict[str, list[str]], rng: random.Random):
             init.append(atom(g.clear, b))
     tower = blocks[:]
     rng.shuffle(tower)  # tower[0] on top ... tower[-1] on the table
-    goal = [atom(g.on, a, b) for a, b in zip(tower, tower[1:])] + [atom(g.on_table, tower[-1])]
+    # written bottom-up: the external validator reports the first unsatisfied goal atom in this order,
+    # which is ISR-LLM's bottom-up scan of the tower
+    pairs = list(zip(tower, tower[1:]))[::-1]
+    goal = [atom(g.on_table, tower[-1])] + [atom(g.on, a, b) for a, b in pairs]
     return init, goal, []
 
 
