@@ -1,0 +1,187 @@
+"""Benchmark of the episode harness (prints figures; no assertions).
+
+(a) Overhead per episode: the runner's plain function `ip_runtime.runner.run` with a zero-latency
+    scripted model (an in-process DSPy engine, no HTTP), per method: everything an episode costs that is
+    not the model (prompt formatting, parsing, the simulator, validation, records, transcripts).
+(b) Throughput: the same episodes against a loopback OpenAI-compatible endpoint that answers every
+    request after a fixed delay, through the real `lm=vllm` path (litellm, HTTP), with ``workers=1`` and
+    ``workers=K``; cache off. Prints both wall times and the speed-up (target: 8 workers >= 6x).
+
+Both use the ground-truth PDDL (``translate=false``): the canned answers cannot translate a task, and the
+benchmark is about the loop, not the model. Loopback only; the server has a request budget and stops
+by itself.
+
+    .venv/bin/python benchmarks/bench_harness.py [--episodes 16] [--delay 0.2] [--workers 8] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from loopback_llm import LoopbackLLM, answer_for  # noqa: E402
+
+METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
+
+
+def compose_run(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+            return compose("config", overrides=overrides)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+class CannedEngine:
+    """A DSPy custom engine answering at once with the loopback server's canned answers."""
+
+    supports_response_schema = True
+    supports_function_calling = False
+    supports_reasoning = False
+    supported_params = frozenset({"max_tokens", "temperature", "response_format", "seed", "stop"})
+
+    def __init__(self, plan_length: int = 3) -> None:
+        self.plan_length = plan_length
+        self.calls = 0
+
+    def complete(self, request: Any):
+        from dspy.lm15 import Message, Response, Usage
+
+        self.calls += 1
+        system = request.system if isinstance(request.system, str) else ""
+        messages = [{"role": "system", "content": system}]
+        messages += [{"role": str(getattr(m, "role", "user")), "content": m.text or ""} for m in request.messages]
+        rf = request.config.response_format
+        body = {"messages": messages, "response_format": rf if isinstance(rf, dict) else None}
+        text = answer_for(body, self.plan_length)
+        return Response(id=None, model="canned", message=Message.assistant(text), finish_reason="stop",
+                        usage=Usage(input_tokens=sum(len(m["content"]) for m in messages) // 4,
+                                    output_tokens=len(text) // 4))
+
+    def stream(self, request: Any):
+        from dspy.lm15 import response_to_events
+
+        return response_to_events(self.complete(request))
+
+    def close(self) -> None:
+        pass
+
+
+class AsyncCanned:
+    def __init__(self, sync: CannedEngine) -> None:
+        self.sync = sync
+
+    async def complete(self, request: Any):
+        return self.sync.complete(request)
+
+    async def aclose(self) -> None:
+        pass
+
+
+def bench_overhead(tmp: Path, episodes: int) -> list[dict]:
+    from ip_runtime.lm import TranscribedLM
+    from ip_runtime.runner import run
+
+    rows = []
+    for method in ("warmup", *METHODS):  # the first run pays for imports and caches: not counted
+        eng = CannedEngine()
+
+        def factory(writer, eng=eng):
+            return TranscribedLM("local/canned", engine=eng, async_engine=AsyncCanned(eng), transcript=writer,
+                                 lm_name="canned", cache=False, num_retries=0)
+
+        m, count = ("no_validator", 1) if method == "warmup" else (method, episodes)
+        cfg = compose_run([f"method={m}", f"count={count}", "translate=false", "cache=false",
+                           "progress=false", f"run_dir={tmp / 'overhead' / method}"])
+        t0 = time.perf_counter()
+        summary = run(cfg, lm_factory=factory)
+        wall = time.perf_counter() - t0
+        if method == "warmup":
+            continue
+        calls = sum(r.lm_calls for r in summary.rows)
+        rows.append({"method": method, "episodes": summary.done, "calls": calls, "wall_s": wall,
+                     "ms_per_episode": 1000 * wall / max(1, summary.done),
+                     "ms_per_call": 1000 * wall / max(1, calls)})
+    return rows
+
+
+def bench_throughput(tmp: Path, episodes: int, delay: float, workers: int, method: str) -> dict:
+    from ip_runtime.runner import run
+
+    out: dict[str, Any] = {"method": method, "episodes": episodes, "delay_s": delay, "workers": workers}
+    with LoopbackLLM(delay_s=delay, max_requests=50_000, lifetime_s=1800) as srv:
+        def one(k: int, count: int, tag: str) -> tuple[float, int]:
+            cfg = compose_run(["lm=vllm", f"lm.api_base={srv.api_base}", f"method={method}", f"count={count}",
+                               f"workers={k}", "translate=false", "cache=false", "progress=false",
+                               f"run_dir={tmp / 'throughput' / tag}"])
+            r0 = srv.requests
+            t0 = time.perf_counter()
+            run(cfg)
+            return time.perf_counter() - t0, srv.requests - r0
+
+        one(1, 1, "warmup")  # imports litellm and opens the first connection outside the timings
+        out["wall_1"], out["calls_1"] = one(1, episodes, "w1")
+        srv.max_concurrent = 0
+        out[f"wall_{workers}"], out[f"calls_{workers}"] = one(workers, episodes, f"w{workers}")
+        out["max_concurrent_requests"] = srv.max_concurrent
+    out["speedup"] = out["wall_1"] / out[f"wall_{workers}"]
+    out["ideal_wall_1"] = out["calls_1"] * delay
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=16, help="episodes per throughput run (default 16)")
+    ap.add_argument("--overhead-episodes", type=int, default=10, help="episodes per method for (a) (default 10)")
+    ap.add_argument("--delay", type=float, default=0.2, help="loopback answer delay, seconds (default 0.2)")
+    ap.add_argument("--workers", type=int, default=8, help="workers to compare with 1 (default 8)")
+    ap.add_argument("--method", default="no_validator", choices=METHODS, help="method of (b) (default no_validator)")
+    ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke check")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON too")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.episodes, args.overhead_episodes, args.delay = 8, 3, 0.1
+    logging.basicConfig(level=logging.ERROR)
+
+    with tempfile.TemporaryDirectory(prefix="bench-harness-") as d:
+        tmp = Path(d)
+        print(f"(a) harness overhead, zero-latency scripted model, {args.overhead_episodes} episodes per method "
+              f"(translate=false)")
+        print(f"    {'method':<20} {'episodes':>8} {'LM calls':>9} {'ms/episode':>11} {'ms/call':>8}")
+        overhead = bench_overhead(tmp, args.overhead_episodes)
+        for r in overhead:
+            print(f"    {r['method']:<20} {r['episodes']:>8} {r['calls']:>9} {r['ms_per_episode']:>11.1f} "
+                  f"{r['ms_per_call']:>8.2f}")
+        k = args.workers
+        print(f"(b) throughput against a loopback endpoint answering after {args.delay:.3f} s: "
+              f"{args.episodes} episodes of {args.method}, lm=vllm, cache off")
+        tp = bench_throughput(tmp, args.episodes, args.delay, k, args.method)
+        print(f"    workers=1: {tp['wall_1']:7.2f} s for {tp['calls_1']} calls "
+              f"({tp['ideal_wall_1']:.2f} s of pure delay)")
+        print(f"    workers={k}: {tp[f'wall_{k}']:7.2f} s for {tp[f'calls_{k}']} calls "
+              f"(up to {tp['max_concurrent_requests']} requests in flight)")
+        verdict = "meets" if tp["speedup"] >= 0.75 * k else "misses"
+        print(f"    speed-up {tp['speedup']:.2f}x with {k} workers ({verdict} the target of {0.75 * k:.0f}x)")
+        if args.json:
+            print(json.dumps({"overhead": overhead, "throughput": tp}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

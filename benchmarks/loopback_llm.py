@@ -1,0 +1,234 @@
+"""A loopback OpenAI-compatible chat endpoint that answers after a fixed delay (for benchmarks and tests).
+
+It reads the output fields DSPy asks for (the JSON schema in ``response_format`` when one is sent, else
+the "Your output fields are:" list of the system prompt) and answers each with a well-typed value:
+``true`` for a verdict, an empty list for a state, ``ok`` for a reason, and for an action one of the
+allowed actions (chosen by a hash of the request) until the request lists `plan_length` previous
+actions, then ``(done)``. The answers are not meant to be right, only to parse, so the episode loop runs
+its usual course and every request costs one round trip of ``delay_s``.
+
+Safety: binds 127.0.0.1 on a free port, serves at most ``max_requests`` requests, and shuts itself down
+after ``lifetime_s`` seconds whatever happens (a daemon timer), so a forgotten server cannot linger.
+
+    with LoopbackLLM(delay_s=0.2) as srv:
+        ... lm=vllm lm.api_base={srv.api_base} ...
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+__all__ = ["LoopbackLLM", "answer_for"]
+
+_FIELD = re.compile(r"^\d+\. `(\w+)` \((.+?)\):(?: |$)", re.M)
+_PREVIOUS = re.compile(r"\[\[ ## previous_actions ## \]\]\n(.*?)(?:\n\n|\Z)", re.S)
+
+
+def _choose(options: list, done: bool, salt: int) -> Any:
+    if not options:
+        return ""
+    if "(done)" in options and (done or len(options) == 1):
+        return "(done)"
+    real = [o for o in options if o != "(done)"]
+    return real[salt % len(real)]
+
+
+def _value(name: str, type_: str, done: bool = True, salt: int = 0) -> Any:
+    t = type_.strip()
+    if t.startswith("Literal["):
+        try:
+            options = ast.literal_eval("[" + t[len("Literal["):-1] + "]")
+        except (ValueError, SyntaxError):
+            options = []
+        return _choose(options, done, salt)
+    if t == "bool":
+        return True
+    if t.startswith(("list", "List", "tuple")):
+        return []
+    if t in ("int", "float"):
+        return 0
+    if t.startswith(("dict", "Dict")):
+        return {}
+    if name == "action" or name.endswith("_action"):
+        return "(done)"
+    return "ok"
+
+
+def _from_schema(schema: dict, done: bool = True, salt: int = 0) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, prop in (schema.get("properties") or {}).items():
+        enum = prop.get("enum")
+        if enum is None and isinstance(prop.get("anyOf"), list):
+            enum = next((p["enum"] for p in prop["anyOf"] if "enum" in p), None)
+        kind = prop.get("type")
+        if enum:
+            out[name] = _choose(enum, done, salt)
+        elif kind == "boolean":
+            out[name] = True
+        elif kind == "array":
+            out[name] = []
+        elif kind in ("integer", "number"):
+            out[name] = 0
+        elif kind == "object":
+            out[name] = {}
+        else:
+            out[name] = _value(name, "str")
+    return out
+
+
+def _previous_actions(messages: list[dict]) -> int:
+    last = next((m.get("content") for m in reversed(messages) if m.get("role") == "user"), "") or ""
+    m = _PREVIOUS.search(last if isinstance(last, str) else "")
+    if not m:
+        return 0
+    try:
+        return len(json.loads(m.group(1)))
+    except (json.JSONDecodeError, TypeError):
+        return 0
+
+
+def answer_for(body: dict, plan_length: int = 3) -> str:
+    """The assistant's text for one chat-completions request body (JSON or DSPy's chat format)."""
+    messages = body.get("messages") or []
+    text = "\n".join(m.get("content") or "" for m in messages if isinstance(m.get("content"), str))
+    done = _previous_actions(messages) >= plan_length
+    salt = sum(text.encode()) if text else 0
+    rf = body.get("response_format") or {}
+    schema = (rf.get("json_schema") or {}).get("schema") if isinstance(rf, dict) else None
+    if schema:
+        fields = _from_schema(schema, done, salt)
+    else:
+        section = text.split("Your output fields are:", 1)[-1].split("All interactions will be structured", 1)[0]
+        fields = {m.group(1): _value(m.group(1), m.group(2), done, salt) for m in _FIELD.finditer(section)}
+    if "[[ ## completed ## ]]" in text and not rf:
+        parts = [f"[[ ## {k} ## ]]\n{json.dumps(v) if not isinstance(v, str) else v}" for k, v in fields.items()]
+        return "\n\n".join(parts + ["[[ ## completed ## ]]"])
+    return json.dumps(fields)
+
+
+class LoopbackLLM:
+    """A threaded HTTP server on 127.0.0.1 answering ``/v1/chat/completions`` after `delay_s`."""
+
+    def __init__(self, delay_s: float = 0.2, max_requests: int = 10_000, lifetime_s: float = 600.0,
+                 plan_length: int = 3) -> None:
+        self.delay_s = delay_s
+        self.plan_length = plan_length
+        self.max_requests = max_requests
+        self.lifetime_s = lifetime_s
+        self.requests = 0
+        self.concurrent = 0
+        self.max_concurrent = 0
+        self._lock = threading.Lock()
+        self._server: ThreadingHTTPServer | None = None
+        self._thread: threading.Thread | None = None
+        self._timer: threading.Timer | None = None
+
+    @property
+    def port(self) -> int:
+        assert self._server is not None, "not started"
+        return self._server.server_address[1]
+
+    @property
+    def api_base(self) -> str:
+        return f"http://127.0.0.1:{self.port}/v1"
+
+    def start(self) -> "LoopbackLLM":
+        srv = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+            disable_nagle_algorithm = True  # headers and body go out in separate writes: no 40 ms ACK stall
+
+            def log_message(self, *args: Any) -> None:  # quiet
+                pass
+
+            def _send(self, code: int, obj: dict) -> None:
+                data = json.dumps(obj).encode()
+                self.send_response(code)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def do_GET(self) -> None:
+                if self.path.rstrip("/").endswith("/models"):
+                    self._send(200, {"object": "list", "data": [{"id": "loopback", "object": "model"}]})
+                else:
+                    self._send(404, {"error": {"message": "not found"}})
+
+            def do_POST(self) -> None:
+                length = int(self.headers.get("Content-Length") or 0)
+                raw = self.rfile.read(length) if length else b"{}"
+                if not self.path.rstrip("/").endswith("/chat/completions"):
+                    self._send(404, {"error": {"message": f"no route {self.path}"}})
+                    return
+                with srv._lock:
+                    srv.requests += 1
+                    over = srv.requests > srv.max_requests
+                    srv.concurrent += 1
+                    srv.max_concurrent = max(srv.max_concurrent, srv.concurrent)
+                try:
+                    if over:
+                        self._send(503, {"error": {"message": "loopback: request budget spent"}})
+                        return
+                    try:
+                        body = json.loads(raw)
+                    except json.JSONDecodeError:
+                        self._send(400, {"error": {"message": "bad JSON"}})
+                        return
+                    time.sleep(srv.delay_s)
+                    content = answer_for(body, srv.plan_length)
+                    prompt_tokens = sum(len(str(m.get("content", ""))) for m in body.get("messages", [])) // 4
+                    completion_tokens = max(1, len(content) // 4)
+                    self._send(200, {
+                        "id": f"loopback-{srv.requests}",
+                        "object": "chat.completion",
+                        "created": int(time.time()),
+                        "model": body.get("model", "loopback"),
+                        "choices": [{"index": 0, "finish_reason": "stop",
+                                     "message": {"role": "assistant", "content": content}}],
+                        "usage": {"prompt_tokens": prompt_tokens, "completion_tokens": completion_tokens,
+                                  "total_tokens": prompt_tokens + completion_tokens},
+                    })
+                finally:
+                    with srv._lock:
+                        srv.concurrent -= 1
+
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self._server.daemon_threads = True
+        self._thread = threading.Thread(target=self._server.serve_forever, name="loopback-llm", daemon=True)
+        self._thread.start()
+        self._timer = threading.Timer(self.lifetime_s, self.stop)
+        self._timer.daemon = True
+        self._timer.start()
+        return self
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._server is not None:
+            self._server.shutdown()
+            self._server.server_close()
+            self._server = None
+
+    def __enter__(self) -> "LoopbackLLM":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+if __name__ == "__main__":  # serve for a while by hand: python benchmarks/loopback_llm.py [delay] [seconds]
+    import sys
+
+    delay = float(sys.argv[1]) if len(sys.argv) > 1 else 0.2
+    life = float(sys.argv[2]) if len(sys.argv) > 2 else 300.0
+    with LoopbackLLM(delay_s=delay, lifetime_s=life) as s:
+        print(s.api_base, flush=True)
+        time.sleep(life)
