@@ -1,0 +1,37 @@
+# ip-run: the main job. `ip-run` alone runs InversePrompt on 2 generated Blocksworld problems (n=3) with
+# the embedded offline model. `ip-run -m method=no_validator,external_validator,self_correction,inverse_prompt`
+# sweeps the four methods. Every key below is checked (ip_runtime.runner.RunConfig): a typo fails loudly.
+defaults:
+  - domain: blocksworld
+  - method: inverse_prompt
+  - lm: embedded
+  - runtime: symbolic
+  - schedule: gpt4o_mini
+  - _self_
+
+n: 3                      # objects of the sized type (blocks, balls, pots)
+count: 2                  # problems to generate (small: the embedded model is slow)
+seed: 0                   # problem generation and runtime faults
+max_refinements: 10       # re-plans after the first pass (the paper: 10)
+problems: null            # null: generate (domain, n, count, seed); or a problem-set folder (ip-generate)
+workers: 1                # episodes at once (threads); >1 only for hosted models
+cache: true               # DSPy's response cache; false also disables lm.cache
+translate: true           # false: use the ground-truth PDDL instead of the model's translation (ablation)
+translation_attempts: 3   # a translation that does not parse is retried, then the episode fails
+execute: true             # run the accepted plan on the runtime; re-plan from the observed state on a discrepancy
+max_steps: null           # actions per plan; null: max(min_steps, max_steps_factor x reference length)
+max_steps_factor: 2.0
+min_steps: 4
+max_tokens: 320           # completion cap per LM call
+adapter: json             # json: typed answers with a JSON schema (constrained decoding); chat: DSPy's ChatAdapter
+run_dir: null             # null: Hydra's run directory
+progress: true
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

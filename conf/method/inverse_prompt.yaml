@@ -1,0 +1,11 @@
+# InversePrompt: state verification -> inverse action and inverted state -> difference -> verdict, then
+# goal verification (paper §III-B, Fig. 2c). The difference becomes the feedback.
+name: inverse_prompt
+validator: inverse
+steps: [verify_state, invert_action, diff_states, verdict, check_goal]
+difference: model         # model: the model writes it; computed: set difference of the model's two states
+verdict: model            # computed: feasible iff the state is correct and the difference is empty
+plan_mode: stepwise       # stepwise: next action from the current state; whole: a whole plan, then checked step by step
+replan_from: scratch      # scratch: re-plan from s0; prefix: keep the accepted steps
+demos: default            # default: domains/<name>/demos.yaml; none; or a path
+max_demos: 1

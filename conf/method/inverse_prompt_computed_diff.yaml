@@ -1,0 +1,5 @@
+# Ablation: the difference is computed from the model's inverted state and the state before, not written by the model.
+defaults:
+  - inverse_prompt
+name: inverse_prompt_computed_diff
+difference: computed

@@ -1,0 +1,9 @@
+# Self-correction without IP: the model validates each step with standard prompting (resulting state,
+# verdict and reason in one answer), then checks the goal (Fig. 1c, Fig. 2b).
+name: self_correction
+validator: standard
+steps: [standard_validate, check_goal]
+plan_mode: stepwise
+replan_from: scratch
+demos: default
+max_demos: 1

@@ -1,0 +1,127 @@
+"""``ip-run``: the main job (Hydra). ``ip-run`` alone runs the default method on generated problems with
+the embedded offline model; ``ip-run -m method=a,b domain=x,y`` sweeps.
+
+The entry point is thin: `@hydra.main` calls `ip_runtime.runner.run`. Before Hydra starts, the command
+line is composed once per swept value and the config validated, so a typo or a bad override ends as one
+line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from pathlib import Path
+
+from ip_runtime.domains import REPO_ROOT
+from ip_runtime.errors import InputError
+
+__all__ = ["main", "CONF_DIR", "preflight"]
+
+CONF_DIR = REPO_ROOT / "conf"
+PROG = "ip-run"
+# Hydra flags that take no part in composing the job config.
+_PASS = ("-h", "--help", "--hydra-help", "--info", "-i", "--cfg", "-c", "--resolve", "--package", "-p",
+         "--shell-completion", "-sc", "--version", "--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd")
+
+
+def _overrides(argv: list[str]) -> list[str] | None:
+    """The key=value overrides of a command line; None when it asks Hydra for help or info only."""
+    out: list[str] = []
+    skip_next = False
+    for arg in argv:
+        if skip_next:
+            skip_next = False
+            continue
+        if arg in ("-m", "--multirun"):
+            continue
+        if arg in _PASS or arg.split("=", 1)[0] in _PASS:
+            return None
+        if arg.startswith("-"):
+            continue
+        out.append(arg)
+    return out
+
+
+def _combinations(overrides: list[str]) -> list[list[str]]:
+    """The first value of every sweep, plus every value of each sweep with the others at their first."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    choices: list[list[str]] = []
+    for o in parsed:
+        if o.is_sweep_override():
+            key = o.input_line.split("=", 1)[0]
+            choices.append([f"{key}={v}" for v in o.sweep_string_iterator()] or [o.input_line])
+        else:
+            choices.append([o.input_line])
+    base = [c[0] for c in choices]
+    combos = [base]
+    for i, c in enumerate(choices):
+        for v in c[1:]:
+            combos.append(base[:i] + [v] + base[i + 1:])
+    return combos
+
+
+def preflight(overrides: list[str]) -> None:
+    """Compose and validate the config for each swept value; raise InputError with a one-line reason."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ip_runtime.runner import settings_from
+
+    try:
+        combos = _combinations(overrides)
+    except Exception as exc:
+        raise InputError(f"bad override: {_one_line(exc)}") from None
+    for combo in combos:
+        GlobalHydra.instance().clear()
+        try:
+            with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+                cfg = compose("config", overrides=combo, return_hydra_config=True)
+        except Exception as exc:
+            raise InputError(_one_line(exc)) from None
+        finally:
+            GlobalHydra.instance().clear()
+        settings_from(cfg)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return "; ".join(line.strip() for line in text[:2] if line.strip()) or type(exc).__name__
+
+
+def _job(cfg) -> None:
+    from ip_runtime.runner import format_summary, run
+
+    try:
+        summary = run(cfg)
+    except InputError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(format_summary(summary))
+
+
+def main() -> None:
+    os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+    logging.getLogger("httpx").setLevel(logging.WARNING)
+    argv = sys.argv[1:]
+    overrides = _overrides(argv)
+    if overrides is not None:
+        try:
+            preflight(overrides)
+        except InputError as exc:
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            raise SystemExit(2) from None
+    import hydra
+
+    entry = hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)(_job)
+    try:
+        entry()
+    except KeyboardInterrupt:
+        print("interrupted (run the same command with hydra.run.dir=<run dir> to resume)", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+if __name__ == "__main__":
+    main()

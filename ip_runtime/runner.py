@@ -1,0 +1,311 @@
+"""The episode runner behind `ip-run`: one run directory, one (domain, n, method, model), many episodes.
+
+`run(cfg)` takes a composed Hydra config (tests compose one with `hydra.compose`), so the entry point
+stays thin. The runner is resumable and concurrent:
+
+- an episode whose key (`records.episode_key`) is already in the run directory's episodes.jsonl is
+  skipped, so the same command with ``hydra.run.dir=<same dir>`` after a Ctrl-C or a kill finishes the
+  planned episodes, none twice;
+- a record is appended whole (one write, fsync) only when its episode has finished;
+- ``workers=k`` runs k episodes at once in threads (useful for hosted models; the embedded model is one
+  llama.cpp instance behind a lock, so the default is 1);
+- summary.json is written to a temporary file and renamed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+import dspy
+from omegaconf import DictConfig, OmegaConf
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ip_runtime import external_validator
+from ip_runtime.domains import Domain, load_domain
+from ip_runtime.errors import InputError
+from ip_runtime.generators import Problem, generate, read_problem_set, write_problem_set
+from ip_runtime.lm import TranscriptWriter, UsageMeter, build_lm, transcript_context
+from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
+from ip_runtime.runtime import build_runtime
+from pipelines.config import MethodConfig, Schedule
+from pipelines.demos import load_demos
+from pipelines.loop import LoopSettings, SelfCorrectionLoop
+from signatures import vocabulary
+
+__all__ = ["RunConfig", "Summary", "run", "settings_from", "summarize", "format_summary"]
+
+log = logging.getLogger(__name__)
+
+PROBLEMS_DIR = "problems"
+EPISODES = "episodes.jsonl"
+TRANSCRIPTS = "transcripts.jsonl"
+SUMMARY = "summary.json"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DomainConfig(_Strict):
+    name: str
+    path: str | None = None  # a domain folder; None: domains/<name>
+
+
+class RunConfig(_Strict):
+    """The top-level config of `ip-run` (conf/config.yaml). Unknown keys are errors."""
+
+    domain: DomainConfig
+    method: MethodConfig
+    schedule: Schedule
+    lm: dict[str, Any]  # validated by ip_runtime.lm
+    runtime: dict[str, Any] = Field(default_factory=dict)  # validated by ip_runtime.runtime
+    n: int = 3
+    count: int = 2
+    seed: int = 0
+    max_refinements: int = Field(10, ge=0)
+    problems: str | None = None  # None: generate (domain, n, count, seed); else a problem-set folder
+    workers: int = Field(1, ge=1)
+    cache: bool = True
+    translate: bool = True  # False: the ground-truth PDDL instead of the model's translation (ablation)
+    translation_attempts: int = Field(3, ge=1)
+    execute: bool = True  # run the accepted plan on the runtime; re-plan on a discrepancy
+    max_steps: int | None = None  # actions per plan; None: max(min_steps, factor x reference length)
+    max_steps_factor: float = 2.0
+    min_steps: int = 4
+    max_tokens: int | None = 320  # per LM call
+    adapter: Literal["json", "chat"] = "json"
+    run_dir: str | None = None  # None: Hydra's output dir (or the working directory)
+    progress: bool = True
+
+
+class MethodRow(BaseModel):
+    method: str
+    model: str
+    episodes: int
+    success_rate: float
+    validator_accepted_rate: float | None
+    mean_attempts: float
+    lm_calls: int
+    prompt_tokens: int
+    completion_tokens: int
+    errors: int
+    wall_s: float
+
+
+class Summary(BaseModel):
+    run_dir: str
+    domain: str
+    n: int
+    planned: int
+    done: int
+    skipped: int  # already in episodes.jsonl when the run started
+    rows: list[MethodRow]
+    files: dict[str, str]
+    wall_s: float
+
+
+def settings_from(cfg: DictConfig | dict) -> RunConfig:
+    """The validated run config; a typo or a bad value is an InputError naming the key."""
+    if isinstance(cfg, DictConfig):
+        try:
+            data = {k: _plain(cfg, k) for k in cfg if k != "hydra"}
+        except Exception as exc:  # an interpolation that does not resolve
+            raise InputError(f"config: {' '.join(str(exc).split())[:300]}") from None
+    else:
+        data = {k: v for k, v in dict(cfg).items() if k != "hydra"}
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"])
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        raise InputError(f"config: {loc}: {msg}") from None
+
+
+def _plain(cfg: DictConfig, key: str) -> Any:
+    node = cfg[key]
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def _run_dir(settings: RunConfig) -> Path:
+    if settings.run_dir:
+        return Path(settings.run_dir)
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return Path(HydraConfig.get().runtime.output_dir)
+    except Exception:  # not under @hydra.main
+        return Path.cwd()
+
+
+def _problems(domain: Domain, s: RunConfig) -> list[Problem]:
+    if s.problems:
+        return read_problem_set(domain, s.problems)
+    return generate(domain, s.n, s.count, s.seed)
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> Summary:
+    """Run the episodes a config names into its run directory and return the summary.
+
+    `lm_factory(writer)` replaces `build_lm(cfg.lm, transcript=writer)` (tests plug in scripted models).
+    """
+    started = time.perf_counter()
+    s = settings_from(cfg)
+    run_dir = _run_dir(s)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    domain = load_domain(s.domain.path or s.domain.name)
+    problems = _problems(domain, s)
+    write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
+    n = problems[0].n
+    writer = TranscriptWriter(run_dir / TRANSCRIPTS)
+    lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
+    model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
+    episodes_path = run_dir / EPISODES
+    done_keys = {r.get("key") or _key_of(r) for r in read_jsonl(episodes_path)}
+    todo = [p for p in problems if episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) not in done_keys]
+    skipped = len(problems) - len(todo)
+    vocab = vocabulary(domain, n)
+    demos = load_demos(domain, s.method.demos, s.method.max_demos)
+    adapter = dspy.JSONAdapter() if s.adapter == "json" else dspy.ChatAdapter()
+    write_lock = threading.Lock()
+    local = threading.local()
+
+    def loop_for(problem: Problem) -> SelfCorrectionLoop:
+        max_steps = s.max_steps or max(s.min_steps, int(round(s.max_steps_factor * max(1, len(problem.plan)))))
+        settings = LoopSettings(max_refinements=s.max_refinements, max_steps=max_steps, translate=s.translate,
+                                translation_attempts=s.translation_attempts, execute=s.execute,
+                                max_tokens=s.max_tokens)
+        cache = getattr(local, "loops", None)
+        if cache is None:
+            cache = local.loops = {}
+        if max_steps not in cache:  # one program per thread: predictors keep per-call history
+            cache[max_steps] = SelfCorrectionLoop(domain, vocab, s.method, s.schedule, settings, demos)
+        return cache[max_steps]
+
+    def one(problem: Problem) -> EpisodeRecord:
+        key = episode_key(domain.name, problem.n, problem.problem_id, s.method.name, model, s.seed)
+        task = problem.task(domain)
+        t0 = time.perf_counter()
+        error = None
+        result = None
+        with dspy.context(lm=lm, adapter=adapter), UsageMeter() as usage, \
+                transcript_context(episode=key, problem_id=problem.problem_id, method=s.method.name):
+            runtime = build_runtime(s.runtime, seed=s.seed)
+            try:
+                result = loop_for(problem).run(problem.text, task, runtime)
+            except InputError:
+                raise
+            except Exception as exc:  # an LM or runtime failure ends this episode, not the run
+                log.warning("%s: %s: %s", key, type(exc).__name__, exc)
+                error = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+            finally:
+                runtime.close()
+        plan = result.plan if result else []
+        success = False
+        if result is not None:
+            try:
+                success = external_validator.validate_plan(domain, task, [task.parse_action(a) for a in plan]).valid
+            except InputError as exc:
+                error = error or f"final plan does not parse: {exc}"
+        u = usage.as_dict()
+        rec = EpisodeRecord(
+            domain=domain.name, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
+            model=model, success=success,
+            validator_accepted=result.validator_accepted if result else None,
+            attempts=result.attempts if result else 0, plan=plan, steps=result.steps if result else [],
+            goal_check=result.goal_check if result else None,
+            translation_ok=result.translation_ok if result else None,
+            execution_replans=result.execution_replans if result else 0,
+            lm_calls=u["lm_calls"], prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
+            wall_s=round(time.perf_counter() - t0, 3), error=error or (result.error if result else None),
+            domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
+            reference_plan_length=len(problem.plan),
+            translation=result.translation if result else None, key=key,
+        )
+        with write_lock:
+            append_jsonl(episodes_path, rec)
+        return rec
+
+    bar = None
+    if s.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(problems), initial=skipped, desc=f"{s.method.name} {domain.name} n={n}",
+                   unit="ep", disable=None)
+    try:
+        if s.workers == 1:
+            for p in todo:
+                one(p)
+                if bar:
+                    bar.update(1)
+        else:
+            with ThreadPoolExecutor(max_workers=s.workers) as pool:
+                futures = [pool.submit(one, p) for p in todo]
+                for f in as_completed(futures):
+                    f.result()
+                    if bar:
+                        bar.update(1)
+    finally:
+        if bar:
+            bar.close()
+        writer.close()
+    records = [EpisodeRecord.model_validate(r) for r in read_jsonl(episodes_path)]
+    summary = Summary(
+        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(todo), skipped=skipped,
+        rows=summarize(records),
+        files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
+               "config": ".hydra/config.yaml"},
+        wall_s=round(time.perf_counter() - started, 3),
+    )
+    _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
+    return summary
+
+
+def _key_of(r: dict) -> str:
+    return episode_key(r.get("domain", ""), r.get("n", 0), r.get("problem_id", ""), r.get("method", ""),
+                       r.get("model", ""), r.get("seed", 0))
+
+
+def summarize(records: list[EpisodeRecord]) -> list[MethodRow]:
+    groups: dict[tuple[str, str], list[EpisodeRecord]] = {}
+    for r in records:
+        groups.setdefault((r.method, r.model), []).append(r)
+    rows = []
+    for (method, model), rs in sorted(groups.items()):
+        verdicts = [r.validator_accepted for r in rs if r.validator_accepted is not None]
+        rows.append(MethodRow(
+            method=method, model=model, episodes=len(rs),
+            success_rate=round(sum(r.success for r in rs) / len(rs), 4),
+            validator_accepted_rate=round(sum(verdicts) / len(verdicts), 4) if verdicts else None,
+            mean_attempts=round(sum(r.attempts for r in rs) / len(rs), 3),
+            lm_calls=sum(r.lm_calls for r in rs), prompt_tokens=sum(r.prompt_tokens for r in rs),
+            completion_tokens=sum(r.completion_tokens for r in rs), errors=sum(1 for r in rs if r.error),
+            wall_s=round(sum(r.wall_s for r in rs), 3),
+        ))
+    return rows
+
+
+def format_summary(summary: Summary) -> str:
+    head = f"{'method':<28} {'episodes':>8} {'success':>8} {'accepted':>8} {'attempts':>8} {'calls':>7} {'tokens in/out':>15} {'errors':>6}"
+    lines = [head, "-" * len(head)]
+    for r in summary.rows:
+        acc = "-" if r.validator_accepted_rate is None else f"{100 * r.validator_accepted_rate:.0f}%"
+        lines.append(f"{r.method:<28} {r.episodes:>8} {100 * r.success_rate:>7.0f}% {acc:>8} {r.mean_attempts:>8.2f} "
+                     f"{r.lm_calls:>7} {f'{r.prompt_tokens}/{r.completion_tokens}':>15} {r.errors:>6}")
+    lines.append(f"{summary.domain} n={summary.n}: {summary.done} episode(s) run, {summary.skipped} already done, "
+                 f"{summary.wall_s:.1f} s")
+    lines.append(f"run directory: {summary.run_dir}  (episodes.jsonl, transcripts.jsonl, summary.json, problems/, .hydra/)")
+    return "\n".join(lines)
