@@ -40,6 +40,9 @@ class StepRecord(BaseModel):
     inverse_action: str | None = None  # inverse prompting: what the model wrote
     inverted_state: list[str] | None = None
     difference: list[str] | None = None
+    validator_state: list[str] | None = None  # the state the validator says the action reaches
+    validator_state_correct: bool | None = None  # the validator's view of the claimed state
+    reason: str | None = None  # the validator's one-line reason
 
 
 class EpisodeRecord(BaseModel):
@@ -69,6 +72,8 @@ class EpisodeRecord(BaseModel):
     problem_file: str = ""
     reference_plan_length: int | None = None
     config_hash: str = ""
+    translation: dict | None = None  # the model's translation: init, goal, attempts
+    key: str = ""  # episode_key(...) of this record
 
 
 def episode_key(domain: str, n: int, problem_id: str, method: str, model: str, seed: int) -> str:
