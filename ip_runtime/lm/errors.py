@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from dspy.utils.exceptions import LMError
 
+from ip_runtime.errors import InputError
 
-class LMConfigError(ValueError):
+
+class LMConfigError(InputError, ValueError):
     """The `lm` config cannot be turned into a working model (missing key, bad value, unknown name).
 
-    Raised by `build_lm` before any model is loaded or any request is sent.
+    Raised by `build_lm` before any model is loaded or any request is sent; command-line entry points
+    report it as bad input (exit code 2).
     """
 
 
