@@ -55,7 +55,7 @@ class World:
         c = self.client
         c.resetSimulation()
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
-        c.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=50)
+        c.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=20)
         c.setTimeStep(self.time_step)
         c.setGravity(0, 0, -9.81)
         c.loadURDF("plane.urdf")
