@@ -1,0 +1,182 @@
+"""Experiments are config: every experiment file composes, every point of its sweep is a valid run
+config, and a joblib multirun of the smoke experiment completes and reports."""
+
+from __future__ import annotations
+
+import importlib.util
+import itertools
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import DictConfig, OmegaConf
+
+from ip_runtime.records import read_jsonl
+from ip_runtime.runner import settings_from
+
+REPO = Path(__file__).resolve().parents[1]
+CONF = REPO / "conf"
+EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
+LAUNCHERS = sorted(p.stem for p in (CONF / "hydra" / "launcher").glob("*.yaml"))
+BIN = Path(sys.executable).parent
+
+sys.path.insert(0, str(REPO / "benchmarks"))
+from loopback_llm import LoopbackLLM  # noqa: E402
+
+
+def _in_defaults() -> bool:
+    """Whether conf/config.yaml's defaults list names the experiment group (so `experiment=X` works)."""
+    defaults = OmegaConf.load(CONF / "config.yaml").get("defaults", [])
+    return any(isinstance(d, (dict, DictConfig)) and any(str(k).split(" ")[-1] == "experiment" for k in d)
+               for d in defaults)
+
+
+def exp(name: str) -> str:
+    """The override selecting an experiment: `experiment=X`, or `+experiment=X` if the defaults lack it."""
+    return f"experiment={name}" if _in_defaults() else f"+experiment={name}"
+
+
+def _compose(overrides: list[str]):
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF), version_base=None):
+            return compose("config", overrides=overrides, return_hydra_config=True)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def _validate(cfg) -> None:
+    job = OmegaConf.to_container(cfg, resolve=False)
+    job.pop("hydra", None)
+    settings_from(OmegaConf.create(job))
+
+
+def sweep_points(params: dict[str, str]) -> list[list[str]]:
+    """The jobs Hydra's basic sweeper makes of `hydra.sweeper.params`: the product of every value list."""
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    lists = [[f"{o.key_or_group}={v}" for v in o.sweep_string_iterator()] if o.is_sweep_override()
+             else [o.input_line] for o in parsed]
+    return [list(p) for p in itertools.product(*lists)]
+
+
+def test_experiment_is_a_defaults_entry() -> None:
+    if not _in_defaults():
+        pytest.skip("conf/config.yaml lacks `- optional experiment: null` after `_self_`: "
+                    "select experiments with +experiment=NAME until it is added")
+    assert _compose(["experiment=smoke"]).count == 1
+
+
+def test_there_are_experiments() -> None:
+    assert {"paper", "paper_gpt4o_mini", "paper_gemini", "smoke"} <= set(EXPERIMENTS)
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_file_starts_with_its_command(name: str) -> None:
+    lines = (CONF / "experiment" / f"{name}.yaml").read_text().splitlines()
+    assert lines[0] == "# @package _global_"  # Hydra reads the package only from the first lines
+    assert lines[1].startswith("# ip-run ") and f"experiment={name}" in lines[1], lines[1]
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_composes_at_every_sweep_point(name: str) -> None:
+    cfg = _compose([exp(name)])
+    _validate(cfg)
+    params = OmegaConf.to_container(cfg.hydra.sweeper.params) or {}
+    points = sweep_points(params) if params else [[]]
+    for point in points:
+        job = _compose([exp(name), *point])
+        _validate(job)
+        for ov in point:  # the swept value reached the job config
+            key, value = ov.split("=", 1)
+            node = OmegaConf.select(job, key)
+            got = node.name if OmegaConf.is_dict(node) else node
+            assert str(got) == value, (name, ov, got)
+
+
+def test_paper_protocol() -> None:
+    cfg = _compose([exp("paper")])
+    assert (cfg.count, cfg.seed, cfg.max_refinements) == (20, 0, 10)
+    points = sweep_points(OmegaConf.to_container(cfg.hydra.sweeper.params))
+    assert len(points) == 3 * 2 * 4
+    assert {p[2] for p in points} == {f"method={m}" for m in
+                                      ("no_validator", "external_validator", "self_correction", "inverse_prompt")}
+
+    gpt = _compose([exp("paper_gpt4o_mini")])
+    assert (gpt.lm.name, gpt.schedule.name, gpt.count) == ("openai", "gpt4o_mini", 20)
+    assert gpt.schedule.translation.start == 0 and gpt.schedule.planning.cap == pytest.approx(0.4)
+
+    gem = _compose([exp("paper_gemini")])
+    assert (gem.lm.name, gem.schedule.name, gem.count) == ("gemini", "gemini", 20)
+    assert gem.schedule.translation.start == 1
+    assert (gem.schedule.planning.start, gem.schedule.planning.step, gem.schedule.planning.cap) == \
+        pytest.approx((1.0, 0.1, 1.4))
+    assert gem.schedule.validation.start == 2
+
+    # the command line still wins over the experiment
+    assert _compose([exp("paper"), "lm=openai", "count=3"]).count == 3
+
+
+def test_smoke_is_small() -> None:
+    cfg = _compose([exp("smoke")])
+    points = sweep_points(OmegaConf.to_container(cfg.hydra.sweeper.params))
+    assert len(points) == 4 and cfg.count == 1
+
+
+@pytest.mark.parametrize("launcher", LAUNCHERS)
+def test_launcher_config_composes(launcher: str) -> None:
+    if launcher.startswith(("slurm", "submitit")) and importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
+        pytest.skip('needs the Submitit launcher: pip install -e ".[submitit]"')
+    cfg = _compose([exp("paper"), f"hydra/launcher={launcher}"])
+    assert cfg.hydra.launcher._target_
+
+
+def test_joblib_multirun_then_report(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
+    with LoopbackLLM(delay_s=0.0, max_requests=2000, lifetime_s=300) as srv:
+        proc = subprocess.run(
+            [str(BIN / "ip-run"), "-m", exp("smoke"), "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+             "lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=0", "cache=false", "progress=false",
+             "translate=false", f"hydra.sweep.dir={sweep}"],
+            capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    files = sorted(sweep.rglob("episodes.jsonl"))
+    cells = {f.parent.relative_to(sweep).as_posix() for f in files}
+    assert cells == {"blocksworld-n3/no_validator", "blocksworld-n3/inverse_prompt",
+                     "ballmoving-n3/no_validator", "ballmoving-n3/inverse_prompt"}
+    assert all(len(list(read_jsonl(f))) == 1 for f in files)
+
+    out = tmp_path / "report"
+    rep = subprocess.run([str(BIN / "ip-report"), str(sweep), "--out", str(out), "-q"],
+                         capture_output=True, text=True, timeout=120, env=env)
+    assert rep.returncode == 0, rep.stderr
+    for name in ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv"):
+        assert (out / name).is_file()
+    assert (out / "attempts.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (out / "report.md").read_text()
+    assert "ballmoving N=3" in md and "blocksworld N=3" in md and "InversePrompt" in md
+
+
+def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
+    """Against an endpoint with a fixed latency, 8 workers are many times faster than 1."""
+    from ip_runtime.runner import run
+
+    timings = {}
+    with LoopbackLLM(delay_s=0.1, max_requests=1000, lifetime_s=300) as srv:
+        for workers, count in ((1, 1), (1, 8), (8, 8)):  # the first run warms imports up, untimed
+            job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", f"count={count}",
+                            f"workers={workers}", "translate=false", "cache=false", "progress=false",
+                            f"run_dir={tmp_path / f'w{workers}-{count}'}"])
+            t0 = time.perf_counter()
+            summary = run(job)
+            timings[(workers, count)] = time.perf_counter() - t0
+            assert summary.done == count
+        assert srv.max_concurrent >= 6
+    speedup = timings[(1, 8)] / timings[(8, 8)]
+    assert speedup >= 4, timings  # about 7x here; the margin absorbs a busy CI machine
