@@ -1,9 +1,9 @@
-"""The vocabulary of one domain at one size: every ground atom and action, as Literal types.
+"""The vocabulary of one domain at one size, and output types constrained to it.
 
-Typing an output field with a Literal over the task's atoms or actions lets constrained decoding (the
-embedded engine turns the JSON schema into a grammar) produce only well-formed, type-correct answers.
-A hosted model gets the same enum in its schema; an answer outside it fails to parse and is handled as a
-failed step.
+Atoms and actions are typed as strings with a regex over the domain's predicate/action names and
+objects, so constrained decoding (the embedded engine turns the JSON schema into a grammar) produces
+only well-formed answers over known names; a hosted model gets the same pattern in its schema. An answer
+that breaks it fails to parse and is a failed step; arity and types are checked when it is grounded.
 """
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from itertools import product
-from typing import Any, Literal
+from typing import Any
+
+from pydantic_core import core_schema
 
 from ip_runtime.domains import Domain
 from ip_runtime.sim.model import atom
@@ -21,6 +23,22 @@ __all__ = ["Vocabulary", "vocabulary", "DONE"]
 DONE = "(done)"  # the planner's answer when it believes the goal is reached
 
 
+def pattern_type(name: str, pattern: str) -> type:
+    """A string type whose pydantic schema carries `pattern`.
+
+    Not ``Annotated[str, StringConstraints(...)]``: DSPy keeps only a field's bare annotation, which
+    would drop the constraint from both the JSON schema and the parsing.
+    """
+
+    class _Pattern(str):
+        @classmethod
+        def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+            return core_schema.str_schema(pattern=pattern)
+
+    _Pattern.__name__ = _Pattern.__qualname__ = name
+    return _Pattern
+
+
 @dataclass(frozen=True, eq=False)  # identity hash: one instance per (domain, n), see vocabulary()
 class Vocabulary:
     objects: dict[str, str]  # object -> type, constants included
@@ -28,26 +46,50 @@ class Vocabulary:
     actions: tuple[str, ...]  # every ground plan action (no virtual ones)
     inverse_actions: tuple[str, ...]  # every ground action the validator may use to undo (virtual included)
 
+    predicates: tuple[str, ...] = ()
+    max_arity: int = 2
+
+    def _atom_regex(self) -> str:
+        # names are [a-z0-9_-]: no escaping; plain groups, as llama.cpp's regex converter reads them
+        preds = "|".join(sorted(self.predicates, key=len, reverse=True))
+        objs = "|".join(sorted(self.objects, key=len, reverse=True))
+        return rf"\(({preds})( ({objs})){{0,{self.max_arity}}}\)"
+
     @functools.cached_property
     def atom_type(self) -> Any:
-        return Literal[self.atoms]  # type: ignore[valid-type]
+        """An atom over the domain's predicates and objects, as a regex-constrained string.
+
+        A pattern, not an enum: llama.cpp's grammar sampler is several times slower on an enum of every
+        ground atom, and a state is a list of many. Arity and types are checked when the answer is used.
+        """
+        return pattern_type("Atom", rf"^{self._atom_regex()}$")
 
     @functools.cached_property
     def goal_type(self) -> Any:
         """A goal literal: an atom, or a negated atom ``(not (p x))``."""
-        return Literal[self.atoms + tuple(f"(not {a})" for a in self.atoms)]  # type: ignore[valid-type]
+        a = self._atom_regex()
+        return pattern_type("GoalLiteral", rf"^({a}|\(not {a}\))$")
 
+    def _action_pattern(self, actions: tuple[str, ...], extra: tuple[str, ...] = ()) -> Any:
+        names = sorted({a[1:-1].split()[0] for a in actions + extra}, key=len, reverse=True)
+        objs = "|".join(sorted(self.objects, key=len, reverse=True))
+        arity = max(len(a[1:-1].split()) - 1 for a in actions)
+        return pattern_type("Action", rf"^\(({'|'.join(names)})( ({objs})){{0,{arity}}}\)$")
+
+    # Actions are patterns too: llama.cpp takes about a minute to build the grammar of an enum of a few
+    # dozen ground actions (measured on 2 cores), a pattern a fraction of a second. Arity and types are
+    # checked when the answer is grounded; a bad one is a failed step.
     @functools.cached_property
     def action_type(self) -> Any:
-        return Literal[self.actions]  # type: ignore[valid-type]
+        return self._action_pattern(self.actions)
 
     @functools.cached_property
     def next_action_type(self) -> Any:
-        return Literal[self.actions + (DONE,)]  # type: ignore[valid-type]
+        return self._action_pattern(self.actions, (DONE,))
 
     @functools.cached_property
     def inverse_action_type(self) -> Any:
-        return Literal[self.inverse_actions]  # type: ignore[valid-type]
+        return self._action_pattern(self.inverse_actions)
 
 
 @functools.cache
@@ -72,7 +114,8 @@ def _vocab(domain: Domain, n: int) -> Vocabulary:
     actions = ground(model.schemas.values())
     targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.spec.inverse}
     inverse = ground(targets[name] for name in sorted(targets))
-    return Vocabulary(objects, atoms, actions, inverse)
+    arity = max((len(t) for t in model.predicates.values()), default=0)
+    return Vocabulary(objects, atoms, actions, inverse, tuple(model.predicates), arity)
 
 
 def vocabulary(domain: Domain, n: int) -> Vocabulary:

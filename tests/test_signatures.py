@@ -24,16 +24,24 @@ def test_every_signature_has_instructions_and_described_fields():
 
 
 @pytest.mark.parametrize("dom", ["blocksworld", "ballmoving", "cooking"])
-def test_constrained_fields_are_literals_over_the_vocabulary(dom):
+def test_constrained_fields_accept_exactly_the_vocabulary(dom):
+    import pydantic
+
     v = S.vocabulary(load_domain(dom), 3)
     plan = S.constrained(S.PlanNext, v)
-    assert typing.get_args(plan.output_fields["action"].annotation) == v.actions + (S.DONE,)
-    state = plan.output_fields["next_state"].annotation
-    assert typing.get_args(typing.get_args(state)[0]) == v.atoms
-    goal = S.constrained(S.Translate, v).output_fields["goal"].annotation
-    assert "(not " + v.atoms[0] + ")" in typing.get_args(typing.get_args(goal)[0])
-    inv = S.constrained(S.InvertAction, v).output_fields["inverse_action"].annotation
-    assert set(typing.get_args(inv)) >= set(v.actions) or dom == "cooking"
+    act = pydantic.TypeAdapter(plan.output_fields["action"].annotation)
+    for a in v.actions + (S.DONE,):
+        act.validate_python(a)
+    for bad in ("(fly b1)", "pickup b1", "(pickup zz9)", "(pickup b1"):
+        with pytest.raises(pydantic.ValidationError):
+            act.validate_python(bad)
+    state = pydantic.TypeAdapter(plan.output_fields["next_state"].annotation)
+    assert state.validate_python(list(v.atoms)) == list(v.atoms)
+    goal = pydantic.TypeAdapter(S.constrained(S.Translate, v).output_fields["goal"].annotation)
+    goal.validate_python(["(not " + v.atoms[0] + ")", v.atoms[1]])
+    inv = pydantic.TypeAdapter(S.constrained(S.InvertAction, v).output_fields["inverse_action"].annotation)
+    for a in v.inverse_actions:
+        inv.validate_python(a)
     assert S.constrained(S.PlanNext, v) is plan  # derived once, cached; the base is untouched
     assert S.PlanNext.output_fields["action"].annotation is str
 
@@ -51,9 +59,9 @@ def test_an_answer_outside_the_vocabulary_does_not_parse():
     ok = adapter.parse(sig, json.dumps({"action": "(pickup b1)", "next_state": ["(holding b1)"]}))
     assert ok["action"] == "(pickup b1)"
     with pytest.raises(dspy.utils.exceptions.AdapterParseError):
-        adapter.parse(sig, json.dumps({"action": "(pickup b9)", "next_state": []}))
+        adapter.parse(sig, json.dumps({"action": "(grab b1)", "next_state": []}))
     with pytest.raises(dspy.utils.exceptions.AdapterParseError):
-        adapter.parse(sig, json.dumps({"action": "(pickup b1)", "next_state": ["(on b1)"]}))
+        adapter.parse(sig, json.dumps({"action": "(pickup b1)", "next_state": ["(over b1 b2)"]}))
 
 
 def test_whole_plan_steps_are_typed_models():
@@ -67,7 +75,7 @@ def test_whole_plan_steps_are_typed_models():
 def test_demos_load_and_agree_with_the_simulator(dom):
     domain = load_domain(dom)
     demos = load_demos(domain, "default", max_demos=5)
-    assert set(demos) == set(S.SIGNATURES), "every step has a demo"
+    assert set(S.SIGNATURES) - set(demos) <= {"replan_whole"}, "every step has a demo (replan_whole falls back to plan_whole)"
     raw = yaml.safe_load(domain.demos_path().read_text())
     task = domain.task(ProblemModel.parse(domain.problem_pddl("x", 2, ["(arm-empty)"], ["(arm-empty)"])))
     for step, examples in raw.items():
