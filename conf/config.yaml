@@ -22,7 +22,7 @@ execute: true             # run the accepted plan on the runtime; re-plan from t
 max_steps: null           # actions per plan; null: max(min_steps, max_steps_factor x reference length)
 max_steps_factor: 2.0
 min_steps: 4
-max_tokens: 320           # completion cap per LM call
+max_tokens: 192           # completion cap per LM call
 adapter: json             # json: typed answers with a JSON schema (constrained decoding); chat: DSPy's ChatAdapter
 run_dir: null             # null: Hydra's run directory
 progress: true

@@ -79,7 +79,7 @@ class RunConfig(_Strict):
     max_steps: int | None = None  # actions per plan; None: max(min_steps, factor x reference length)
     max_steps_factor: float = 2.0
     min_steps: int = 4
-    max_tokens: int | None = 320  # per LM call
+    max_tokens: int | None = 192  # per LM call
     adapter: Literal["json", "chat"] = "json"
     run_dir: str | None = None  # None: Hydra's output dir (or the working directory)
     progress: bool = True

@@ -145,7 +145,7 @@ class SelfCorrectionLoop(dspy.Module):
                 task = self._belief_task(list(p.init), list(p.goal), true_task)
             except (StepFailure, InputError) as exc:
                 reason = exc.reason if isinstance(exc, StepFailure) else str(exc)
-                feedback = f"The earlier translation was rejected: {reason}"
+                feedback = f"Translation {k + 1} was rejected: {reason}"
                 log.debug("translation attempt %d failed: %s", k + 1, reason)
                 res.error = f"translation failed after {k + 1} attempt(s): {reason}"
                 continue

@@ -27,15 +27,15 @@ def _planned_step_type(vocab: Vocabulary) -> type[pydantic.BaseModel]:
         "PlannedStep",
         __base__=PlannedStep,
         action=(vocab.action_type, ...),
-        state=(list[vocab.atom_type], ...),
+        state=(vocab.state_type, ...),
     )
 
 
 def _field_type(name: str, vocab: Vocabulary) -> Any | None:
     if name in STATE_FIELDS:
-        return list[vocab.atom_type]
+        return vocab.state_type
     if name == "goal":
-        return list[vocab.goal_type]
+        return vocab.goal_list_type
     if name == "action":
         return vocab.next_action_type
     if name == "inverse_action":

@@ -39,6 +39,21 @@ def pattern_type(name: str, pattern: str) -> type:
     return _Pattern
 
 
+def bounded_list_type(name: str, item: type, max_items: int) -> type:
+    """``list[item]`` with at most `max_items` entries, in a form DSPy keeps (see `pattern_type`).
+
+    The bound stops a small model that repeats one atom until its token budget runs out.
+    """
+
+    class _Bounded(list):
+        @classmethod
+        def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+            return core_schema.list_schema(handler.generate_schema(item), max_length=max_items)
+
+    _Bounded.__name__ = _Bounded.__qualname__ = name
+    return _Bounded
+
+
 @dataclass(frozen=True, eq=False)  # identity hash: one instance per (domain, n), see vocabulary()
 class Vocabulary:
     objects: dict[str, str]  # object -> type, constants included
@@ -63,6 +78,19 @@ class Vocabulary:
         ground atom, and a state is a list of many. Arity and types are checked when the answer is used.
         """
         return pattern_type("Atom", rf"^{self._atom_regex()}$")
+
+    @functools.cached_property
+    def max_state_atoms(self) -> int:
+        """A loose bound on the atoms of one state: twice the objects, plus four."""
+        return 2 * len(self.objects) + 4
+
+    @functools.cached_property
+    def state_type(self) -> Any:
+        return bounded_list_type("State", self.atom_type, self.max_state_atoms)
+
+    @functools.cached_property
+    def goal_list_type(self) -> Any:
+        return bounded_list_type("Goal", self.goal_type, self.max_state_atoms + len(self.atoms))
 
     @functools.cached_property
     def goal_type(self) -> Any:

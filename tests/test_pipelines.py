@@ -203,7 +203,7 @@ def test_bad_translation_is_retried_then_the_episode_fails_cleanly():
     res, eng = run_loop(answer, method("inverse_prompt"))
     assert calls["n"] == 3 and res.error is None and res.translation_ok and simulated_success(res.plan)
     fb = [x["feedback"] for s, x, _ in eng.calls if s == "translate"]
-    assert fb[0] == "" and "rejected" in fb[1] and "arguments" in fb[2]
+    assert fb[0] == "" and "rejected" in fb[1] and fb[1] != fb[2] and "arguments" in fb[2]
 
     res, _ = run_loop(lambda s, x: {"init": [], "goal": []} if s == "translate" else oracle(s, x), method("inverse_prompt"))
     assert res.error and "translation failed after 3" in res.error and res.plan == [] and res.attempts == 0

@@ -36,7 +36,11 @@ def test_constrained_fields_accept_exactly_the_vocabulary(dom):
         with pytest.raises(pydantic.ValidationError):
             act.validate_python(bad)
     state = pydantic.TypeAdapter(plan.output_fields["next_state"].annotation)
-    assert state.validate_python(list(v.atoms)) == list(v.atoms)
+    k = v.max_state_atoms
+    for i in range(0, len(v.atoms), k):
+        assert state.validate_python(list(v.atoms[i:i + k])) == list(v.atoms[i:i + k])
+    with pytest.raises(pydantic.ValidationError):
+        state.validate_python([v.atoms[0]] * (k + 1))
     goal = pydantic.TypeAdapter(S.constrained(S.Translate, v).output_fields["goal"].annotation)
     goal.validate_python(["(not " + v.atoms[0] + ")", v.atoms[1]])
     inv = pydantic.TypeAdapter(S.constrained(S.InvertAction, v).output_fields["inverse_action"].annotation)
