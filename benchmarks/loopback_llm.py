@@ -3,8 +3,8 @@
 It reads the output fields DSPy asks for (the JSON schema in ``response_format`` when one is sent, else
 the "Your output fields are:" list of the system prompt) and answers each with a well-typed value:
 ``true`` for a verdict, an empty list for a state, ``ok`` for a reason, and for an action one of the
-allowed actions (chosen by a hash of the request) until the request lists `plan_length` previous
-actions, then ``(done)``. The answers are not meant to be right, only to parse, so the episode loop runs
+allowed actions (from a Literal, or built from the field's pattern and the domain's arities; chosen by
+a hash of the request) until the request lists `plan_length` previous actions, then ``(done)``. The answers are not meant to be right, only to parse, so the episode loop runs
 its usual course and every request costs one round trip of ``delay_s``.
 
 Safety: binds 127.0.0.1 on a free port, serves at most ``max_requests`` requests, and shuts itself down
@@ -60,7 +60,27 @@ def _value(name: str, type_: str, done: bool = True, salt: int = 0) -> Any:
     return "ok"
 
 
-def _from_schema(schema: dict, done: bool = True, salt: int = 0) -> dict[str, Any]:
+_GROUP = re.compile(r"\(([\w\-|]+)\)")
+_SIGNATURE = re.compile(r"^\((\S+)((?: \?\S+)*)\): needs", re.M)
+
+
+def _from_pattern(pattern: str, done: bool, salt: int, arities: dict[str, int]) -> str | None:
+    """An action matching a pattern such as ``^\\((pickup|stack|done)( (b1|b2)){0,2}\\)$``."""
+    groups = _GROUP.findall(pattern)
+    if len(groups) < 2:
+        return None
+    names, objects = groups[0].split("|"), groups[1].split("|")
+    real = [n for n in names if n != "done"]
+    if (done and "done" in names) or not real:
+        return "(done)"
+    name = real[salt % len(real)]
+    k = arities.get(name, 1)
+    args = [objects[(salt // (7 * (i + 1))) % len(objects)] for i in range(k)]
+    return "(" + " ".join([name, *args]) + ")"
+
+
+def _from_schema(schema: dict, done: bool = True, salt: int = 0,
+                 arities: dict[str, int] | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, prop in (schema.get("properties") or {}).items():
         enum = prop.get("enum")
@@ -78,7 +98,27 @@ def _from_schema(schema: dict, done: bool = True, salt: int = 0) -> dict[str, An
         elif kind == "object":
             out[name] = {}
         else:
-            out[name] = _value(name, "str")
+            action = _from_pattern(prop.get("pattern", ""), done, salt, arities or {})
+            out[name] = action if action is not None else _value(name, "str", done, salt)
+    return out
+
+
+def _prompt_schemas(text: str) -> dict[str, dict]:
+    """The JSON schema JSONAdapter notes beside each output field ("must adhere to the JSON schema: ...")."""
+    m = re.search(r"Outputs will be a JSON object with the following fields\.\n\n(\{.*?\n\})\n", text, re.S)
+    if not m:
+        return {}
+    try:
+        notes = json.loads(m.group(1))
+    except json.JSONDecodeError:
+        return {}
+    out = {}
+    for key, note in notes.items():
+        if isinstance(note, str) and "JSON schema: " in note:
+            try:
+                out[key] = json.loads(note.split("JSON schema: ", 1)[1])
+            except json.JSONDecodeError:
+                pass
     return out
 
 
@@ -99,13 +139,22 @@ def answer_for(body: dict, plan_length: int = 3) -> str:
     text = "\n".join(m.get("content") or "" for m in messages if isinstance(m.get("content"), str))
     done = _previous_actions(messages) >= plan_length
     salt = sum(text.encode()) if text else 0
+    arities = {name: len(params.split()) for name, params in _SIGNATURE.findall(text)}
     rf = body.get("response_format") or {}
     schema = (rf.get("json_schema") or {}).get("schema") if isinstance(rf, dict) else None
     if schema:
-        fields = _from_schema(schema, done, salt)
+        fields = _from_schema(schema, done, salt, arities)
     else:
         section = text.split("Your output fields are:", 1)[-1].split("All interactions will be structured", 1)[0]
-        fields = {m.group(1): _value(m.group(1), m.group(2), done, salt) for m in _FIELD.finditer(section)}
+        notes = _prompt_schemas(text)
+        fields = {}
+        for m in _FIELD.finditer(section):
+            name, type_ = m.group(1), m.group(2)
+            note = notes.get(name) or {}
+            action = None
+            if not type_.startswith(("Literal[", "list", "bool")) and note.get("type") == "string":
+                action = _from_pattern(note.get("pattern", ""), done, salt, arities)
+            fields[name] = action if action is not None else _value(name, type_, done, salt)
     if "[[ ## completed ## ]]" in text and not rf:
         parts = [f"[[ ## {k} ## ]]\n{json.dumps(v) if not isinstance(v, str) else v}" for k, v in fields.items()]
         return "\n\n".join(parts + ["[[ ## completed ## ]]"])
