@@ -8,6 +8,7 @@ defaults:
   - runtime: symbolic
   - schedule: gpt4o_mini
   - _self_
+  - optional experiment: null   # after _self_: an experiment's values win over the defaults above
 
 n: 3                      # objects of the sized type (blocks, balls, pots)
 count: 2                  # problems to generate (small: the embedded model is slow)

@@ -1,4 +1,4 @@
-"""Derive a task-specific signature whose output fields are Literals over the domain's vocabulary.
+"""Derive a task-specific signature whose output fields are constrained to the domain's vocabulary.
 
 Signatures are derived, never mutated: `constrained(PlanNext, vocab)` returns a new class. Only output
 fields are retyped (inputs are data we write); the field names carry the kind of value they hold.
@@ -18,7 +18,7 @@ from signatures.vocab import Vocabulary
 __all__ = ["PlannedStep", "constrained", "STATE_FIELDS"]
 
 # Output fields holding a state (a list of atoms).
-STATE_FIELDS = ("init", "next_state", "resulting_state", "inverted_state", "difference")
+STATE_FIELDS = ("init", "next_state", "resulting_state", "inverted_state")
 
 
 @functools.cache
@@ -34,6 +34,8 @@ def _planned_step_type(vocab: Vocabulary) -> type[pydantic.BaseModel]:
 def _field_type(name: str, vocab: Vocabulary) -> Any | None:
     if name in STATE_FIELDS:
         return vocab.state_type
+    if name == "difference":
+        return vocab.difference_type
     if name == "goal":
         return vocab.goal_list_type
     if name == "action":
@@ -47,7 +49,7 @@ def _field_type(name: str, vocab: Vocabulary) -> Any | None:
 
 @functools.cache
 def constrained(signature: type[dspy.Signature], vocab: Vocabulary) -> type[dspy.Signature]:
-    """`signature` with its state, goal and action outputs typed as Literals over `vocab`."""
+    """`signature` with its state, goal and action outputs typed as patterns over `vocab`."""
     out = signature
     for name in signature.output_fields:
         typ = _field_type(name, vocab)

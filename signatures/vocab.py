@@ -39,16 +39,19 @@ def pattern_type(name: str, pattern: str) -> type:
     return _Pattern
 
 
-def bounded_list_type(name: str, item: type, max_items: int) -> type:
-    """``list[item]`` with at most `max_items` entries, in a form DSPy keeps (see `pattern_type`).
+def bounded_list_type(name: str, item: type, max_items: int, min_items: int = 0) -> type:
+    """``list[item]`` with `min_items` to `max_items` entries, in a form DSPy keeps (see `pattern_type`).
 
-    The bound stops a small model that repeats one atom until its token budget runs out.
+    The upper bound stops a small model that repeats one atom until its token budget runs out; the lower
+    one rules out the empty answer, which no state or goal of a real task is.
     """
 
     class _Bounded(list):
         @classmethod
         def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-            return core_schema.list_schema(handler.generate_schema(item), max_length=max_items)
+            return core_schema.list_schema(
+                handler.generate_schema(item), min_length=min_items or None, max_length=max_items
+            )
 
     _Bounded.__name__ = _Bounded.__qualname__ = name
     return _Bounded
@@ -86,11 +89,16 @@ class Vocabulary:
 
     @functools.cached_property
     def state_type(self) -> Any:
-        return bounded_list_type("State", self.atom_type, self.max_state_atoms)
+        return bounded_list_type("State", self.atom_type, self.max_state_atoms, min_items=1)
+
+    @functools.cached_property
+    def difference_type(self) -> Any:
+        """A state difference: may be empty (the inverse restored the state)."""
+        return bounded_list_type("Difference", self.atom_type, self.max_state_atoms)
 
     @functools.cached_property
     def goal_list_type(self) -> Any:
-        return bounded_list_type("Goal", self.goal_type, self.max_state_atoms + len(self.atoms))
+        return bounded_list_type("Goal", self.goal_type, self.max_state_atoms + len(self.atoms), min_items=1)
 
     @functools.cached_property
     def goal_type(self) -> Any:

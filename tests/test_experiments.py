@@ -30,16 +30,8 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 from loopback_llm import LoopbackLLM  # noqa: E402
 
 
-def _in_defaults() -> bool:
-    """Whether conf/config.yaml's defaults list names the experiment group (so `experiment=X` works)."""
-    defaults = OmegaConf.load(CONF / "config.yaml").get("defaults", [])
-    return any(isinstance(d, (dict, DictConfig)) and any(str(k).split(" ")[-1] == "experiment" for k in d)
-               for d in defaults)
-
-
 def exp(name: str) -> str:
-    """The override selecting an experiment: `experiment=X`, or `+experiment=X` if the defaults lack it."""
-    return f"experiment={name}" if _in_defaults() else f"+experiment={name}"
+    return f"experiment={name}"
 
 
 def _compose(overrides: list[str]):
@@ -66,9 +58,6 @@ def sweep_points(params: dict[str, str]) -> list[list[str]]:
 
 
 def test_experiment_is_a_defaults_entry() -> None:
-    if not _in_defaults():
-        pytest.skip("conf/config.yaml lacks `- optional experiment: null` after `_self_`: "
-                    "select experiments with +experiment=NAME until it is added")
     assert _compose(["experiment=smoke"]).count == 1
 
 

@@ -179,7 +179,7 @@ def test_ungroundable_action_is_a_failed_step():
     def answer(step, x):
         if step == "plan_next" and not seen["n"]:
             seen["n"] = 1
-            return {"action": "(stack b1)", "next_state": []}  # matches the pattern; wrong arity
+            return {"action": "(stack b1)", "next_state": ["(arm-empty)"]}  # matches the pattern; wrong arity
         return oracle(step, x)
 
     res, _ = run_loop(answer, method("external_validator"))
