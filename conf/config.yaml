@@ -17,6 +17,7 @@ max_refinements: 10       # re-plans after the first pass (the paper: 10)
 problems: null            # null: generate (domain, n, count, seed); or a problem-set folder (ip-generate)
 workers: 1                # episodes at once (threads); >1 only for hosted models
 cache: true               # DSPy's response cache; false also disables lm.cache
+cache_dir: null           # DSPy's disk cache folder; null: $DSPY_CACHEDIR or ~/.dspy_cache
 translate: true           # false: use the ground-truth PDDL instead of the model's translation (ablation)
 translation_attempts: 3   # a translation that does not parse is retried, then the episode fails
 execute: true             # run the accepted plan on the runtime; re-plan from the observed state on a discrepancy

@@ -14,6 +14,7 @@ stays thin. The runner is resumable and concurrent:
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -73,6 +74,7 @@ class RunConfig(_Strict):
     problems: str | None = None  # None: generate (domain, n, count, seed); else a problem-set folder
     workers: int = Field(1, ge=1)
     cache: bool = True
+    cache_dir: str | None = None  # DSPy's disk cache; None: $DSPY_CACHEDIR or ~/.dspy_cache
     translate: bool = True  # False: the ground-truth PDDL instead of the model's translation (ablation)
     translation_attempts: int = Field(3, ge=1)
     execute: bool = True  # run the accepted plan on the runtime; re-plan on a discrepancy
@@ -166,6 +168,9 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     s = settings_from(cfg)
     run_dir = _run_dir(s)
     run_dir.mkdir(parents=True, exist_ok=True)
+    if s.cache and s.cache_dir:
+        dspy.configure_cache(enable_disk_cache=True, enable_memory_cache=True, disk_cache_dir=str(s.cache_dir))
+    chash = config_hash(s)
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
     write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
@@ -174,7 +179,14 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
     model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
     episodes_path = run_dir / EPISODES
-    done_keys = {r.get("key") or _key_of(r) for r in read_jsonl(episodes_path)}
+    existing = list(read_jsonl(episodes_path))
+    other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in ("", None, chash)})
+    if other:
+        raise InputError(
+            f"{episodes_path}: holds episodes run with another config (hash {other[0]}, now {chash}); "
+            "resume with the same settings or use a new hydra.run.dir"
+        )
+    done_keys = {r.get("key") or _key_of(r) for r in existing}
     todo = [p for p in problems if episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) not in done_keys]
     skipped = len(problems) - len(todo)
     vocab = vocabulary(domain, n)
@@ -233,7 +245,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
             wall_s=round(time.perf_counter() - t0, 3), error=error or (result.error if result else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
             reference_plan_length=len(problem.plan),
-            translation=result.translation if result else None, key=key,
+            translation=result.translation if result else None, key=key, config_hash=chash,
         )
         with write_lock:
             append_jsonl(episodes_path, rec)
@@ -272,6 +284,17 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     )
     _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
     return summary
+
+
+# Settings that do not change what an episode does: a resumed run may differ in these.
+_NOT_HASHED = {"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems"}
+
+
+def config_hash(s: RunConfig) -> str:
+    """A short hash of every setting that can change an episode's result (not workers, count, paths)."""
+    data = s.model_dump(exclude=_NOT_HASHED)
+    data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def _key_of(r: dict) -> str:

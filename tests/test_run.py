@@ -110,6 +110,18 @@ def test_resume_skips_finished_episodes_and_workers_run_concurrently(tmp_path):
     assert s3.done == 0 and len(list(read_jsonl(tmp_path / "episodes.jsonl"))) == 3
 
 
+def test_resume_refuses_a_run_dir_of_another_config(tmp_path):
+    factory = oracle_factory("blocksworld", count=2)
+    run(composed(["count=1", f"run_dir={tmp_path}", "method=external_validator"]), lm_factory=factory)
+    # more problems, more workers: the same experiment, resumed
+    s = run(composed(["count=2", "workers=2", f"run_dir={tmp_path}", "method=external_validator"]), lm_factory=factory)
+    assert s.done == 1 and s.skipped == 1
+    # another refinement budget would silently mix results: refused, naming the file
+    with pytest.raises(InputError, match="another config"):
+        run(composed(["count=2", "max_refinements=3", f"run_dir={tmp_path}", "method=external_validator"]),
+            lm_factory=factory)
+
+
 def test_translate_false_and_execute_false(tmp_path):
     cfg = composed(["count=1", f"run_dir={tmp_path}", "translate=false", "execute=false", "method=self_correction"])
     run(cfg, lm_factory=oracle_factory("blocksworld"))
