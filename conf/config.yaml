@@ -20,7 +20,10 @@ cache: true               # DSPy's response cache; false also disables lm.cache
 cache_dir: null           # DSPy's disk cache folder; null: $DSPY_CACHEDIR or ~/.dspy_cache
 translate: true           # false: use the ground-truth PDDL instead of the model's translation (ablation)
 translation_attempts: 3   # a translation that does not parse is retried, then the episode fails
-execute: true             # run the accepted plan on the runtime; re-plan from the observed state on a discrepancy
+execute: false            # true: run the accepted plan on the runtime and re-plan from the observed state on a
+                          # discrepancy (the paper's execution phase). false: the benchmark protocol (Table I),
+                          # where the simulator only judges the final plan; with the fault-free symbolic runtime,
+                          # true would hand every method the true state after each step
 max_steps: null           # actions per plan; null: max(min_steps, max_steps_factor x reference length)
 max_steps_factor: 2.0
 min_steps: 4

@@ -77,7 +77,7 @@ class RunConfig(_Strict):
     cache_dir: str | None = None  # DSPy's disk cache; None: $DSPY_CACHEDIR or ~/.dspy_cache
     translate: bool = True  # False: the ground-truth PDDL instead of the model's translation (ablation)
     translation_attempts: int = Field(3, ge=1)
-    execute: bool = True  # run the accepted plan on the runtime; re-plan on a discrepancy
+    execute: bool = False  # run the accepted plan on the runtime; re-plan on a discrepancy
     max_steps: int | None = None  # actions per plan; None: max(min_steps, factor x reference length)
     max_steps_factor: float = 2.0
     min_steps: int = 4

@@ -17,7 +17,7 @@ from ip_runtime.runner import run  # noqa: E402
 
 
 def test_accepted_plan_runs_on_the_arm(tmp_path):
-    cfg = composed(["count=1", "runtime=pybullet", "method=external_validator", f"run_dir={tmp_path}"])
+    cfg = composed(["count=1", "runtime=pybullet", "execute=true", "method=external_validator", f"run_dir={tmp_path}"])
     run(cfg, lm_factory=oracle_factory("blocksworld"))
     (rec,) = list(read_jsonl(tmp_path / "episodes.jsonl"))
     assert rec["error"] is None
@@ -27,7 +27,7 @@ def test_accepted_plan_runs_on_the_arm(tmp_path):
 
 def test_slipped_grasps_are_seen_and_replanned(tmp_path):
     # every second grasp slips (seeded): the perceived state differs from the plan, so the loop re-plans
-    cfg = composed(["count=1", "runtime=pybullet", "runtime.grasp_fault_rate=0.5", "method=external_validator",
+    cfg = composed(["count=1", "runtime=pybullet", "runtime.grasp_fault_rate=0.5", "execute=true", "method=external_validator",
                     "max_refinements=10", f"run_dir={tmp_path}"])
     run(cfg, lm_factory=oracle_factory("blocksworld"))
     (rec,) = list(read_jsonl(tmp_path / "episodes.jsonl"))
