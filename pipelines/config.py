@@ -7,6 +7,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, model_validator
 
+from signatures.steps import SIGNATURES
+
 __all__ = ["MethodConfig", "Ramp", "Schedule", "VALIDATOR_STEPS"]
 
 # The steps each validator kind may name, in the order a config may list them.
@@ -37,6 +39,7 @@ class MethodConfig(_Strict):
     max_demos: int = 1  # per step
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
     external_state: Literal["truth", "belief"] = "truth"  # external validator: simulate the real problem, or the translation
+    programs: dict[str, str] = {}  # step name -> a saved step program (ip-optimize), loaded over the step's demos
 
     @model_validator(mode="after")
     def _steps_fit_validator(self) -> "MethodConfig":
@@ -46,6 +49,9 @@ class MethodConfig(_Strict):
             raise ValueError(
                 f"steps {bad} are not steps of validator {self.validator!r} (allowed: {sorted(allowed)})"
             )
+        unknown = sorted(set(self.programs) - set(SIGNATURES))
+        if unknown:
+            raise ValueError(f"programs names {unknown}, which are not steps (known: {sorted(SIGNATURES)})")
         if len(set(self.steps)) != len(self.steps):
             raise ValueError(f"steps lists a step twice: {self.steps}")
         if self.validator == "inverse":

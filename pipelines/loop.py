@@ -125,13 +125,16 @@ class SelfCorrectionLoop(dspy.Module):
         self.domain_text = describe_domain(domain)
         self.vocab_text = describe_vocabulary(domain, vocab)
         mt = settings.max_tokens
-        self.translator = Translator(demos.get("translate"), mt)
+        prog = method.programs.get
+        self.translator = Translator(demos.get("translate"), mt, prog("translate"))
         if method.plan_mode == "stepwise":
-            self.planner = NextActionPlanner(demos.get("plan_next"), mt)
-            self.replanner = NextActionReplanner(demos.get("replan_next") or demos.get("plan_next"), mt)
+            self.planner = NextActionPlanner(demos.get("plan_next"), mt, prog("plan_next"))
+            self.replanner = NextActionReplanner(demos.get("replan_next") or demos.get("plan_next"), mt,
+                                                 prog("replan_next"))
         else:
-            self.planner = WholePlanner(demos.get("plan_whole"), mt)
-            self.replanner = WholeReplanner(demos.get("replan_whole") or demos.get("plan_whole"), mt)
+            self.planner = WholePlanner(demos.get("plan_whole"), mt, prog("plan_whole"))
+            self.replanner = WholeReplanner(demos.get("replan_whole") or demos.get("plan_whole"), mt,
+                                            prog("replan_whole"))
 
     # ------------------------------------------------------------------------------------ translate
     def translate(self, text: str, true_task: Task, res: LoopResult) -> Task | None:

@@ -14,6 +14,7 @@ import pydantic
 from dspy.utils.exceptions import AdapterParseError
 
 from ip_runtime.lm import transcript_context
+from pipelines.programs import load_program
 from signatures import SIGNATURES, Vocabulary, constrained
 
 __all__ = [
@@ -55,14 +56,20 @@ class TypedStep(dspy.Module):
 
     step: ClassVar[str]
 
-    def __init__(self, demos: list[dspy.Example] | None = None, max_tokens: int | None = None) -> None:
+    def __init__(self, demos: list[dspy.Example] | None = None, max_tokens: int | None = None,
+                 program: str | None = None) -> None:
         super().__init__()
         self.predict = dspy.Predict(SIGNATURES[self.step])
         self.predict.demos = list(demos or [])
         self.max_tokens = max_tokens
+        if program:  # a saved, optimised program (ip-optimize): its demos and instruction replace the defaults
+            load_program(self, program)
 
     def forward(self, *, vocab: Vocabulary | None, temperature: float, **inputs: Any) -> dspy.Prediction:
-        signature = constrained(SIGNATURES[self.step], vocab) if vocab is not None else self.predict.signature
+        base = SIGNATURES[self.step]
+        signature = constrained(base, vocab) if vocab is not None else self.predict.signature
+        if vocab is not None and self.predict.signature.instructions != base.instructions:
+            signature = signature.with_instructions(self.predict.signature.instructions)  # an optimised one
         config: dict[str, Any] = {"temperature": temperature}
         if self.max_tokens:
             config["max_tokens"] = self.max_tokens

@@ -126,7 +126,8 @@ class ModelValidator(Validator):
         self.inverses = "\n".join(domain.inverse_descriptions())
         names = set(method.steps)
         self.modules: dict[str, TypedStep] = {
-            name: STEP_MODULES[name](demos.get(name), max_tokens=max_tokens) for name in names
+            name: STEP_MODULES[name](demos.get(name), max_tokens=max_tokens, program=method.programs.get(name))
+            for name in names
         }
 
     def _call(self, name: str, refinement: int, **inputs: Any) -> Any:
