@@ -11,7 +11,8 @@ import yaml
 
 import signatures as S
 from ip_runtime.domains import available_domains, load_domain
-from ip_runtime.sim.model import ProblemModel, diff_states
+from ip_runtime.generators import generate
+from ip_runtime.sim.model import diff_states
 from pipelines.demos import load_demos
 
 
@@ -81,7 +82,7 @@ def test_demos_load_and_agree_with_the_simulator(dom):
     demos = load_demos(domain, "default", max_demos=5)
     assert set(S.SIGNATURES) - set(demos) <= {"replan_whole"}, "every step has a demo (replan_whole falls back to plan_whole)"
     raw = yaml.safe_load(domain.demos_path().read_text())
-    task = domain.task(ProblemModel.parse(domain.problem_pddl("x", 2, ["(arm-empty)"], ["(arm-empty)"])))
+    task = generate(domain, 2, 1, seed=0)[0].task(domain)  # the demos' objects, any domain's predicates
     for step, examples in raw.items():
         for e in examples:
             if step in ("plan_next", "replan_next"):
