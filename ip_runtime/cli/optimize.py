@@ -1,0 +1,61 @@
+"""``ip-optimize [key=value ...]``: optimise one step's prompt with a DSPy optimizer against the simulator.
+
+Composes conf/optimize.yaml (groups ``domain=``, ``lm=`` as in ip-run) with Hydra-style overrides, runs
+`ip_runtime.optimize.optimize`, and prints the dev metric before and after. Bad input (an unknown step,
+optimizer or key, a missing optional dependency) is one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from ip_runtime.cli._common import cli_main
+from ip_runtime.domains import REPO_ROOT
+from ip_runtime.errors import InputError
+
+__all__ = ["main", "compose_config"]
+
+CONF_DIR = REPO_ROOT / "conf"
+USAGE = ("usage: ip-optimize [step=verify|plan|translate|inverse_validate|...] [optimizer=bootstrap|gepa|mipro] "
+         "[domain=D] [n=N] [count=K] [seed=S] [lm=NAME] [reflection_lm=NAME] [out=FILE.json] [key=value ...]")
+
+
+def compose_config(overrides: list[str]):
+    """conf/optimize.yaml with `overrides`; a bad override is an InputError with Hydra's first line."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            return compose("optimize", overrides=overrides)
+    except Exception as exc:
+        lines = [line.strip() for line in str(exc).strip().splitlines() if line.strip()]
+        raise InputError("; ".join(lines[:2]) or type(exc).__name__) from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def optimize_main(argv: list[str]) -> int:
+    if any(a in ("-h", "--help") for a in argv):
+        print(USAGE)
+        return 0
+    bad = [a for a in argv if "=" not in a]
+    if bad:
+        raise InputError(f"expected key=value, got {bad[0]!r} ({USAGE})")
+    from ip_runtime.optimize import format_result, optimize, settings_from
+
+    cfg = compose_config(argv)
+    settings_from(cfg)  # fail on bad input before anything loads
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    print(format_result(optimize(cfg)))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli_main(optimize_main, argv, prog="ip-optimize")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

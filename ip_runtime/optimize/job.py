@@ -1,0 +1,360 @@
+"""The job behind ``ip-optimize``: optimise one step's prompt against the simulator, save the program.
+
+1. Generate problems (domain, n, count, seed), leaving out any that ip-run would evaluate on with
+   ``exclude_seed``/``exclude_count`` (default: seed 0, 20 cases, the paper's protocol), and split them
+   into train and a held-out dev set by problem (a dev example equal to a train one is dropped).
+2. Build the step's labelled examples (`trainset.build_examples`), score the plain step on dev.
+3. Run the optimizer on train only (BootstrapFewShot, GEPA, MIPROv2), score the result on dev.
+4. Save the step module (``module.save(out)``: demos and instruction) and ``<out>.meta.json``.
+
+`optimize(cfg, lm_factory=None)` takes a composed config, as `ip_runtime.runner.run` does.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+import dspy
+from omegaconf import DictConfig, OmegaConf
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from ip_runtime.domains import Domain, load_domain
+from ip_runtime.errors import InputError
+from ip_runtime.generators import Problem, generate
+from ip_runtime.lm import TranscriptWriter, UsageMeter, available, build_lm, transcript_context
+from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
+from ip_runtime.optimize.trainset import build_examples, input_key, resolve_step
+from pipelines.steps import STEP_MODULES, StepFailure
+from signatures import SIGNATURES, Vocabulary, vocabulary
+
+__all__ = ["OptimizeConfig", "OptimizeResult", "StepProgram", "optimize", "settings_from", "split_problems",
+           "evaluate", "format_result"]
+
+log = logging.getLogger(__name__)
+
+OPTIMIZERS = ("bootstrap", "gepa", "mipro")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DomainConfig(_Strict):
+    name: str
+    path: str | None = None
+
+
+class OptimizeConfig(_Strict):
+    """The config of `ip-optimize` (conf/optimize.yaml). Unknown keys are errors."""
+
+    domain: DomainConfig
+    lm: dict[str, Any]
+    step: str = "verify_state"
+    optimizer: Literal["bootstrap", "gepa", "mipro"] = "bootstrap"
+    n: int = Field(3, ge=1)
+    count: int = Field(8, ge=2)  # problems, split into train and dev
+    seed: int = 1
+    per_problem: int = Field(4, ge=1)  # examples per problem (translate: always one)
+    dev_fraction: float = Field(0.5, gt=0, lt=1)
+    exclude_seed: int | None = 0  # leave out the problems ip-run draws with this seed ...
+    exclude_count: int = Field(20, ge=0)  # ... and this count
+    max_bootstrapped_demos: int = Field(4, ge=0)
+    max_labeled_demos: int = Field(4, ge=0)
+    max_rounds: int = Field(1, ge=1)
+    reflection_lm: str | None = None  # gepa (required) and mipro (optional): a conf/lm name
+    budget: Literal["light", "medium", "heavy"] = "light"  # gepa / mipro `auto`
+    max_metric_calls: int | None = Field(None, ge=1)  # gepa: overrides budget
+    temperature: float = Field(0.0, ge=0)
+    max_tokens: int | None = 192
+    adapter: Literal["json", "chat"] = "json"
+    cache: bool = True
+    cache_dir: str | None = None
+    out: str | None = None  # null: outputs/optimize/<domain>-n<N>-<step>-<optimizer>-s<seed>.json
+    progress: bool = True
+
+    @field_validator("step")
+    @classmethod
+    def _known_step(cls, v: str) -> str:
+        return resolve_step(v)
+
+    @property
+    def out_path(self) -> Path:
+        if self.out:
+            return Path(self.out)
+        return Path("outputs/optimize") / f"{self.domain.name}-n{self.n}-{self.step}-{self.optimizer}-s{self.seed}.json"
+
+
+def settings_from(cfg: DictConfig | dict) -> OptimizeConfig:
+    """The validated config; a typo or a bad value is an InputError naming the key."""
+    if isinstance(cfg, DictConfig):
+        try:
+            data = OmegaConf.to_container(cfg, resolve=True)
+        except Exception as exc:
+            raise InputError(f"config: {' '.join(str(exc).split())[:300]}") from None
+    else:
+        data = dict(cfg)
+    data = {k: v for k, v in data.items() if k != "hydra"}
+    try:
+        s = OptimizeConfig.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"])
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        raise InputError(f"config: {loc}: {msg}") from None
+    _check_optimizer(s)
+    return s
+
+
+def _check_optimizer(s: OptimizeConfig) -> None:
+    if s.optimizer == "gepa" and not s.reflection_lm:
+        raise InputError("optimizer=gepa needs a reflection model: reflection_lm=<conf/lm name> "
+                         f"(one of {', '.join(available())})")
+    if s.reflection_lm and s.reflection_lm not in available():
+        raise InputError(f"reflection_lm: no lm config {s.reflection_lm!r} (one of {', '.join(available())})")
+    if s.optimizer == "mipro" and importlib.util.find_spec("optuna") is None:
+        raise InputError("optimizer=mipro needs optuna: .venv/bin/pip install 'dspy[optuna]'")
+    if s.optimizer == "gepa" and importlib.util.find_spec("gepa") is None:
+        raise InputError("optimizer=gepa needs the gepa package: .venv/bin/pip install gepa")
+
+
+class _Shared:
+    """Held by reference through DSPy's deep copies (the vocabulary keys a cache of typed signatures)."""
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def __deepcopy__(self, memo: dict) -> "_Shared":
+        return self
+
+
+class StepProgram(dspy.Module):
+    """One step as an optimisable program: ``forward(**inputs)`` runs the loop's step module.
+
+    ``module`` is exactly the module the loop builds, so ``program.module.save(path)`` writes the file a
+    method's ``programs:`` loads. An unreadable answer is a prediction with ``failure`` set (score 0),
+    not an exception, so optimizers do not count it against their error budget.
+    """
+
+    def __init__(self, step: str, vocab: Vocabulary, temperature: float = 0.0, max_tokens: int | None = None,
+                 demos: list[dspy.Example] | None = None) -> None:
+        super().__init__()
+        self.step_name = step
+        self.module = STEP_MODULES[step](demos, max_tokens=max_tokens)
+        self._vocab = _Shared(vocab)
+        self.temperature = temperature
+
+    def forward(self, **inputs: Any) -> dspy.Prediction:
+        try:
+            return self.module(vocab=self._vocab.value, temperature=self.temperature, **inputs)
+        except StepFailure as exc:
+            return dspy.Prediction(failure=exc.reason, **{k: None for k in SIGNATURES[self.step_name].output_fields})
+
+
+# ----------------------------------------------------------------------------------------------- data
+def _key(p: Problem) -> tuple:
+    return frozenset(p.init), frozenset(p.goal_pos), frozenset(p.goal_neg)
+
+
+def _problems(domain: Domain, s: OptimizeConfig) -> tuple[list[Problem], int]:
+    """`count` problems of the seed, none of them one of the excluded set; and how many were left out."""
+    excluded: set[tuple] = set()
+    if s.exclude_seed is not None and s.exclude_count:
+        excluded = {_key(p) for p in generate(domain, s.n, s.exclude_count, s.exclude_seed)}
+    want = s.count
+    while True:
+        drawn = generate(domain, s.n, want, s.seed)  # a larger count extends the same sequence
+        kept = [p for p in drawn if _key(p) not in excluded]
+        if len(kept) >= s.count or want >= s.count + len(excluded):
+            break
+        want += s.count - len(kept)
+    if len(kept) < s.count:
+        raise InputError(f"count: only {len(kept)} problems outside the excluded set; lower count or exclude_count")
+    return kept[: s.count], len(drawn) - len(kept)
+
+
+def split_problems(problems: list[Problem], dev_fraction: float) -> tuple[list[Problem], list[Problem]]:
+    k = min(len(problems) - 1, max(1, math.ceil(len(problems) * dev_fraction)))
+    return problems[: len(problems) - k], problems[len(problems) - k:]
+
+
+def _datasets(domain: Domain, s: OptimizeConfig, problems: list[Problem]):
+    train_p, dev_p = split_problems(problems, s.dev_fraction)
+    train = build_examples(domain, train_p, s.step, s.per_problem, s.seed)
+    seen = {input_key(e) for e in train}
+    dev = [e for e in build_examples(domain, dev_p, s.step, s.per_problem, s.seed + 1_000_003) if input_key(e) not in seen]
+    if not train or not dev:
+        raise InputError(f"count: {len(train)} train and {len(dev)} dev examples; raise count or per_problem")
+    return train_p, dev_p, train, dev
+
+
+# ---------------------------------------------------------------------------------------------- score
+@dataclass
+class Evaluation:
+    score: float  # percent
+    scores: list[float] = field(default_factory=list)
+    failures: int = 0
+    usage: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def evaluate(program: StepProgram, devset: list[dspy.Example], metric: StepMetric, progress: bool = False,
+             phase: str = "dev") -> Evaluation:
+    """The mean metric over `devset` in percent, one example at a time (local models are serial)."""
+    t0 = time.perf_counter()
+    scores, failures = [], 0
+    items = devset
+    if progress:
+        from tqdm import tqdm
+
+        items = tqdm(devset, desc=phase, unit="ex", disable=None)
+    with UsageMeter() as usage, transcript_context(phase=phase):
+        for ex in items:
+            pred = program(**ex.inputs())
+            failures += bool(getattr(pred, "failure", None))
+            scores.append(metric(ex, pred))
+    mean = 100.0 * sum(scores) / len(scores) if scores else 0.0
+    return Evaluation(round(mean, 2), scores, failures, usage.as_dict(), round(time.perf_counter() - t0, 3))
+
+
+def _majority(step: str, dev: list[dspy.Example]) -> float | None:
+    name = VERDICT_FIELDS.get(step)
+    if name is None or not dev:
+        return None
+    c = Counter(bool(e[name]) for e in dev)
+    return round(100.0 * max(c.values()) / len(dev), 2)
+
+
+# ------------------------------------------------------------------------------------------ optimise
+def _compile(s: OptimizeConfig, program: StepProgram, train: list[dspy.Example], metric: StepMetric,
+             reflection: dspy.LM | None) -> StepProgram:
+    if s.optimizer == "bootstrap":
+        opt = dspy.BootstrapFewShot(metric=metric, max_bootstrapped_demos=s.max_bootstrapped_demos,
+                                    max_labeled_demos=s.max_labeled_demos, max_rounds=s.max_rounds)
+        return opt.compile(program, trainset=train)
+    if s.optimizer == "gepa":
+        budget = {"max_metric_calls": s.max_metric_calls} if s.max_metric_calls else {"auto": s.budget}
+        opt = dspy.GEPA(metric=metric.feedback, reflection_lm=reflection, num_threads=1, seed=s.seed,
+                        track_stats=False, **budget)
+        return opt.compile(program, trainset=train)  # valset None: GEPA selects on train; dev stays held out
+    opt = dspy.MIPROv2(metric=metric, auto=s.budget, num_threads=1, seed=s.seed, prompt_model=reflection,
+                       max_bootstrapped_demos=s.max_bootstrapped_demos, max_labeled_demos=s.max_labeled_demos)
+    return opt.compile(program, trainset=train)
+
+
+class OptimizeResult(BaseModel):
+    step: str
+    optimizer: str
+    domain: str
+    n: int
+    seed: int
+    program: str
+    sidecar: str
+    transcripts: str
+    train_examples: int
+    dev_examples: int
+    kinds: dict[str, int]
+    excluded_problems: int
+    majority_baseline: float | None
+    before: float
+    after: float
+    before_failures: int
+    after_failures: int
+    demos: int
+    instruction_changed: bool
+    usage: dict[str, dict[str, Any]]
+    wall_s: dict[str, float]
+
+
+def optimize(cfg: DictConfig | dict,
+             lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None,
+             reflection_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> OptimizeResult:
+    """Optimise the configured step and write the program and its sidecar; see the module docstring."""
+    started = time.perf_counter()
+    s = settings_from(cfg)
+    out = s.out_path
+    if out.suffix != ".json":
+        raise InputError(f"out: must end with .json, got {str(out)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sidecar = out.with_suffix(".meta.json")
+    transcripts = out.with_suffix(".transcripts.jsonl")
+    if s.cache and s.cache_dir:
+        dspy.configure_cache(enable_disk_cache=True, enable_memory_cache=True, disk_cache_dir=str(s.cache_dir))
+    domain = load_domain(s.domain.path or s.domain.name)
+    problems, excluded = _problems(domain, s)
+    train_p, dev_p, train, dev = _datasets(domain, s, problems)
+    vocab = vocabulary(domain, s.n)
+    metric = StepMetric(domain, s.n, s.step)
+    writer = TranscriptWriter(transcripts)
+    try:
+        lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
+        reflection = None
+        if reflection_factory:
+            reflection = reflection_factory(writer)
+        elif s.reflection_lm:
+            reflection = build_lm(s.reflection_lm, transcript=writer)
+        adapter = dspy.JSONAdapter() if s.adapter == "json" else dspy.ChatAdapter()
+        wall: dict[str, float] = {"data": round(time.perf_counter() - started, 3)}
+        with dspy.context(lm=lm, adapter=adapter), transcript_context(optimize=s.step, optimizer=s.optimizer):
+            student = StepProgram(s.step, vocab, s.temperature, s.max_tokens)
+            before = evaluate(student, dev, metric, s.progress, "dev_before")
+            log.info("dev before: %.1f%% over %d examples", before.score, len(dev))
+            t0 = time.perf_counter()
+            with UsageMeter() as opt_usage, transcript_context(phase="optimize"):
+                compiled = _compile(s, student, train, metric, reflection)
+            wall["optimize"] = round(time.perf_counter() - t0, 3)
+            after = evaluate(compiled, dev, metric, s.progress, "dev_after")
+        wall["dev_before"], wall["dev_after"] = before.wall_s, after.wall_s
+    finally:
+        writer.close()
+    compiled.module.save(str(out))
+    base = SIGNATURES[s.step].instructions
+    result = OptimizeResult(
+        step=s.step, optimizer=s.optimizer, domain=domain.name, n=s.n, seed=s.seed, program=str(out),
+        sidecar=str(sidecar), transcripts=str(transcripts), train_examples=len(train), dev_examples=len(dev),
+        kinds=dict(Counter(_kind(s.step, e) for e in train + dev)), excluded_problems=excluded,
+        majority_baseline=_majority(s.step, dev), before=before.score, after=after.score,
+        before_failures=before.failures, after_failures=after.failures,
+        demos=len(compiled.module.predict.demos),
+        instruction_changed=compiled.module.predict.signature.instructions != base,
+        usage={"dev_before": before.usage, "optimize": opt_usage.as_dict(), "dev_after": after.usage},
+        wall_s={**wall, "total": round(time.perf_counter() - started, 3)},
+    )
+    meta = {
+        "result": result.model_dump(),
+        "config": s.model_dump(),
+        "problems": {"train": [p.problem_id for p in train_p], "dev": [p.problem_id for p in dev_p]},
+        "dev_scores": {"before": before.scores, "after": after.scores},
+        "versions": {"dspy": dspy.__version__},
+        "load_with": f"+method.programs.{s.step}={out}",
+    }
+    sidecar.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
+    return result
+
+
+def _kind(step: str, e: dspy.Example) -> str:
+    name = VERDICT_FIELDS.get(step)
+    return f"{name}={str(bool(e[name])).lower()}" if name else "example"
+
+
+def format_result(r: OptimizeResult) -> str:
+    base = "" if r.majority_baseline is None else f" (majority class {r.majority_baseline:.1f}%)"
+    return "\n".join([
+        f"{r.step} on {r.domain} n={r.n}, seed {r.seed}: {r.train_examples} train / {r.dev_examples} dev examples "
+        f"{dict(sorted(r.kinds.items()))}; {r.excluded_problems} problem(s) left out as evaluation problems",
+        f"dev metric before: {r.before:.1f}%  after {r.optimizer}: {r.after:.1f}%{base}  "
+        f"(unreadable answers {r.before_failures} -> {r.after_failures})",
+        f"program: {r.demos} demo(s), instruction {'changed' if r.instruction_changed else 'unchanged'}; "
+        f"wall {r.wall_s['total']:.1f} s (dev before {r.wall_s['dev_before']:.1f}, optimise {r.wall_s['optimize']:.1f}, "
+        f"dev after {r.wall_s['dev_after']:.1f}); LM calls "
+        f"{sum(u.get('lm_calls', 0) for u in r.usage.values())}",
+        f"wrote {r.program}, {r.sidecar}, {r.transcripts}",
+        f"use it: ip-run +method.programs.{r.step}={r.program}",
+    ])
