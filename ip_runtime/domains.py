@@ -212,7 +212,11 @@ class Domain:
         src = str(self.spec_path)
         for name in self.model.schemas:
             if name not in self.spec.inverse:
-                raise InputError(f"inverse: no entry for action {name!r}", source=src)
+                raise InputError(
+                    f"inverse.{name}: missing key (every action of {self.pddl_path.name} needs an inverse; "
+                    "undo an irreversible effect with a virtual action)",
+                    source=src,
+                )
         for name, inv in self.spec.inverse.items():
             schema = self.model.schemas.get(name)
             if schema is None:

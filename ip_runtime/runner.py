@@ -35,6 +35,7 @@ from ip_runtime.generators import Problem, generate, read_problem_set, write_pro
 from ip_runtime.lm import TranscriptWriter, UsageMeter, build_lm, transcript_context
 from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
 from ip_runtime.runtime import build_runtime
+from ip_runtime.sim.checks import require_inverse_map
 from pipelines.config import MethodConfig, Schedule
 from pipelines.demos import load_demos
 from pipelines.loop import LoopSettings, SelfCorrectionLoop
@@ -173,6 +174,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     chash = config_hash(s)
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
+    require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
     n = problems[0].n
     writer = TranscriptWriter(run_dir / TRANSCRIPTS)

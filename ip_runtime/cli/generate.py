@@ -41,11 +41,13 @@ def parse_overrides(argv: list[str], defaults: dict) -> dict:
 def generate_main(argv: list[str]) -> int:
     from ip_runtime.domains import load_domain
     from ip_runtime.generators import generate, write_problem_set
+    from ip_runtime.sim.checks import require_inverse_map
 
     cfg = parse_overrides(argv, DEFAULTS)
     domain = load_domain(cfg["domain"])
     out = cfg["out"] or f"outputs/problems/{domain.name}-n{cfg['n']}-s{cfg['seed']}"
     problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"])
+    require_inverse_map(domain, problems[0].task(domain))
     write_problem_set(domain, problems, out)
     lengths = [len(p.plan) for p in problems]
     print(

@@ -9,11 +9,12 @@ after it is possible and restores the state exactly. `check_inverse_map` tests t
 from __future__ import annotations
 
 import random
-from typing import Iterable
+from typing import Iterable, Iterator
 
-from ip_runtime.sim.model import State, Task, diff_states, format_state
+from ip_runtime.errors import InputError
+from ip_runtime.sim.model import GroundAction, State, Task, diff_states, format_state
 
-__all__ = ["check_inverse_map", "sample_states"]
+__all__ = ["check_inverse_map", "require_inverse_map", "sample_states"]
 
 
 def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
@@ -23,7 +24,10 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
     (an action that adds nothing new, such as a second identical ``add``, has nothing to undo), the
     inverse must apply in the successor and lead back to exactly the same state.
     """
-    out: list[str] = []
+    return [message for _, message in _violations(domain, task, states)]
+
+
+def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[GroundAction, str]]:
     for state in states:
         for ga in task.ground_actions:
             if not ga.applicable(state) or ga.add <= state:
@@ -32,7 +36,7 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
             after = ga.apply(state)
             bad = inv.unsatisfied(after)
             if bad:
-                out.append(
+                yield ga, (
                     f"{ga} then {inv}: the inverse is not applicable ({', '.join(bad)} unsatisfied) "
                     f"in state {format_state(state)}"
                 )
@@ -40,11 +44,23 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
             back = inv.apply(after)
             if back != state:
                 extra, missing = diff_states(back, state)
-                out.append(
+                yield ga, (
                     f"{ga} then {inv}: state not restored (extra {extra}, missing {missing}) "
                     f"from state {format_state(state)}"
                 )
-    return out
+
+
+def require_inverse_map(domain, task: Task, states: Iterable[State] | None = None) -> None:
+    """Raise an InputError naming the domain file and ``inverse.<action>`` at the first violation.
+
+    ``states`` defaults to `sample_states` of ``task`` (10 walks of 25 steps, seed 0). Command-line
+    entry points call this on a domain's first problem, so a wrong map in a domain.yaml fails before
+    any episode instead of silently misjudging steps.
+    """
+    if states is None:
+        states = sample_states(task, walks=10, length=25, seed=0)
+    for ga, message in _violations(domain, task, states):
+        raise InputError(f"inverse.{ga.name}: does not undo the action: {message}", source=str(domain.spec_path))
 
 
 def sample_states(task: Task, walks: int = 20, length: int = 30, seed: int = 0) -> list[State]:
