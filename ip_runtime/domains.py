@@ -107,7 +107,6 @@ class PlacementGenerator(_Strict):
     item_predicate: str  # (pred item location)
     location_type: str
     agents: dict[str, str] = {}  # agent object -> predicate (pred agent location)
-    reject_all_at_goal: bool = True
 
 
 class RecipesGenerator(_Strict):
@@ -161,7 +160,6 @@ class DomainSpec(_Strict):
     feedback: list[FeedbackRule] = []
     goal_feedback: list[GoalFeedbackRule] = []
     demos: str | None = "demos.yaml"
-    n_values: list[int] = [3, 4]
 
     @field_validator("name")
     @classmethod

@@ -50,6 +50,7 @@ class EpisodeRecord(BaseModel):
 
     record_version: int = RECORD_VERSION
     domain: str
+    domain_version: int = 0  # domain.yaml's `version`: bumped by any change that can change scores
     n: int
     problem_id: str  # "p01"
     seed: int

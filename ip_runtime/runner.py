@@ -171,9 +171,9 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     run_dir.mkdir(parents=True, exist_ok=True)
     if s.cache and s.cache_dir:
         dspy.configure_cache(enable_disk_cache=True, enable_memory_cache=True, disk_cache_dir=str(s.cache_dir))
-    chash = config_hash(s)
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
+    chash = config_hash(s, domain.spec.version)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
     n = problems[0].n
@@ -236,7 +236,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
                 error = error or f"final plan does not parse: {exc}"
         u = usage.as_dict()
         rec = EpisodeRecord(
-            domain=domain.name, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
+            domain=domain.name, domain_version=domain.spec.version, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
             model=model, success=success,
             validator_accepted=result.validator_accepted if result else None,
             attempts=result.attempts if result else 0, plan=plan, steps=result.steps if result else [],
@@ -292,9 +292,11 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
 _NOT_HASHED = {"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems"}
 
 
-def config_hash(s: RunConfig) -> str:
-    """A short hash of every setting that can change an episode's result (not workers, count, paths)."""
+def config_hash(s: RunConfig, domain_version: int = 0) -> str:
+    """A short hash of every setting that can change an episode's result (not workers, count, paths),
+    and of the domain's version."""
     data = s.model_dump(exclude=_NOT_HASHED)
+    data["domain_version"] = domain_version
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
