@@ -297,8 +297,17 @@ def config_hash(s: RunConfig, domain_version: int = 0) -> str:
     and of the domain's version."""
     data = s.model_dump(exclude=_NOT_HASHED)
     data["domain_version"] = domain_version
+    # a saved step program counts by its content, not its path: rewriting the file is another config
+    data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def _file_digest(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return f"missing:{path}"  # the loop reports the missing file with its own message
 
 
 def _key_of(r: dict) -> str:

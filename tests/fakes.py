@@ -28,6 +28,9 @@ def parse_inputs(request: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, value in _FIELD.findall(text):
         value = value.strip()
+        if value in ("True", "False"):  # DSPy writes a bool input as Python does
+            out[name] = value == "True"
+            continue
         try:
             out[name] = json.loads(value)
         except json.JSONDecodeError:

@@ -149,3 +149,15 @@ def test_cli_errors_are_one_line_exit_2(args, message, tmp_path):
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ip-run: error:") and message in err[0] and "Traceback" not in p.stderr
+
+
+def test_config_hash_follows_a_saved_programs_content(tmp_path):
+    from ip_runtime.runner import config_hash
+
+    prog = tmp_path / "verify.json"
+    prog.write_text('{"a": 1}')
+    s = settings_from(composed([f"+method.programs.verify_state={prog}"]))
+    h1 = config_hash(s, 1)
+    assert config_hash(s, 1) == h1 and config_hash(s, 2) != h1  # the domain version counts too
+    prog.write_text('{"a": 2}')
+    assert config_hash(s, 1) != h1
