@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from netutil import NO_LOOPBACK, loopback_ok
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -152,6 +153,7 @@ def test_joblib_multirun_then_report(tmp_path: Path) -> None:
     assert "ballmoving N=3" in md and "blocksworld N=3" in md and "InversePrompt" in md
 
 
+@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     """Against an endpoint with a fixed latency, 8 workers are many times faster than 1."""
     from ip_runtime.runner import run

@@ -14,6 +14,7 @@ from typing import Literal
 import dspy
 import pydantic
 import pytest
+from netutil import NO_LOOPBACK, loopback_ok
 from dspy.lm15 import Config, Message, Request, UnsupportedFeatureError
 
 from ip_runtime.lm import (
@@ -304,16 +305,7 @@ def test_build_lm_takes_a_hydra_node():
     assert lm.model == "local/smollm2" and isinstance(lm.engine, LlamaCppEngine)
 
 
-def _loopback_ok() -> bool:
-    try:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-        return True
-    except OSError:
-        return False
-
-
-@pytest.mark.skipif(not _loopback_ok(), reason="no loopback interface (network namespace without lo)")
+@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_served_model_retries_server_errors_and_sends_no_key_to_the_transcript(tmp_path, monkeypatch):
     """An OpenAI-compatible server on loopback: fails once with 500, then answers."""
     seen: list[dict] = []
