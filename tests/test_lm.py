@@ -6,7 +6,6 @@ import asyncio
 import http.server
 import json
 import os
-import socket
 import threading
 import time
 from typing import Literal
