@@ -215,6 +215,8 @@ class StepConfusion:
     false_accept: int = 0  # verdict feasible, step truly infeasible
     true_reject: int = 0
     false_reject: int = 0  # verdict infeasible, step truly feasible
+    inapplicable: int = 0  # judged steps whose action is not applicable (or does not even ground)
+    accepted_inapplicable: int = 0  # ... that the validator accepted: what would damage a real robot
 
     @property
     def steps(self) -> int:
@@ -237,6 +239,12 @@ class StepConfusion:
     def false_reject_rate(self) -> Rate:
         """Share of truly feasible steps the validator refused."""
         return Rate(self.false_reject, self.truly_ok)
+
+    @property
+    def inapplicable_accept_rate(self) -> Rate:
+        """Share of steps with an inapplicable action that the validator let through (the state claim
+        aside: a precondition-only validator is judged on this, not on the full false-accept rate)."""
+        return Rate(self.accepted_inapplicable, self.inapplicable)
 
     @property
     def accuracy(self) -> Rate:
@@ -319,7 +327,7 @@ def _step_truly_ok(applicable: bool | None, claimed_state_correct: bool | None) 
 
 
 def _confusion(model: str, method: str, domain: str | None, recs: Iterable[EpisodeRecord]) -> StepConfusion:
-    ta = fa = tr = fr = 0
+    ta = fa = tr = fr = bad_action = accepted_bad_action = 0
     for r in recs:
         for s in r.steps:
             if s.verdict is None:
@@ -329,7 +337,10 @@ def _confusion(model: str, method: str, domain: str | None, recs: Iterable[Episo
                 ta, fa = ta + ok, fa + (not ok)
             else:
                 fr, tr = fr + ok, tr + (not ok)
-    return StepConfusion(model, method, domain, ta, fa, tr, fr)
+            if s.applicable is not True:
+                bad_action += 1
+                accepted_bad_action += bool(s.verdict)
+    return StepConfusion(model, method, domain, ta, fa, tr, fr, bad_action, accepted_bad_action)
 
 
 def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[EpisodeRecord]) -> AccuracyCell:

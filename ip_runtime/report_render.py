@@ -83,14 +83,16 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
                 continue
             rows.append([_label(s.method), s.domain or "all", str(s.steps),
                          str(s.truly_bad), fmt_rate(s.false_accept_rate, 1, counts=True),
+                         fmt_rate(s.inapplicable_accept_rate, 1, counts=True),
                          str(s.truly_ok), fmt_rate(s.false_reject_rate, 1, counts=True),
                          fmt_rate(s.accuracy, 1, counts=True)])
         if rows:
             out += _table(["method", "domain", "steps judged", "truly infeasible", "false accepts",
-                           "truly feasible", "false rejects", "step accuracy"], rows)
+                           "inapplicable accepted", "truly feasible", "false rejects", "step accuracy"], rows)
             out += ["", "A step is truly feasible when its action is applicable and the claimed state is "
                     "right. False accepts are over the truly infeasible steps; false rejects over the truly "
-                    "feasible ones.", ""]
+                    "feasible ones. Inapplicable accepted: of the steps whose action cannot be applied, those "
+                    "accepted (the state claim aside, which a precondition-only validator does not judge).", ""]
         else:
             out += ["No step carries a validator verdict.", ""]
 
@@ -143,10 +145,12 @@ def write_csvs(rep: Report, out: Path) -> list[Path]:
                 for c in rep.accuracy))
     _write_csv(paths[2], ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject",
                           "false_reject", "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate",
-                          "fr_ci_low", "fr_ci_high", "accuracy", "acc_ci_low", "acc_ci_high"],
+                          "fr_ci_low", "fr_ci_high", "accuracy", "acc_ci_low", "acc_ci_high", "inapplicable",
+                          "accepted_inapplicable", "inapplicable_accept_rate", "ia_ci_low", "ia_ci_high"],
                ([s.model, s.method, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
                  s.false_reject, *_rate_cols(s.false_accept_rate), *_rate_cols(s.false_reject_rate),
-                 *_rate_cols(s.accuracy)] for s in rep.steps))
+                 *_rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable,
+                 *_rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
     _write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
                           "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
                           "wall_s_mean", "attempts_mean"],

@@ -137,6 +137,8 @@ def test_figures_equal_hand_computed(run_dir: Path) -> None:
     assert sc.false_accept_rate == Rate(3, 5)  # 5 truly infeasible steps, 3 accepted
     assert sc.false_reject_rate == Rate(1, 2)  # 2 truly feasible steps, 1 rejected
     assert sc.accuracy == Rate(3, 7)
+    # 3 steps with an inapplicable or ungroundable action, 2 of them accepted
+    assert (sc.inapplicable, sc.accepted_inapplicable) == (3, 2) and sc.inapplicable_accept_rate == Rate(2, 3)
     assert conf[("m1", "self_correction", None)].steps == 7
     assert conf[("m1", "no_validator", None)].steps == 0
 
