@@ -175,10 +175,11 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     problems = _problems(domain, s)
     chash = config_hash(s, domain.spec.version)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
-    write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
     n = problems[0].n
     writer = TranscriptWriter(run_dir / TRANSCRIPTS)
+    # the model is built (keys checked) before anything is written: bad input leaves no half result
     lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
+    write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
     model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
     episodes_path = run_dir / EPISODES
     existing = list(read_jsonl(episodes_path))

@@ -396,3 +396,14 @@ def test_embedded_model_answers_a_typed_signature_with_a_40_value_literal(tmp_pa
     # The shared instructions/schema prefix is evaluated once: later calls reuse most of the prompt.
     lines = read_transcript(path)
     assert lines[-1]["cached_prompt_tokens"] > lines[-1]["prompt_tokens"] // 2
+
+
+def test_transcript_writer_never_glues_a_line_onto_a_torn_one(tmp_path):
+    path = tmp_path / "t.jsonl"
+    path.write_text('{"a": 1}\n{"b": ')  # a kill mid-line
+    w = TranscriptWriter(path)
+    w.write({"c": 3})
+    w.close()
+    assert [json.loads(x) for x in path.read_text().splitlines() if x.startswith('{"a"') or x.startswith('{"c"')] \
+        == [{"a": 1}, {"c": 3}]
+    assert [r for r in read_transcript(path)] == [{"a": 1}, {"c": 3}]

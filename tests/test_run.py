@@ -161,3 +161,10 @@ def test_config_hash_follows_a_saved_programs_content(tmp_path):
     assert config_hash(s, 1) == h1 and config_hash(s, 2) != h1  # the domain version counts too
     prog.write_text('{"a": 2}')
     assert config_hash(s, 1) != h1
+
+
+def test_a_missing_key_fails_before_anything_is_written(tmp_path, monkeypatch):
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+    with pytest.raises(InputError, match="OPENAI_API_KEY"):
+        run(composed(["lm=openai", f"run_dir={tmp_path}"]))
+    assert list(tmp_path.iterdir()) == []

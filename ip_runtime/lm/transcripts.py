@@ -149,23 +149,34 @@ class TranscriptWriter:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
+        self._file: Any = None  # opened at the first line: a run that fails before any call writes nothing
+
+    def _open(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        torn = False
+        if self.path.exists() and self.path.stat().st_size:
+            with open(self.path, "rb") as fh:
+                fh.seek(-1, os.SEEK_END)
+                torn = fh.read(1) != b"\n"
         self._file = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (kept open for the run)
+        if torn:  # a killed run left half a line: never glue the next record onto it
+            self._file.write("\n")
 
     def write(self, record: Mapping[str, Any]) -> None:
         line = json.dumps(scrub(record), ensure_ascii=False, sort_keys=False, default=str)
         for secret in _secret_values():
             line = line.replace(secret, "***")
         with self._lock:
-            if self._file.closed:
-                self._file = open(self.path, "a", encoding="utf-8")  # noqa: SIM115
+            if self._file is None or self._file.closed:
+                self._open()
             self._file.write(line + "\n")
             self._file.flush()
 
     def close(self) -> None:
         with self._lock:
-            self._file.close()
+            if self._file is not None:
+                self._file.close()
 
     def __enter__(self) -> TranscriptWriter:
         return self
@@ -187,7 +198,7 @@ class TranscriptWriter:
 
 
 def read_transcript(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The records of a transcripts.jsonl; a trailing partial line (a killed run) is skipped."""
+    """The records of a transcripts.jsonl; a partial line (a killed run, resumed after) is skipped."""
     records = []
     with open(path, encoding="utf-8") as f:
         lines = f.read().split("\n")
@@ -197,10 +208,7 @@ def read_transcript(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         try:
             records.append(json.loads(line))
         except json.JSONDecodeError:
-            if number >= len(lines) - 1:
-                log.warning("%s: skipping a partial last line (interrupted run?)", path)
-                continue
-            raise
+            log.warning("%s:%d: skipping a partial line (interrupted run?)", path, number)
     return records
 
 
