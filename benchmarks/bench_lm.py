@@ -17,34 +17,15 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Literal
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import dspy  # noqa: E402
-import pydantic  # noqa: E402
 
 from ip_runtime.lm import LlamaCppEngine, UsageMeter, build_lm  # noqa: E402
 
-ATOMS = tuple(f"(on b{i} b{j})" for i in range(1, 8) for j in range(1, 8) if i != j)[:40]
-
-
-class Fact(pydantic.BaseModel):
-    atom: Literal[ATOMS]
-    holds: bool
-
-
-class Answer(pydantic.BaseModel):
-    fact: Fact
-    action: Literal["pickup", "putdown", "stack", "unstack"]
-
-
-class PickFact(dspy.Signature):
-    """Name one fact that holds in the blocks world state, and the next action towards the goal."""
-
-    state: str = dspy.InputField(desc="the current state")
-    answer: Answer = dspy.OutputField(desc="a fact that holds and an action")
+from ip_runtime.lm.probe import ATOMS, Answer, Fact, PickFact  # noqa: E402
 
 
 GEN_PROMPT = [{"role": "user", "content": "Count from 1 to 400, separated by commas, and nothing else."}]

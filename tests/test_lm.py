@@ -8,10 +8,8 @@ import json
 import os
 import threading
 import time
-from typing import Literal
 
 import dspy
-import pydantic
 import pytest
 from netutil import NO_LOOPBACK, loopback_ok
 from dspy.lm15 import Config, Message, Request, UnsupportedFeatureError
@@ -35,24 +33,7 @@ from ip_runtime.lm.engine import bound_schema
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
-ATOMS = tuple(f"(on b{i} b{j})" for i in range(1, 8) for j in range(1, 8) if i != j)[:40]
-
-
-class Fact(pydantic.BaseModel):
-    atom: Literal[ATOMS]
-    holds: bool
-
-
-class Answer(pydantic.BaseModel):
-    fact: Fact
-    action: Literal["pickup", "putdown", "stack", "unstack"]
-
-
-class PickFact(dspy.Signature):
-    """Name one fact that holds in the state and the next action."""
-
-    state: str = dspy.InputField(desc="the blocks world state")
-    answer: Answer = dspy.OutputField(desc="a fact and an action")
+from ip_runtime.lm.probe import ATOMS, Answer, PickFact  # noqa: E402
 
 
 class Echo(dspy.Signature):
