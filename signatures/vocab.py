@@ -23,6 +23,12 @@ __all__ = ["Vocabulary", "vocabulary", "DONE"]
 DONE = "(done)"  # the planner's answer when it believes the goal is reached
 
 
+def _longest_first(name: str) -> tuple[int, str]:
+    """Alternatives longest first (so a regex never stops at a prefix), ties by name: the same
+    pattern, hence the same prompt and cache key, in every process whatever PYTHONHASHSEED is."""
+    return (-len(name), name)
+
+
 def pattern_type(name: str, pattern: str) -> type:
     """A string type whose pydantic schema carries `pattern`.
 
@@ -69,8 +75,8 @@ class Vocabulary:
 
     def _atom_regex(self) -> str:
         # names are [a-z0-9_-]: no escaping; plain groups, as llama.cpp's regex converter reads them
-        preds = "|".join(sorted(self.predicates, key=len, reverse=True))
-        objs = "|".join(sorted(self.objects, key=len, reverse=True))
+        preds = "|".join(sorted(self.predicates, key=_longest_first))
+        objs = "|".join(sorted(self.objects, key=_longest_first))
         return rf"\(({preds})( ({objs})){{0,{self.max_arity}}}\)"
 
     @functools.cached_property
@@ -107,8 +113,8 @@ class Vocabulary:
         return pattern_type("GoalLiteral", rf"^({a}|\(not {a}\))$")
 
     def _action_pattern(self, actions: tuple[str, ...], extra: tuple[str, ...] = ()) -> Any:
-        names = sorted({a[1:-1].split()[0] for a in actions + extra}, key=len, reverse=True)
-        objs = "|".join(sorted(self.objects, key=len, reverse=True))
+        names = sorted({a[1:-1].split()[0] for a in actions + extra}, key=_longest_first)
+        objs = "|".join(sorted(self.objects, key=_longest_first))
         arity = max(len(a[1:-1].split()) - 1 for a in actions)
         return pattern_type("Action", rf"^\(({'|'.join(names)})( ({objs})){{0,{arity}}}\)$")
 

@@ -257,12 +257,17 @@ class DomainModel:
             d = _parse_with(_domain_parser(), text)
         except Exception as exc:  # lark and pddl raise many kinds; all are syntax errors for us
             raise _parse_error(exc, source) from None
-        types = {str(k).lower(): (str(v).lower() if v else None) for k, v in dict(d.types).items()}
-        constants = {
-            str(c.name).lower(): (str(c.type_tag).lower() if c.type_tag else "object") for c in d.constants
-        }
+        # The parser hands back sets, whose order changes with PYTHONHASHSEED: everything is ordered here
+        # (predicates as the file declares them, the rest by name), so prompts, schemas and cache keys
+        # are the same in every process.
+        order = _declaration_order(text, ":predicates")
+        types = {k: v for k, v in sorted((str(k).lower(), (str(v).lower() if v else None)) for k, v in dict(d.types).items())}
+        constants = dict(sorted(
+            (str(c.name).lower(), (str(c.type_tag).lower() if c.type_tag else "object")) for c in d.constants
+        ))
+        preds = sorted(d.predicates, key=lambda p: (order.get(str(p.name).lower(), len(order)), str(p.name).lower()))
         predicates: dict[str, tuple[str, ...]] = {}
-        for p in d.predicates:
+        for p in preds:
             predicates[str(p.name).lower()] = tuple(_type_of(t) for t in p.terms)
         schemas: dict[str, Schema] = {}
         for a in sorted(d.actions, key=lambda a: str(a.name)):
@@ -349,6 +354,22 @@ class DomainModel:
         )
         self.check_schema(s, where or f"virtual action {name}")
         return s
+
+
+def _declaration_order(text: str, section: str) -> dict[str, int]:
+    """Names in the order a section such as ``(:predicates (a ?x) (b))`` declares them."""
+    low = text.lower()
+    i = low.find("(" + section)
+    if i < 0:
+        return {}
+    depth, j = 0, i
+    while j < len(low):
+        depth += {"(": 1, ")": -1}.get(low[j], 0)
+        if depth == 0:
+            break
+        j += 1
+    names = re.findall(r"\(\s*([^\s()?]+)", low[i + 1 + len(section) : j])
+    return {n: k for k, n in enumerate(dict.fromkeys(names))}
 
 
 def _type_of(term) -> str:
