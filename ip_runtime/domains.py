@@ -295,7 +295,7 @@ class Domain:
         sentences = [t.intro.format(n=n), t.init_intro]
         for a in init:
             pred, args = parse_atom(a)
-            tpl = t.init.get(pred, "{atom}.") if pred in t.init else f"{a}."
+            tpl = t.init[pred] if pred in t.init else "{atom}."
             if tpl is None:
                 continue
             sentences.append(tpl.format(*args, n=n, atom=a))
@@ -388,7 +388,3 @@ def load_domain(name_or_path: str | Path) -> Domain:
             known = ", ".join(available_domains())
             raise InputError(f"unknown domain {name_or_path!r} (known: {known})")
     return _load(p.resolve())
-
-
-def state_of(atoms: list[str] | State) -> State:
-    return frozenset(canonical(a) for a in atoms)

@@ -19,6 +19,7 @@ from ip_runtime.domains import (
 )
 from ip_runtime.errors import InputError
 from ip_runtime.planner import optimal_plan
+from ip_runtime.plans import read_plan
 from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom
 
 __all__ = ["Problem", "generate", "write_problem_set", "read_problem_set"]
@@ -200,8 +201,6 @@ def read_problem_set(domain: Domain, folder: str | Path) -> list[Problem]:
             else domain.task_text(n, list(init), list(pm.goal_pos))
         )
         if plan.exists():
-            from ip_runtime.plans import read_plan
-
             steps = tuple(str(a) for a in read_plan(task, plan))
         else:
             steps = tuple(str(a) for a in optimal_plan(task))
