@@ -290,20 +290,18 @@ def validate_plan(domain: Any, task: Task, plan: Sequence[GroundAction]) -> Vali
 
     ``domain`` is a `Domain` (rule-based messages) or None (generic messages).
     """
-    state = task.init
+    trace = task.simulate(plan)
     steps: list[StepCheck] = []
-    first_failure: int | None = None
+    for i, ga in enumerate(plan[:len(trace.states) - 1]):
+        before, after = trace.states[i], trace.states[i + 1]
+        steps.append(StepCheck(i, str(ga), True, [], sorted(after - before), sorted(before - after)))
+    state = trace.final
+    first_failure = trace.first_failure
     feedback = ""
-    for i, ga in enumerate(plan):
-        unsat = ga.unsatisfied(state)
-        if unsat:
-            steps.append(StepCheck(i, str(ga), False, unsat))
-            first_failure = i
-            feedback = step_feedback(domain, task, state, ga, i)
-            break
-        nxt = ga.apply(state)
-        steps.append(StepCheck(i, str(ga), True, [], sorted(nxt - state), sorted(state - nxt)))
-        state = nxt
+    if first_failure is not None:
+        ga = plan[first_failure]
+        steps.append(StepCheck(first_failure, str(ga), False, list(trace.unsatisfied)))
+        feedback = step_feedback(domain, task, state, ga, first_failure)
     unsat_goals = task.unsatisfied_goals(state)
     if first_failure is None and unsat_goals:
         feedback = goal_feedback(domain, task, state)

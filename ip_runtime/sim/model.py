@@ -536,18 +536,49 @@ class Task:
             if ga.applicable(state):
                 yield ga, ga.apply(state)
 
-    def run(self, plan: Sequence[GroundAction], state: State | None = None) -> list[tuple[list[str], State]]:
-        """Per step: unsatisfied preconditions and the state after (unchanged where the step fails).
-
-        Simulation stops at the first failing step; the list is as long as the steps tried.
-        """
+    def simulate(self, plan: Sequence[GroundAction], state: State | None = None) -> "Trace":
+        """Apply ``plan`` from ``state`` (default: the initial state), stopping at the first step whose
+        preconditions do not hold. The one plan-simulation routine: the scorer, the external validator,
+        ``ip-validate`` and the runtimes all go through it."""
         cur = self.init if state is None else state
-        out = []
-        for ga in plan:
+        states = [cur]
+        for i, ga in enumerate(plan):
             bad = ga.unsatisfied(cur)
             if bad:
-                out.append((bad, cur))
-                break
+                return Trace(tuple(states), i, tuple(bad))
             cur = ga.apply(cur)
-            out.append(([], cur))
+            states.append(cur)
+        return Trace(tuple(states), None, ())
+
+    def run(self, plan: Sequence[GroundAction], state: State | None = None) -> list[tuple[list[str], State]]:
+        """Per step: unsatisfied preconditions and the state after (unchanged where the step fails);
+        the list is as long as the steps tried. A view of `simulate`."""
+        trace = self.simulate(plan, state)
+        out: list[tuple[list[str], State]] = [([], s) for s in trace.states[1:]]
+        if trace.first_failure is not None:
+            out.append((list(trace.unsatisfied), trace.final))
         return out
+
+
+@dataclass(frozen=True)
+class Trace:
+    """What `Task.simulate` found: ``states[0]`` is the start and ``states[i + 1]`` the state after step
+    ``i``, for every step that applied; ``first_failure`` is the 0-based index of the first inapplicable
+    step (None if all applied) and ``unsatisfied`` its violated preconditions."""
+
+    states: tuple[State, ...]
+    first_failure: int | None
+    unsatisfied: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.first_failure is None
+
+    @property
+    def final(self) -> State:
+        """The last state reached (before a failing step)."""
+        return self.states[-1]
+
+    def before(self, index: int) -> State | None:
+        """The state in which step ``index`` starts, or None when an earlier step failed."""
+        return self.states[index] if index < len(self.states) else None
