@@ -29,6 +29,8 @@ max_steps_factor: 2.0
 min_steps: 4
 max_tokens: 192           # completion cap per LM call
 adapter: json             # json: typed answers with a JSON schema (constrained decoding); chat: DSPy's ChatAdapter
+program: null            # a saved whole program (ip-optimize target=program): its demos and instructions for
+                          # every step of the method, loaded over the method's defaults
 run_dir: null             # null: Hydra's run directory
 progress: true
 

@@ -25,20 +25,23 @@ from pathlib import Path
 from typing import Any, Callable, Literal
 
 import dspy
-from omegaconf import DictConfig, OmegaConf
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from omegaconf import DictConfig
+from pydantic import BaseModel, Field
 
-from ip_runtime import external_validator
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
 from ip_runtime.generators import Problem, generate, read_problem_set, write_problem_set
-from ip_runtime.lm import TranscriptWriter, UsageMeter, build_lm, transcript_context
+from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
 from ip_runtime.runtime import build_runtime
+from ip_runtime.scoring import score_episode
+from ip_runtime.session import open_session
 from ip_runtime.sim.checks import require_inverse_map
+from ip_runtime.configs import Strict, validated
 from pipelines.config import MethodConfig, Schedule
 from pipelines.demos import load_demos
-from pipelines.loop import LoopSettings, SelfCorrectionLoop
+from pipelines.program import MethodProgram, ProgramSettings
+from pipelines.programs import load_whole_program, resolve_program
 from signatures import vocabulary
 
 __all__ = ["RunConfig", "Summary", "run", "settings_from", "summarize", "format_summary"]
@@ -51,41 +54,52 @@ TRANSCRIPTS = "transcripts.jsonl"
 SUMMARY = "summary.json"
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class DomainConfig(_Strict):
+class DomainConfig(Strict):
     name: str
     path: str | None = None  # a domain folder; None: domains/<name>
 
 
-class RunConfig(_Strict):
-    """The top-level config of `ip-run` (conf/config.yaml). Unknown keys are errors."""
+class EpisodeConfig(Strict):
+    """The settings of how an episode is played, shared by `ip-run` and `ip-optimize target=program`.
+    No defaults here: conf/config.yaml (and conf/optimize.yaml, which includes it) hold them."""
 
     domain: DomainConfig
     method: MethodConfig
     schedule: Schedule
     lm: dict[str, Any]  # validated by ip_runtime.lm
-    runtime: dict[str, Any] = Field(default_factory=dict)  # validated by ip_runtime.runtime
-    n: int = 3
-    count: int = 2
-    seed: int = 0
-    max_refinements: int = Field(10, ge=0)
-    problems: str | None = None  # None: generate (domain, n, count, seed); else a problem-set folder
-    workers: int = Field(1, ge=1)
-    cache: bool = True
-    cache_dir: str | None = None  # DSPy's disk cache; None: $DSPY_CACHEDIR or ~/.dspy_cache
-    translate: bool = True  # False: the ground-truth PDDL instead of the model's translation (ablation)
-    translation_attempts: int = Field(3, ge=1)
-    execute: bool = False  # run the accepted plan on the runtime; re-plan on a discrepancy
-    max_steps: int | None = None  # actions per plan; None: max(min_steps, factor x reference length)
-    max_steps_factor: float = 2.0
-    min_steps: int = 4
-    max_tokens: int | None = 192  # per LM call
-    adapter: Literal["json", "chat"] = "json"
-    run_dir: str | None = None  # None: Hydra's output dir (or the working directory)
-    progress: bool = True
+    runtime: dict[str, Any]  # validated by ip_runtime.runtime
+    max_refinements: int = Field(ge=0)
+    cache: bool
+    cache_dir: str | None  # DSPy's disk cache; None: $DSPY_CACHEDIR or ~/.dspy_cache
+    translate: bool  # False: the ground-truth PDDL instead of the model's translation (ablation)
+    translation_attempts: int = Field(ge=1)
+    execute: bool  # run the accepted plan on the runtime; re-plan on a discrepancy
+    max_steps: int | None  # actions per plan; None: max(min_steps, factor x reference length)
+    max_steps_factor: float
+    min_steps: int
+    max_tokens: int | None  # per LM call
+    adapter: Literal["json", "chat"]
+    program: str | None  # a saved whole program (ip-optimize target=program), loaded over the method's steps
+
+    def program_settings(self) -> ProgramSettings:
+        return ProgramSettings(max_refinements=self.max_refinements, translate=self.translate,
+                               translation_attempts=self.translation_attempts, execute=self.execute,
+                               max_tokens=self.max_tokens)
+
+    def max_steps_for(self, reference_length: int) -> int:
+        return self.max_steps or max(self.min_steps, int(round(self.max_steps_factor * max(1, reference_length))))
+
+
+class RunConfig(EpisodeConfig):
+    """The top-level config of `ip-run` (conf/config.yaml). Unknown keys are errors."""
+
+    n: int
+    count: int
+    seed: int
+    problems: str | None  # None: generate (domain, n, count, seed); else a problem-set folder
+    workers: int = Field(ge=1)
+    run_dir: str | None  # None: Hydra's output dir (or the working directory)
+    progress: bool
 
 
 class MethodRow(BaseModel):
@@ -116,25 +130,7 @@ class Summary(BaseModel):
 
 def settings_from(cfg: DictConfig | dict) -> RunConfig:
     """The validated run config; a typo or a bad value is an InputError naming the key."""
-    if isinstance(cfg, DictConfig):
-        try:
-            data = {k: _plain(cfg, k) for k in cfg if k != "hydra"}
-        except Exception as exc:  # an interpolation that does not resolve
-            raise InputError(f"config: {' '.join(str(exc).split())[:300]}") from None
-    else:
-        data = {k: v for k, v in dict(cfg).items() if k != "hydra"}
-    try:
-        return RunConfig.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
-        raise InputError(f"config: {loc}: {msg}") from None
-
-
-def _plain(cfg: DictConfig, key: str) -> Any:
-    node = cfg[key]
-    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+    return validated(RunConfig, cfg)
 
 
 def _run_dir(settings: RunConfig) -> Path:
@@ -160,6 +156,14 @@ def _write_json_atomic(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
+def build_program(s: EpisodeConfig, domain: Domain, vocab: Any, demos: Any) -> MethodProgram:
+    """The method's program, with a saved whole program (`program=`) loaded over it."""
+    program = MethodProgram(domain, vocab, s.method, s.schedule, s.program_settings(), demos)
+    if s.program:
+        load_whole_program(program, s.program)
+    return program
+
+
 def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> Summary:
     """Run the episodes a config names into its run directory and return the summary.
 
@@ -169,22 +173,25 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     s = settings_from(cfg)
     run_dir = _run_dir(s)
     run_dir.mkdir(parents=True, exist_ok=True)
-    if s.cache and s.cache_dir:
-        dspy.configure_cache(enable_disk_cache=True, enable_memory_cache=True, disk_cache_dir=str(s.cache_dir))
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
     chash = config_hash(s, domain.spec.version)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     n = problems[0].n
-    writer = TranscriptWriter(run_dir / TRANSCRIPTS)
+    vocab = vocabulary(domain, n)
+    demos = load_demos(domain, s.method.demos, s.method.max_demos)
+    build_program(s, domain, vocab, demos)  # a bad saved program fails before anything is written
     # the model is built (keys checked) before anything is written: bad input leaves no half result
-    lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
+    session = open_session(lm=s.lm, transcripts=run_dir / TRANSCRIPTS, cache=s.cache, cache_dir=s.cache_dir,
+                           adapter=s.adapter, lm_factory=lm_factory)
+    lm, writer = session.lm, session.writer
     write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
     model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
     episodes_path = run_dir / EPISODES
     existing = list(read_jsonl(episodes_path))
     other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in ("", None, chash)})
     if other:
+        session.close()
         raise InputError(
             f"{episodes_path}: holds episodes run with another config (hash {other[0]}, now {chash}); "
             "resume with the same settings or use a new hydra.run.dir"
@@ -192,23 +199,13 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     done_keys = {r.get("key") or _key_of(r) for r in existing}
     todo = [p for p in problems if episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) not in done_keys]
     skipped = len(problems) - len(todo)
-    vocab = vocabulary(domain, n)
-    demos = load_demos(domain, s.method.demos, s.method.max_demos)
-    adapter = dspy.JSONAdapter() if s.adapter == "json" else dspy.ChatAdapter()
     write_lock = threading.Lock()
     local = threading.local()
 
-    def loop_for(problem: Problem) -> SelfCorrectionLoop:
-        max_steps = s.max_steps or max(s.min_steps, int(round(s.max_steps_factor * max(1, len(problem.plan)))))
-        settings = LoopSettings(max_refinements=s.max_refinements, max_steps=max_steps, translate=s.translate,
-                                translation_attempts=s.translation_attempts, execute=s.execute,
-                                max_tokens=s.max_tokens)
-        cache = getattr(local, "loops", None)
-        if cache is None:
-            cache = local.loops = {}
-        if max_steps not in cache:  # one program per thread: predictors keep per-call history
-            cache[max_steps] = SelfCorrectionLoop(domain, vocab, s.method, s.schedule, settings, demos)
-        return cache[max_steps]
+    def program() -> MethodProgram:
+        if getattr(local, "program", None) is None:  # one program per thread: predictors keep per-call history
+            local.program = build_program(s, domain, vocab, demos)
+        return local.program
 
     def one(problem: Problem) -> EpisodeRecord:
         key = episode_key(domain.name, problem.n, problem.problem_id, s.method.name, model, s.seed)
@@ -216,11 +213,17 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         t0 = time.perf_counter()
         error = None
         result = None
-        with dspy.context(lm=lm, adapter=adapter), UsageMeter() as usage, \
-                transcript_context(episode=key, problem_id=problem.problem_id, method=s.method.name):
+        with session.context(episode=key, problem_id=problem.problem_id, method=s.method.name), \
+                UsageMeter() as usage:
             runtime = build_runtime(s.runtime, seed=s.seed)
             try:
-                result = loop_for(problem).run(problem.text, task, runtime)
+                if s.execute:
+                    runtime.reset(task)  # the world the plan executes in is the true problem
+                result = program()(
+                    problem.text, max_steps=s.max_steps_for(len(problem.plan)), problem_id=problem.problem_id,
+                    vocab=vocab, given_task=None if s.translate else task,
+                    external_task=task if s.method.reads_external and s.method.external_state == "truth" else None,
+                    runtime=runtime if s.execute else None)
             except InputError:
                 raise
             except Exception as exc:  # an LM or runtime failure ends this episode, not the run
@@ -228,24 +231,23 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
                 error = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
             finally:
                 runtime.close()
-        plan = result.plan if result else []
-        success = False
-        if result is not None:
-            try:
-                success = external_validator.validate_plan(domain, task, [task.parse_action(a) for a in plan]).valid
-            except InputError as exc:
-                error = error or f"final plan does not parse: {exc}"
+        # the scorer labels the played episode with the simulator's truth; the program never saw it
+        score = score_episode(task, result.plan if result else [], result.steps if result else [],
+                              result.prefixes if result else [], result.translation if result else None,
+                              s.translate) if result is not None else None
         u = usage.as_dict()
         rec = EpisodeRecord(
             domain=domain.name, domain_version=domain.spec.version, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
-            model=model, success=success,
+            model=model, success=score.success if score else False,
             validator_accepted=result.validator_accepted if result else None,
-            attempts=result.attempts if result else 0, plan=plan, steps=result.steps if result else [],
+            attempts=result.attempts if result else 0, plan=result.plan if result else [],
+            steps=score.steps if score else [],
             goal_check=result.goal_check if result else None,
-            translation_ok=result.translation_ok if result else None,
+            translation_ok=score.translation_ok if score else None,
             execution_replans=result.execution_replans if result else 0,
             lm_calls=u["lm_calls"], prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
-            wall_s=round(time.perf_counter() - t0, 3), error=error or (result.error if result else None),
+            wall_s=round(time.perf_counter() - t0, 3),
+            error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
             reference_plan_length=len(problem.plan),
             translation=result.translation if result else None, key=key, config_hash=chash,
@@ -293,13 +295,15 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
 _NOT_HASHED = {"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems"}
 
 
-def config_hash(s: RunConfig, domain_version: int = 0) -> str:
+def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
     """A short hash of every setting that can change an episode's result (not workers, count, paths),
     and of the domain's version."""
-    data = s.model_dump(exclude=_NOT_HASHED)
+    data = s.model_dump(exclude=_NOT_HASHED | (set() if s.program else {"program"}))
     data["domain_version"] = domain_version
     # a saved step program counts by its content, not its path: rewriting the file is another config
     data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
+    if s.program:
+        data["program"] = _file_digest(str(resolve_program(s.program)))
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 

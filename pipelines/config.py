@@ -1,81 +1,258 @@
-"""Typed forms of the `method` and `schedule` config nodes: a typo or an impossible combination fails
-loudly with a message naming the key."""
+"""Typed forms of the `method` and `schedule` config nodes.
+
+A method lists its validator's steps in order (`conf/method/*.yaml`)::
+
+    steps:
+      - verify_state                         # a registered step (pipelines.contract)
+      - verify_state: {as: recheck}          # the same step again, under another name
+      - invert_action: {inputs: {resulting_state: claimed_state}}   # bind an input explicitly
+      - verdict
+      - check_goal                           # a goal step: runs once, on the plan's final state
+
+When the method loads, the data flow is checked: every input of every step is a base input of its phase
+(`pipelines.contract.STEP_INPUTS` / `GOAL_INPUTS`), an output of an earlier step, or bound explicitly to
+one of those; the step chain ends in a verdict (`feasible`; the goal chain in `goal_reached`). A method
+that cannot work is refused here, in one line naming the method file, the step and the field.
+"""
 
 from __future__ import annotations
 
-from typing import Literal
+import functools
+from contextvars import ContextVar
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, model_validator
+from pydantic import model_validator
 
-from signatures.steps import SIGNATURES
+from ip_runtime.configs import Strict
 
-__all__ = ["MethodConfig", "Ramp", "Schedule", "VALIDATOR_STEPS"]
+from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
 
-# The steps each validator kind may name, in the order a config may list them.
-VALIDATOR_STEPS: dict[str, set[str]] = {
-    "none": set(),
-    "external": {"check_preconditions", "check_goal"},
-    "standard": {"standard_validate", "check_goal"},
-    "inverse": {"verify_state", "invert_action", "diff_states", "verdict", "inverse_validate", "check_goal"},
-}
+__all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source"]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+@dataclass(frozen=True)
+class StepEntry:
+    """One occurrence of a step in a method: the registered step, its alias and its input bindings."""
+
+    step: str
+    alias: str
+    bindings: tuple[tuple[str, str], ...] = ()  # (input field, context name)
+
+    @property
+    def spec(self) -> StepSpec:
+        return STEPS[self.step]
+
+    def source_of(self, field: str) -> str:
+        return dict(self.bindings).get(field, field)
 
 
-class MethodConfig(_Strict):
-    """What a method runs. `steps` are the validator's steps, in order; `check_goal` runs once, on the
-    final state of a plan, wherever it is listed."""
+# Config folders a composed config came from (set by ip_runtime.runner.settings_from from hydra.runtime)
+SEARCH_PATH: ContextVar[tuple[Path, ...]] = ContextVar("ip_method_search_path", default=())
+
+
+def method_source(name: str) -> str:
+    """Where a method comes from, for messages: its conf/method file when one can be found (the project's
+    conf/, then Hydra's config search path of the running job), else the method's name."""
+    from ip_runtime.domains import REPO_ROOT
+
+    candidates = [REPO_ROOT / "conf", *SEARCH_PATH.get()]
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        candidates += [Path(src.path) for src in HydraConfig.get().runtime.config_sources if src.schema == "file"]
+    except Exception:  # not under a Hydra job
+        pass
+    for base in candidates:
+        path = base / "method" / f"{name}.yaml"
+        if path.is_file():
+            try:
+                return str(path.relative_to(REPO_ROOT))
+            except ValueError:
+                return str(path)
+    return f"method {name!r}"
+
+
+def _entry(raw: Any, where: str) -> StepEntry:
+    if isinstance(raw, str):
+        name, opts = raw, {}
+    elif isinstance(raw, dict) and len(raw) == 1:
+        name, opts = next(iter(raw.items()))
+        opts = opts or {}
+        if not isinstance(opts, dict):
+            raise ValueError(f"{where}: {name}: expected a mapping of options (as, inputs), got {opts!r}")
+    else:
+        raise ValueError(f"{where}: expected a step name or {{name: {{as: ..., inputs: ...}}}}, got {raw!r}")
+    if name not in STEPS:
+        raise ValueError(f"{where}: unknown step {name!r} (registered: {', '.join(sorted(STEPS))})")
+    unknown = set(opts) - {"as", "inputs"}
+    if unknown:
+        raise ValueError(f"{where}: {name}: unknown option(s) {sorted(unknown)} (known: as, inputs)")
+    alias = str(opts.get("as") or name)
+    if not alias.isidentifier():
+        raise ValueError(f"{where}: {name}: alias {alias!r} must be an identifier")
+    inputs = opts.get("inputs") or {}
+    if not isinstance(inputs, dict):
+        raise ValueError(f"{where}: {name}: inputs must map an input field to a value name, got {inputs!r}")
+    spec = STEPS[name]
+    for field in inputs:
+        if field not in spec.inputs and field not in spec.optional:
+            raise ValueError(f"{where}: {name}: binds {field!r}, which it does not read (reads: {', '.join(spec.inputs)})")
+    return StepEntry(name, alias, tuple(sorted((str(k), str(v)) for k, v in inputs.items())))
+
+
+def _rewrite(entries: list[StepEntry], difference: str, verdict: str) -> list[StepEntry]:
+    """The `difference: computed` / `verdict: computed` switches, as step substitutions."""
+    out = list(entries)
+    if difference == "computed":
+        if any(e.step == "diff_states" for e in out):
+            out = [StepEntry("diff_states_computed", "diff_states_computed" if e.alias == "diff_states" else e.alias,
+                             e.bindings) if e.step == "diff_states" else e for e in out]
+        else:
+            for i, e in enumerate(out):
+                if e.step == "inverse_validate":
+                    out.insert(i + 1, StepEntry("diff_states_computed", "diff_states_computed"))
+                    break
+    if verdict == "computed":
+        if any(e.step == "verdict" for e in out):
+            out = [StepEntry("verdict_computed", "verdict_computed" if e.alias == "verdict" else e.alias,
+                             e.bindings) if e.step == "verdict" else e for e in out]
+        else:
+            goal = [e for e in out if e.spec.phase == "goal"]
+            out = [e for e in out if e.spec.phase != "goal"] + [StepEntry("verdict_computed", "verdict_computed")] + goal
+    return out
+
+
+def check_flow(entries: list[StepEntry], where: str) -> None:
+    """Every input is available where it is read; each chain ends in its verdict."""
+    for phase, base in (("step", STEP_INPUTS), ("goal", GOAL_INPUTS)):
+        chain = [e for e in entries if e.spec.phase == phase]
+        available = set(base)
+        for pos, e in enumerate(chain):
+            spec = e.spec
+            for field in spec.inputs:
+                src = e.source_of(field)
+                if src not in available:
+                    bound = f" (bound to {src!r})" if src != field else ""
+                    raise ValueError(
+                        f"{where}: step {e.alias}: reads {field!r}{bound}, which no earlier step writes and which is "
+                        f"not a base input ({', '.join(sorted(base))}); list a step that writes it first, or bind it "
+                        f"explicitly with {{{e.step}: {{inputs: {{{field}: <name>}}}}}}")
+            for field in spec.outputs:
+                available.add(field)
+                available.add(f"{e.alias}.{field}")
+        verdict = "feasible" if phase == "step" else "goal_reached"
+        if chain and not chain[-1].spec.writes_verdict:
+            raise ValueError(f"{where}: step {chain[-1].alias}: the {phase} chain must end in a step that writes "
+                             f"{verdict!r} (e.g. {'verdict or verdict_computed' if phase == 'step' else 'check_goal'})")
+
+
+class MethodConfig(Strict):
+    """What a method runs: its validator's steps, in order, and its planning switches."""
 
     name: str
-    validator: Literal["none", "external", "standard", "inverse"]
-    steps: list[str] = []
-    difference: Literal["model", "computed"] = "model"  # computed: symmetric difference of the model's states
-    verdict: Literal["model", "computed"] = "model"  # computed: feasible iff state correct and no difference
+    validator: str = ""  # a label only (none | external | standard | inverse | ...): the steps decide
+    steps: list[Any] = []
+    difference: Literal["model", "computed"] = "model"  # computed: diff_states becomes diff_states_computed
+    verdict: Literal["model", "computed"] = "model"  # computed: verdict becomes verdict_computed
     replan_from: Literal["scratch", "prefix"] = "scratch"  # after a rejection: from s0, or keep accepted steps
     plan_mode: Literal["stepwise", "whole"] = "stepwise"
     demos: str = "default"  # default (the domain's demos.yaml) | none | a path to a demos file
     max_demos: int = 1  # per step
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
-    external_state: Literal["truth", "belief"] = "truth"  # external validator: simulate the real problem, or the translation
-    programs: dict[str, str] = {}  # step name -> a saved step program (ip-optimize), loaded over the step's demos
+    external_state: Literal["truth", "belief"] = "truth"  # what a rule-based check simulates
+    programs: dict[str, str] = {}  # step name or alias -> a saved step program (ip-optimize)
 
     @model_validator(mode="after")
-    def _steps_fit_validator(self) -> "MethodConfig":
-        allowed = VALIDATOR_STEPS[self.validator]
-        bad = [s for s in self.steps if s not in allowed]
-        if bad:
-            raise ValueError(
-                f"steps {bad} are not steps of validator {self.validator!r} (allowed: {sorted(allowed)})"
-            )
-        unknown = sorted(set(self.programs) - set(SIGNATURES))
-        if unknown:
-            raise ValueError(f"programs names {unknown}, which are not steps (known: {sorted(SIGNATURES)})")
-        if len(set(self.steps)) != len(self.steps):
-            raise ValueError(f"steps lists a step twice: {self.steps}")
-        if self.validator == "inverse":
-            step_set = set(self.steps) - {"check_goal"}
-            if "inverse_validate" in step_set and len(step_set) > 1:
-                raise ValueError("inverse_validate is the fused form of the other steps: list it alone (with check_goal)")
-            if "inverse_validate" not in step_set and "verdict" not in step_set and self.verdict == "model":
-                raise ValueError("an inverse validator needs a verdict step (or verdict: computed)")
+    def _check(self) -> "MethodConfig":
+        self._build()
         return self
+
+    def _build(self) -> tuple[StepEntry, ...]:
+        where = method_source(self.name)
+        raw = list(self.steps)
+        if self.validator == "external" and "check_goal" in raw and "check_goal_rules" not in raw:
+            raise ValueError(f"{where}: steps: check_goal is the model's goal check; the rule-based one is "
+                             "check_goal_rules (conf/method/external_validator.yaml)")
+        entries = _rewrite([_entry(r, f"{where}: steps[{i}]") for i, r in enumerate(raw)], self.difference, self.verdict)
+        seen: dict[str, int] = {}
+        for e in entries:
+            if e.spec.phase == "plan":
+                raise ValueError(f"{where}: step {e.step} is a planning step; a method lists validator and goal steps")
+            if e.alias in seen:
+                raise ValueError(f"{where}: step {e.alias} is listed twice; give the second one another name: "
+                                 f"- {e.step}: {{as: {e.alias}2}}")
+            seen[e.alias] = 1
+        check_flow(entries, where)
+        known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
+        unknown = sorted(set(self.programs) - known)
+        if unknown:
+            raise ValueError(f"{where}: programs names {unknown}, which are not steps of this method "
+                             f"(known: {sorted(known)})")
+        return tuple(entries)
+
+    @functools.cached_property
+    def _entries(self) -> tuple[StepEntry, ...]:
+        return self._build()
+
+    @property
+    def entries(self) -> tuple[StepEntry, ...]:
+        return self._entries
+
+    @property
+    def step_entries(self) -> list[StepEntry]:
+        return [e for e in self._entries if e.spec.phase == "step"]
+
+    @property
+    def goal_entries(self) -> list[StepEntry]:
+        return [e for e in self._entries if e.spec.phase == "goal"]
 
     @property
     def has_validator(self) -> bool:
-        return self.validator != "none"
-
-    @property
-    def step_steps(self) -> list[str]:
-        return [s for s in self.steps if s != "check_goal"]
+        return bool(self._entries)
 
     @property
     def checks_goal(self) -> bool:
-        return "check_goal" in self.steps
+        return bool(self.goal_entries)
+
+    @property
+    def reads_external(self) -> bool:
+        return any("external_task" in e.spec.inputs for e in self._entries)
+
+    def program_for(self, alias: str, step: str) -> str | None:
+        return self.programs.get(alias) or self.programs.get(step)
 
 
-class Ramp(_Strict):
+def load_method(path: str | Path) -> MethodConfig:
+    """A method from a YAML file outside conf/ (tests, users' own methods); errors name the file."""
+    import yaml
+
+    from ip_runtime.errors import InputError
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise InputError(f"cannot read method: {' '.join(str(exc).split())[:200]}", source=str(p)) from None
+    data.setdefault("name", p.stem)
+    data.pop("defaults", None)
+    try:
+        return MethodConfig(**data)
+    except Exception as exc:
+        raise InputError(_first_error(exc)) from None
+
+
+def _first_error(exc: Exception) -> str:
+    errors = getattr(exc, "errors", None)
+    if callable(errors):
+        err = errors()[0]
+        msg = str(err.get("msg", exc))
+        return msg.removeprefix("Value error, ")
+    return str(exc)
+
+
+class Ramp(Strict):
     """Temperature ``min(start + step * k, cap)`` at refinement (or retry) ``k``."""
 
     start: float = 0.0
@@ -86,7 +263,7 @@ class Ramp(_Strict):
         return round(min(self.start + self.step * k, max(self.cap, self.start)), 6)
 
 
-class Schedule(_Strict):
+class Schedule(Strict):
     name: str = "custom"
     translation: Ramp = Ramp()
     planning: Ramp = Ramp(step=0.1, cap=0.4)

@@ -11,7 +11,7 @@ import yaml
 
 from ip_runtime.domains import REPO_ROOT, Domain
 from ip_runtime.errors import InputError
-from signatures.steps import SIGNATURES
+from pipelines.contract import STEPS
 
 __all__ = ["Demos", "load_demos"]
 
@@ -42,9 +42,11 @@ def _load(path: Path) -> dict[str, list[dict]]:
     if not isinstance(raw, dict):
         raise InputError("expected a mapping of step name to a list of examples", source=str(path))
     for step, examples in raw.items():
-        sig = SIGNATURES.get(step)
-        if sig is None:
-            raise InputError(f"{step}: not a step (known: {', '.join(SIGNATURES)})", source=str(path))
+        spec = STEPS.get(step)
+        if spec is None or spec.signature is None:
+            known = ", ".join(n for n, x in STEPS.items() if x.signature is not None)
+            raise InputError(f"{step}: not a model step (known: {known})", source=str(path))
+        sig = spec.signature
         if not isinstance(examples, list) or not all(isinstance(e, dict) for e in examples):
             raise InputError(f"{step}: expected a list of mappings", source=str(path))
         for i, e in enumerate(examples):
@@ -65,6 +67,6 @@ def load_demos(domain: Domain, choice: str = "default", max_demos: int = 1) -> D
     raw = _load(path.resolve())
     out: Demos = {}
     for step, examples in raw.items():
-        sig = SIGNATURES[step]
+        sig = STEPS[step].signature
         out[step] = [dspy.Example(**e).with_inputs(*(k for k in e if k in sig.input_fields)) for e in examples[:max_demos]]
     return out

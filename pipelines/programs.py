@@ -15,7 +15,7 @@ import dspy
 from ip_runtime.domains import REPO_ROOT
 from ip_runtime.errors import InputError
 
-__all__ = ["resolve_program", "load_program"]
+__all__ = ["resolve_program", "load_program", "load_whole_program", "read_state"]
 
 
 def resolve_program(path: str | Path) -> Path:
@@ -42,8 +42,8 @@ def _check_fits(module: Any, state: dict[str, Any], source: str) -> None:
                 raise InputError(f"not a saved program of step {step} (demo fields {sorted(extra)})", source=source)
 
 
-def load_program(module: dspy.Module, path: str | Path) -> dspy.Module:
-    """Load a saved step program into `module`; a missing or mismatched file is an InputError."""
+def read_state(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """The JSON state of a saved program file; a missing, unreadable or non-JSON file is an InputError."""
     p = resolve_program(path)
     if p.suffix != ".json":
         raise InputError("expected a .json program file (written by ip-optimize)", source=str(p))
@@ -55,9 +55,46 @@ def load_program(module: dspy.Module, path: str | Path) -> dspy.Module:
         raise InputError(f"cannot read program: {exc}", source=str(p)) from None
     if not isinstance(state, dict):
         raise InputError("not a saved program (expected a JSON object)", source=str(p))
+    return p, state
+
+
+def load_program(module: dspy.Module, path: str | Path) -> dspy.Module:
+    """Load a saved step program into `module`; a missing or mismatched file is an InputError."""
+    p, state = read_state(path)
     _check_fits(module, state, str(p))
     try:
         module.load(str(p))
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"cannot load program: {exc}", source=str(p)) from None
     return module
+
+
+def load_whole_program(program: dspy.Module, path: str | Path) -> dspy.Module:
+    """Load a saved whole program (``program.save(path)``, ip-optimize target=program) into `program`.
+
+    The file must hold a state for every predictor of `program` with the same fields (a program of
+    another method or plan mode is refused, naming the predictor), and nothing else.
+    """
+    p, state = read_state(path)
+    names = dict(program.named_predictors())
+    saved = {k for k in state if k != "metadata"}
+    missing, extra = sorted(set(names) - saved), sorted(saved - set(names))
+    if missing or extra:
+        what = f"lacks {missing}" if missing else f"has predictors this method does not ({extra})"
+        raise InputError(f"not a saved program of this method: it {what}", source=str(p))
+    for name, pred in names.items():
+        entry = state[name]
+        if not isinstance(entry, dict) or "signature" not in entry:
+            raise InputError(f"not a saved program: no signature for {name!r}", source=str(p))
+        if len(entry["signature"].get("fields", [])) != len(pred.signature.fields):
+            raise InputError(f"{name}: the saved signature has other fields than the step's", source=str(p))
+        fields = set(pred.signature.fields)
+        for demo in entry.get("demos", []):
+            bad = set(demo) - fields - {"augmented"}
+            if bad:
+                raise InputError(f"{name}: demo fields {sorted(bad)} are not the step's", source=str(p))
+    try:
+        program.load(str(p))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"cannot load program: {exc}", source=str(p)) from None
+    return program

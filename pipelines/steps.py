@@ -1,39 +1,26 @@
-"""A DSPy Module per reasoning step: a thin wrapper around one Predict over one signature.
+"""A DSPy Module per model step: a thin wrapper around one Predict over the step's signature.
 
 At call time the signature is retyped for the task (`signatures.constrained`), the temperature comes
-from the schedule, and every LM call is tagged with the step name in the transcript. An answer that does
-not parse raises `StepFailure` carrying the reason; the loop turns it into a failed step and feedback.
+from the schedule, and every LM call is tagged with the step (and its alias) in the transcript. An answer
+that does not parse raises `StepFailure` carrying the reason; the program turns it into a failed step and
+feedback.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import functools
+from typing import Any
 
 import dspy
 import pydantic
 from dspy.utils.exceptions import AdapterParseError
 
 from ip_runtime.lm import transcript_context
+from pipelines.contract import STEPS
 from pipelines.programs import load_program
-from signatures import SIGNATURES, Vocabulary, constrained
+from signatures import Vocabulary, constrained
 
-__all__ = [
-    "StepFailure",
-    "TypedStep",
-    "Translator",
-    "NextActionPlanner",
-    "NextActionReplanner",
-    "WholePlanner",
-    "WholeReplanner",
-    "StateVerifier",
-    "ActionInverter",
-    "StateDiffer",
-    "VerdictStep",
-    "GoalChecker",
-    "FusedInverseValidator",
-    "StandardValidator",
-    "STEP_MODULES",
-]
+__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module"]
 
 
 class StepFailure(Exception):
@@ -52,86 +39,63 @@ def _reason(exc: Exception) -> str:
 
 
 class TypedStep(dspy.Module):
-    """One step: ``forward(vocab=..., temperature=..., **inputs) -> dspy.Prediction``."""
+    """One model step: ``forward(vocab=..., temperature=..., **inputs) -> dspy.Prediction``.
 
-    step: ClassVar[str]
+    Args:
+        step: a registered model step (`pipelines.contract.STEPS`).
+        demos: few-shot examples of the step.
+        max_tokens: completion cap per call (None: the LM's default).
+        program: a saved step program (ip-optimize) loaded over the default demos and instruction.
+        alias: the step's name in its method (transcripts tag both).
+    """
 
-    def __init__(self, demos: list[dspy.Example] | None = None, max_tokens: int | None = None,
-                 program: str | None = None) -> None:
+    def __init__(self, step: str, demos: list[dspy.Example] | None = None, max_tokens: int | None = None,
+                 program: str | None = None, alias: str | None = None) -> None:
         super().__init__()
-        self.predict = dspy.Predict(SIGNATURES[self.step])
+        spec = STEPS.get(step)
+        if spec is None or spec.signature is None:
+            raise ValueError(f"{step!r} is not a registered model step")
+        self.step = step
+        self.alias = alias or step
+        self.predict = dspy.Predict(spec.signature)
         self.predict.demos = list(demos or [])
         self.max_tokens = max_tokens
         if program:  # a saved, optimised program (ip-optimize): its demos and instruction replace the defaults
             load_program(self, program)
 
     def forward(self, *, vocab: Vocabulary | None, temperature: float, **inputs: Any) -> dspy.Prediction:
-        base = SIGNATURES[self.step]
+        base = STEPS[self.step].signature
         signature = constrained(base, vocab) if vocab is not None else self.predict.signature
         if vocab is not None and self.predict.signature.instructions != base.instructions:
             signature = signature.with_instructions(self.predict.signature.instructions)  # an optimised one
         config: dict[str, Any] = {"temperature": temperature}
         if self.max_tokens:
             config["max_tokens"] = self.max_tokens
-        with transcript_context(step=self.step):
+        tags = {"step": self.step} if self.alias == self.step else {"step": self.step, "alias": self.alias}
+        with transcript_context(**tags):
             try:
                 return self.predict(signature=signature, config=config, **inputs)
             except (AdapterParseError, pydantic.ValidationError, ValueError, TypeError, KeyError) as exc:
-                raise StepFailure(self.step, f"the answer could not be read ({_reason(exc)})") from exc
+                raise StepFailure(self.alias, f"the answer could not be read ({_reason(exc)})") from exc
 
 
-class Translator(TypedStep):
-    step = "translate"
+def step_module(step: str) -> Any:
+    """A constructor of the step's module: ``step_module("verify_state")(demos, max_tokens=...)``."""
+    return functools.partial(TypedStep, step)
 
 
-class NextActionPlanner(TypedStep):
-    step = "plan_next"
+class _StepModules(dict):
+    """``STEP_MODULES[name](demos, max_tokens=..., program=...)`` for every registered model step."""
+
+    def __missing__(self, key: str) -> Any:
+        spec = STEPS.get(key)
+        if spec is None or spec.signature is None:
+            raise KeyError(key)
+        return step_module(key)
+
+    def __contains__(self, key: object) -> bool:
+        spec = STEPS.get(key)  # type: ignore[arg-type]
+        return spec is not None and spec.signature is not None
 
 
-class NextActionReplanner(TypedStep):
-    step = "replan_next"
-
-
-class WholePlanner(TypedStep):
-    step = "plan_whole"
-
-
-class WholeReplanner(TypedStep):
-    step = "replan_whole"
-
-
-class StateVerifier(TypedStep):
-    step = "verify_state"
-
-
-class ActionInverter(TypedStep):
-    step = "invert_action"
-
-
-class StateDiffer(TypedStep):
-    step = "diff_states"
-
-
-class VerdictStep(TypedStep):
-    step = "verdict"
-
-
-class GoalChecker(TypedStep):
-    step = "check_goal"
-
-
-class FusedInverseValidator(TypedStep):
-    step = "inverse_validate"
-
-
-class StandardValidator(TypedStep):
-    step = "standard_validate"
-
-
-STEP_MODULES: dict[str, type[TypedStep]] = {
-    cls.step: cls
-    for cls in (
-        Translator, NextActionPlanner, NextActionReplanner, WholePlanner, WholeReplanner, StateVerifier,
-        ActionInverter, StateDiffer, VerdictStep, GoalChecker, FusedInverseValidator, StandardValidator,
-    )
-}
+STEP_MODULES: dict[str, Any] = _StepModules()

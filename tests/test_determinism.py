@@ -21,7 +21,7 @@ PROBE = """
 import hashlib, json
 import pydantic
 from ip_runtime.domains import available_domains, load_domain
-from pipelines.loop import describe_domain, describe_vocabulary
+from pipelines.program import describe_domain, describe_vocabulary
 from signatures import vocabulary
 out = []
 for name in available_domains():

@@ -25,9 +25,19 @@ from ip_runtime.planner import optimal_plan
 from ip_runtime.runner import settings_from as run_settings
 from ip_runtime.sim.model import ProblemModel
 from pipelines.config import MethodConfig, Schedule
-from pipelines.loop import LoopSettings, SelfCorrectionLoop
+from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_program
-from pipelines.steps import NextActionPlanner, StateVerifier
+from pipelines.steps import TypedStep
+
+SETTINGS = ProgramSettings(max_refinements=10, translate=True, translation_attempts=3, execute=False, max_tokens=None)
+
+
+def StateVerifier(*args, **kw):
+    return TypedStep("verify_state", *args, **kw)
+
+
+def NextActionPlanner(*args, **kw):
+    return TypedStep("plan_next", *args, **kw)
 from signatures import DONE, vocabulary
 
 DOMAIN = load_domain("blocksworld")
@@ -138,11 +148,11 @@ def test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop(tmp_path):
     # the loop loads it into its verify_state module and sends its demos
     method = MethodConfig(name="ip_opt", validator="inverse", demos="none", programs={"verify_state": str(out)},
                           steps=["verify_state", "invert_action", "diff_states", "verdict", "check_goal"])
-    loop = SelfCorrectionLoop(DOMAIN, vocabulary(DOMAIN, 3), method, Schedule(), LoopSettings(execute=False), {})
+    loop = MethodProgram(DOMAIN, vocabulary(DOMAIN, 3), method, Schedule(), SETTINGS, {})
     writer = TranscriptWriter(tmp_path / "t.jsonl")
     lm = _oracle_factory(PROBLEMS[:1])(writer)
     with dspy.context(lm=lm, adapter=dspy.JSONAdapter()):
-        loop.run(PROBLEMS[0].text, PROBLEMS[0].task(DOMAIN))
+        loop(PROBLEMS[0].text, max_steps=12)
     writer.close()
     lines = list(read_transcript(tmp_path / "t.jsonl"))
     verify = [x for x in lines if x["tags"].get("step") == "verify_state"]
@@ -157,7 +167,7 @@ def test_programs_config_and_mismatched_files(tmp_path):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         cfg = compose("config", overrides=["+method.programs.verify_state=outputs/x.json"])
     assert run_settings(cfg).method.programs == {"verify_state": "outputs/x.json"}
-    with pytest.raises(ValueError, match="not steps"):
+    with pytest.raises(ValueError, match="not steps of this method"):
         MethodConfig(name="m", validator="none", programs={"verfy_state": "x.json"})
     with pytest.raises(InputError, match="not found"):
         StateVerifier(program=str(tmp_path / "missing.json"))
@@ -179,3 +189,37 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert optimize_cli(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("ip-optimize: error:") and message in err and err.count("\n") == 1
+
+
+def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path):
+    from ip_runtime.optimize.job import _problems
+    from ip_runtime.optimize.job import settings_from as optimize_settings
+    from ip_runtime.runner import run
+
+    out = tmp_path / "ip.json"
+    overrides = ["target=program", "method=inverse_prompt", "count=3", "max_bootstrapped_demos=1",
+                 "max_labeled_demos=1", f"out={out}", "progress=false", "cache=false", "max_refinements=1"]
+    cfg = compose_config(overrides)
+    s = optimize_settings(cfg)
+    problems, _ = _problems(DOMAIN, s)
+    r = optimize(cfg, lm_factory=_oracle_factory(problems))
+    assert r.step == "program" and r.before == 100.0 and r.after == 100.0 and r.demos > 0
+    state = json.loads(out.read_text())
+    verify = state["check_verify_state.predict"]["demos"]
+    assert verify and all(d.get("augmented") for d in verify)  # bootstrapped from a solved episode
+    meta = json.loads(out.with_suffix(".meta.json").read_text())
+    assert meta["load_with"] == f"program={out}" and meta["target"] == "program"
+    assert not set(meta["problems"]["train"]) & set(meta["problems"]["dev"])
+
+    # ip-run program=<file> loads it, and the run sends its demos (and not without it)
+    eval_problems = generate(DOMAIN, 3, 1, 0)
+    sent = {}
+    for label, extra in (("with", [f"program={out}"]), ("without", [])):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            run_cfg = compose("config", overrides=["count=1", "max_refinements=1", "cache=false", "progress=false",
+                                                   f"run_dir={tmp_path / label}", *extra])
+        run(run_cfg, lm_factory=_oracle_factory(eval_problems))
+        lines = list(read_transcript(tmp_path / label / "transcripts.jsonl"))
+        sent[label] = [x["messages"] for x in lines if x["tags"].get("step") == "verify_state"][0]
+    assert sent["with"] != sent["without"]
+    assert verify[0]["action"] in json.dumps(sent["with"])

@@ -13,9 +13,10 @@ from fakes import Oracle, scripted_lm
 from ip_runtime.domains import load_domain
 from ip_runtime.generators import generate
 from ip_runtime.runtime import SymbolicRuntime
+from ip_runtime.scoring import score_episode
 from pipelines.config import MethodConfig, Ramp, Schedule
 from pipelines.demos import load_demos
-from pipelines.loop import LoopSettings, SelfCorrectionLoop
+from pipelines.program import MethodProgram, ProgramSettings
 from signatures import vocabulary
 
 DOMAIN = load_domain("blocksworld")
@@ -23,7 +24,7 @@ PROBLEM = generate(DOMAIN, 3, 1, 0)[0]
 TASK = PROBLEM.task(DOMAIN)
 
 METHODS = {
-    "external_validator": dict(validator="external", steps=["check_preconditions", "check_goal"]),
+    "external_validator": dict(validator="external", steps=["check_preconditions", "check_goal_rules"]),
     "self_correction": dict(validator="standard", steps=["standard_validate", "check_goal"]),
     "inverse_prompt": dict(validator="inverse", steps=["verify_state", "invert_action", "diff_states", "verdict", "check_goal"]),
     "inverse_prompt_fused": dict(validator="inverse", steps=["inverse_validate", "check_goal"]),
@@ -37,13 +38,25 @@ def method(name: str, **kw) -> MethodConfig:
     return MethodConfig(name=name, demos="none", **{**base, **kw})
 
 
+def settings(**kw) -> ProgramSettings:
+    return ProgramSettings(**{**dict(max_refinements=10, translate=True, translation_attempts=3, execute=False,
+                                     max_tokens=None), **kw})
+
+
 def run_loop(answer, m: MethodConfig, schedule: Schedule | None = None, execute: bool = False, runtime=None, **kw):
+    """Play one episode with a scripted model, then score it as ip-run does."""
     vocab = vocabulary(DOMAIN, 3)
-    settings = LoopSettings(max_steps=kw.pop("max_steps", 16), execute=execute, **kw)
-    loop = SelfCorrectionLoop(DOMAIN, vocab, m, schedule or Schedule(), settings, load_demos(DOMAIN, m.demos))
+    max_steps = kw.pop("max_steps", 16)
+    program = MethodProgram(DOMAIN, vocab, m, schedule or Schedule(), settings(execute=execute, **kw),
+                            load_demos(DOMAIN, m.demos))
     lm, eng = scripted_lm(answer)
+    if runtime is not None:
+        runtime.reset(TASK)
     with dspy.context(lm=lm, adapter=dspy.JSONAdapter()):
-        res = loop.run(PROBLEM.text, TASK, runtime)
+        res = program(PROBLEM.text, max_steps=max_steps, problem_id=PROBLEM.problem_id, external_task=TASK,
+                      runtime=runtime)
+    score = score_episode(TASK, res.plan, res.steps, res.prefixes, res.translation)
+    res.steps, res.translation_ok, res.success = score.steps, score.translation_ok, score.success
     return res, eng
 
 
@@ -250,10 +263,16 @@ def test_execution_discrepancy_replans_from_the_observed_state():
     del runtime
 
 
-def test_method_config_rejects_impossible_step_lists():
-    with pytest.raises(ValueError, match="not steps of validator"):
-        MethodConfig(name="x", validator="standard", steps=["verify_state"])
-    with pytest.raises(ValueError, match="fused"):
-        MethodConfig(name="x", validator="inverse", steps=["inverse_validate", "verify_state"])
+def test_method_config_rejects_bad_step_lists():
+    with pytest.raises(ValueError, match="unknown step 'verify'"):
+        MethodConfig(name="x", steps=["verify"])
+    with pytest.raises(ValueError, match="listed twice"):
+        MethodConfig(name="x", steps=["verify_state", "verify_state", "verdict"])
+    with pytest.raises(ValueError, match="must end in a step that writes 'feasible'"):
+        MethodConfig(name="x", steps=["verify_state"])
+    with pytest.raises(ValueError, match="planning step"):
+        MethodConfig(name="x", steps=["plan_next", "verdict_computed"])
+    with pytest.raises(ValueError, match="check_goal_rules"):
+        MethodConfig(name="x", validator="external", steps=["check_preconditions", "check_goal"])
     with pytest.raises(ValueError):
-        MethodConfig(name="x", validator="inverse", steps=[], bogus=1)
+        MethodConfig(name="x", steps=[], bogus=1)

@@ -134,8 +134,10 @@ def test_typos_fail_loudly():
         settings_from(composed(["+cont=3"]))
     with pytest.raises(InputError, match="method.difference"):
         settings_from(composed(["method.difference=guess"]))
-    with pytest.raises(InputError, match="not steps of validator"):
+    with pytest.raises(InputError, match="self_correction.yaml: step verify_state: the step chain must end in"):
         settings_from(composed(["method=self_correction", "method.steps=[verify_state]"]))
+    with pytest.raises(InputError, match="unknown step 'verfy_state'"):
+        settings_from(composed(["method=self_correction", "method.steps=[verfy_state,verdict]"]))
 
 
 @pytest.mark.parametrize("args, message", [

@@ -2,7 +2,7 @@
 # external_state: truth simulates the real problem (as ISR-LLM's validator); belief: the model's translation.
 name: external_validator
 validator: external
-steps: [check_preconditions, check_goal]
+steps: [check_preconditions, check_goal_rules]   # computed steps: simulate the external task
 external_state: truth
 plan_mode: stepwise
 replan_from: scratch

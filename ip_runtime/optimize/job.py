@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any, Callable, Literal
 
 import dspy
-from omegaconf import DictConfig, OmegaConf
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from omegaconf import DictConfig
+from pydantic import BaseModel, Field, field_validator
 
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
@@ -32,6 +32,9 @@ from ip_runtime.generators import Problem, generate
 from ip_runtime.lm import TranscriptWriter, UsageMeter, available, build_lm, transcript_context
 from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
 from ip_runtime.optimize.trainset import build_examples, input_key, resolve_step
+from ip_runtime.configs import validated
+from ip_runtime.runner import EpisodeConfig
+from ip_runtime.session import open_session
 from pipelines.steps import STEP_MODULES, StepFailure
 from signatures import SIGNATURES, Vocabulary, vocabulary
 
@@ -43,42 +46,33 @@ log = logging.getLogger(__name__)
 OPTIMIZERS = ("bootstrap", "gepa", "mipro")
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+# ip-run keys that config.yaml brings along and that ip-optimize does not use
+_RUN_ONLY = ("problems", "workers", "run_dir")
 
 
-class DomainConfig(_Strict):
-    name: str
-    path: str | None = None
+class OptimizeConfig(EpisodeConfig):
+    """The config of `ip-optimize` (conf/optimize.yaml, which includes ip-run's config.yaml for the episode
+    settings). Unknown keys are errors; defaults live in the YAML files only."""
 
-
-class OptimizeConfig(_Strict):
-    """The config of `ip-optimize` (conf/optimize.yaml). Unknown keys are errors."""
-
-    domain: DomainConfig
-    lm: dict[str, Any]
-    step: str = "verify_state"
-    optimizer: Literal["bootstrap", "gepa", "mipro"] = "bootstrap"
-    n: int = Field(3, ge=1)
-    count: int = Field(8, ge=2)  # problems, split into train and dev
-    seed: int = 1
-    per_problem: int = Field(4, ge=1)  # examples per problem (translate: always one)
-    dev_fraction: float = Field(0.5, gt=0, lt=1)
-    exclude_seed: int | None = 0  # leave out the problems ip-run draws with this seed ...
-    exclude_count: int = Field(20, ge=0)  # ... and this count
-    max_bootstrapped_demos: int = Field(4, ge=0)
-    max_labeled_demos: int = Field(4, ge=0)
-    max_rounds: int = Field(1, ge=1)
-    reflection_lm: str | None = None  # gepa (required) and mipro (optional): a conf/lm name
-    budget: Literal["light", "medium", "heavy"] = "light"  # gepa / mipro `auto`
-    max_metric_calls: int | None = Field(None, ge=1)  # gepa: overrides budget
-    temperature: float = Field(0.0, ge=0)
-    max_tokens: int | None = 192
-    adapter: Literal["json", "chat"] = "json"
-    cache: bool = True
-    cache_dir: str | None = None
-    out: str | None = None  # null: outputs/optimize/<domain>-n<N>-<step>-<optimizer>-s<seed>.json
-    progress: bool = True
+    target: Literal["step", "program"]
+    step: str
+    optimizer: Literal["bootstrap", "gepa", "mipro"]
+    n: int = Field(ge=1)
+    count: int = Field(ge=2)  # problems, split into train and dev
+    seed: int
+    per_problem: int = Field(ge=1)  # examples per problem (translate: always one)
+    dev_fraction: float = Field(gt=0, lt=1)
+    exclude_seed: int | None  # leave out the problems ip-run draws with this seed ...
+    exclude_count: int = Field(ge=0)  # ... and this count
+    max_bootstrapped_demos: int = Field(ge=0)
+    max_labeled_demos: int = Field(ge=0)
+    max_rounds: int = Field(ge=1)
+    reflection_lm: str | None  # gepa (required) and mipro (optional): a conf/lm name
+    budget: Literal["light", "medium", "heavy"]  # gepa / mipro `auto`
+    max_metric_calls: int | None = Field(ge=1)  # gepa: overrides budget
+    temperature: float = Field(ge=0)
+    out: str | None  # null: outputs/optimize/<domain>-n<N>-<step or method>-<optimizer>-s<seed>.json
+    progress: bool
 
     @field_validator("step")
     @classmethod
@@ -89,26 +83,13 @@ class OptimizeConfig(_Strict):
     def out_path(self) -> Path:
         if self.out:
             return Path(self.out)
-        return Path("outputs/optimize") / f"{self.domain.name}-n{self.n}-{self.step}-{self.optimizer}-s{self.seed}.json"
+        what = self.step if self.target == "step" else self.method.name
+        return Path("outputs/optimize") / f"{self.domain.name}-n{self.n}-{what}-{self.optimizer}-s{self.seed}.json"
 
 
 def settings_from(cfg: DictConfig | dict) -> OptimizeConfig:
     """The validated config; a typo or a bad value is an InputError naming the key."""
-    if isinstance(cfg, DictConfig):
-        try:
-            data = OmegaConf.to_container(cfg, resolve=True)
-        except Exception as exc:
-            raise InputError(f"config: {' '.join(str(exc).split())[:300]}") from None
-    else:
-        data = dict(cfg)
-    data = {k: v for k, v in data.items() if k != "hydra"}
-    try:
-        s = OptimizeConfig.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
-        raise InputError(f"config: {loc}: {msg}") from None
+    s = validated(OptimizeConfig, cfg, drop=_RUN_ONLY)
     _check_optimizer(s)
     return s
 
@@ -249,6 +230,13 @@ def _compile(s: OptimizeConfig, program: StepProgram, train: list[dspy.Example],
     return opt.compile(program, trainset=train)
 
 
+def reflection_lm(s: OptimizeConfig, writer: TranscriptWriter,
+                  factory: Callable[[TranscriptWriter], dspy.LM] | None) -> dspy.LM | None:
+    if factory:
+        return factory(writer)
+    return build_lm(s.reflection_lm, transcript=writer) if s.reflection_lm else None
+
+
 class OptimizeResult(BaseModel):
     step: str
     optimizer: str
@@ -285,24 +273,22 @@ def optimize(cfg: DictConfig | dict,
     out.parent.mkdir(parents=True, exist_ok=True)
     sidecar = out.with_suffix(".meta.json")
     transcripts = out.with_suffix(".transcripts.jsonl")
-    if s.cache and s.cache_dir:
-        dspy.configure_cache(enable_disk_cache=True, enable_memory_cache=True, disk_cache_dir=str(s.cache_dir))
+    if s.target == "program":
+        from ip_runtime.optimize.program import optimize_program
+
+        return optimize_program(s, out, sidecar, transcripts, lm_factory, reflection_factory, started)
     domain = load_domain(s.domain.path or s.domain.name)
     problems, excluded = _problems(domain, s)
     train_p, dev_p, train, dev = _datasets(domain, s, problems)
     vocab = vocabulary(domain, s.n)
     metric = StepMetric(domain, s.n, s.step)
-    writer = TranscriptWriter(transcripts)
+    session = open_session(lm=s.lm, transcripts=transcripts, cache=s.cache, cache_dir=s.cache_dir, adapter=s.adapter,
+                           lm_factory=lm_factory)
+    writer = session.writer
     try:
-        lm = lm_factory(writer) if lm_factory else build_lm(s.lm, transcript=writer, **({} if s.cache else {"cache": False}))
-        reflection = None
-        if reflection_factory:
-            reflection = reflection_factory(writer)
-        elif s.reflection_lm:
-            reflection = build_lm(s.reflection_lm, transcript=writer)
-        adapter = dspy.JSONAdapter() if s.adapter == "json" else dspy.ChatAdapter()
+        reflection = reflection_lm(s, writer, reflection_factory)
         wall: dict[str, float] = {"data": round(time.perf_counter() - started, 3)}
-        with dspy.context(lm=lm, adapter=adapter), transcript_context(optimize=s.step, optimizer=s.optimizer):
+        with session.context(optimize=s.step, optimizer=s.optimizer):
             student = StepProgram(s.step, vocab, s.temperature, s.max_tokens)
             before = evaluate(student, dev, metric, s.progress, "dev_before")
             log.info("dev before: %.1f%% over %d examples", before.score, len(dev))
@@ -329,7 +315,7 @@ def optimize(cfg: DictConfig | dict,
     )
     meta = {
         "result": result.model_dump(),
-        "config": s.model_dump(),
+        "config": s.model_dump(mode="json"),
         "problems": {"train": [p.problem_id for p in train_p], "dev": [p.problem_id for p in dev_p]},
         "dev_scores": {"before": before.scores, "after": after.scores},
         "versions": {"dspy": dspy.__version__},
@@ -356,5 +342,5 @@ def format_result(r: OptimizeResult) -> str:
         f"dev after {r.wall_s['dev_after']:.1f}); LM calls "
         f"{sum(u.get('lm_calls', 0) for u in r.usage.values())}",
         f"wrote {r.program}, {r.sidecar}, {r.transcripts}",
-        f"use it: ip-run +method.programs.{r.step}={r.program}",
+        f"use it: ip-run program={r.program}" if r.step == "program" else f"use it: ip-run +method.programs.{r.step}={r.program}",
     ])

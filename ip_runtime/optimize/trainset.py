@@ -27,7 +27,8 @@ import dspy
 from ip_runtime.domains import Domain
 from ip_runtime.generators import Problem
 from ip_runtime.sim.model import GroundAction, State, Task, diff_states
-from pipelines.loop import describe_domain, describe_vocabulary
+from pipelines import contract
+from pipelines.program import describe_domain, describe_vocabulary
 from signatures import DONE, SIGNATURES, vocabulary
 
 __all__ = ["STEPS", "ALIASES", "Case", "KINDS", "resolve_step", "step_cases", "build_examples", "path_states"]
@@ -79,10 +80,7 @@ class Case:
 def path_states(task: Task, plan: tuple[str, ...] | list[str]) -> tuple[list[State], list[GroundAction]]:
     """The states s0..sT along `plan` and its ground actions."""
     actions = [task.parse_action(a) for a in plan]
-    states = [task.init]
-    for a in actions:
-        states.append(a.apply(states[-1]))
-    return states, actions
+    return list(task.simulate(actions).states), actions
 
 
 def _corrupt(state: State, action: GroundAction, rng: random.Random) -> State:
@@ -131,26 +129,24 @@ def _validation_fields(step: str, case: Case, domain: Domain, ctx: dict[str, str
     reason = "ok" if case.feasible else (_unsatisfied(case) if not case.applicable else
                                          "the claimed state is not the state the action reaches")
     resulting = _s(case.true_next if case.applicable else before)
-    if step == "verify_state":
-        return dict(domain=ctx["domain"], current_state=_s(before), action=str(a), claimed_state=_s(case.claimed),
-                    resulting_state=resulting, state_correct=case.state_correct)
-    if step == "standard_validate":
-        return dict(domain=ctx["domain"], current_state=_s(before), action=str(a), resulting_state=resulting,
-                    feasible=case.applicable, reason="ok" if case.applicable else _unsatisfied(case))
-    if step == "invert_action":
-        return dict(inverses=ctx["inverses"], action=str(a), resulting_state=_s(naive), inverse_action=str(inverse),
-                    inverted_state=_s(inverted))
-    if step == "diff_states":
-        return dict(current_state=_s(before), inverted_state=_s(inverted), difference=difference)
-    if step == "verdict":
-        return dict(current_state=_s(before), action=str(a), state_correct=case.state_correct, difference=difference,
-                    feasible=case.feasible, reason=reason)
-    if step == "inverse_validate":
-        return dict(domain=ctx["domain"], inverses=ctx["inverses"], current_state=_s(before), action=str(a),
-                    claimed_state=_s(case.claimed), resulting_state=_s(naive), state_correct=case.state_correct,
-                    inverse_action=str(inverse), inverted_state=_s(inverted), difference=difference,
-                    feasible=case.feasible, reason=reason)
-    raise ValueError(step)
+    # the truth of every value a validator step may read or write; each step takes its own fields
+    # (its contract), so a newly registered step gets examples without an edit here
+    truth: dict[str, Any] = dict(
+        domain=ctx["domain"], inverses=ctx["inverses"], current_state=_s(before), action=str(a),
+        claimed_state=_s(case.claimed), resulting_state=resulting, state_correct=case.state_correct,
+        inverse_action=str(inverse), inverted_state=_s(inverted), difference=difference, feasible=case.feasible,
+        reason=reason)
+    if step in ("invert_action", "inverse_validate"):  # the inverse undoes the effects as written
+        truth["resulting_state"] = _s(naive)
+    if step == "standard_validate":  # a standard check judges preconditions only
+        truth.update(feasible=case.applicable, reason="ok" if case.applicable else _unsatisfied(case))
+    spec = contract.STEPS.get(step)
+    if spec is None or spec.phase != "step":
+        raise ValueError(step)
+    missing = [f for f in spec.inputs + spec.outputs if f not in truth]
+    if missing:
+        raise ValueError(f"{step}: no ground truth for {missing}")
+    return {f: truth[f] for f in spec.inputs + spec.outputs}
 
 
 def _goal_list(task: Task) -> list[str]:

@@ -1,0 +1,96 @@
+"""The scorer: labels an episode with the simulator's truth after the program has played it.
+
+Kept apart from the planning program (`pipelines.program`), which never sees the true problem. From the
+recorded plan, the recorded steps (each with the actions before it) and the true task, the scorer writes:
+
+- per step: `applicable`, `unsatisfied` (preconditions the true state lacks), `true_state` and
+  `claimed_state_correct`, from the state the plan really reaches before the step;
+- per episode: `success` (the final plan applies step by step and reaches the goal) and `translation_ok`
+  (the translated initial state and goal equal the problem's).
+
+Every simulation goes through `Task.simulate`, the one plan-simulation routine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from ip_runtime.errors import InputError
+from ip_runtime.records import StepRecord
+from ip_runtime.sim.model import Task
+
+__all__ = ["Score", "score_episode", "score_step", "plan_success"]
+
+
+@dataclass
+class Score:
+    success: bool
+    steps: list[StepRecord]
+    translation_ok: bool | None
+    error: str | None = None  # the final plan does not parse in the true problem
+
+
+def plan_success(task: Task, plan: Sequence[str]) -> bool:
+    """The simulator's verdict on a plan: every step applies and the goal holds after the last one.
+    Raises InputError when an action does not parse or ground in `task`."""
+    trace = task.simulate([task.parse_action(a) for a in plan])
+    return trace.ok and task.is_goal(trace.final)
+
+
+def score_step(task: Task, step: StepRecord, before_actions: Sequence[str]) -> StepRecord:
+    """`step` with the simulator's truth beside the validator's verdict."""
+    if not step.action:  # the model's answer did not parse: nothing to label
+        return step
+    try:
+        ga = task.parse_action(step.action)
+        trace = task.simulate([task.parse_action(a) for a in before_actions])
+    except InputError:
+        return step
+    if not trace.ok:
+        return step
+    before = trace.final
+    unsatisfied = ga.unsatisfied(before)
+    applicable = not unsatisfied
+    true_next = ga.apply(before) if applicable else None
+    claimed = frozenset(step.claimed_state or ())
+    return step.model_copy(update={
+        "applicable": applicable,
+        "unsatisfied": unsatisfied,
+        "true_state": sorted(true_next) if true_next is not None else None,
+        "claimed_state_correct": (claimed == true_next) if applicable else False,
+    })
+
+
+def _translation_ok(task: Task, translation: dict[str, Any] | None, translated: bool) -> bool | None:
+    if not translated:
+        return None
+    if not translation:
+        return False
+    goal = set(translation.get("goal") or [])
+    pos = {g for g in goal if not g.startswith("(not ")}
+    neg = {g[5:-1] for g in goal if g.startswith("(not ")}
+    return set(translation.get("init") or []) == set(task.init) and pos == set(task.goal_pos) and neg == set(task.goal_neg)
+
+
+def score_episode(task: Task, plan: Sequence[str], steps: Sequence[StepRecord],
+                  prefixes: Sequence[Sequence[str]], translation: dict[str, Any] | None,
+                  translated: bool = True) -> Score:
+    """Label a played episode against the true task.
+
+    Args:
+        task: the true problem.
+        plan: the final plan.
+        steps: the recorded steps; `prefixes[i]` are the actions before `steps[i]`.
+        translation: the model's translation (init, goal), or None when it failed or was skipped.
+        translated: whether the episode translated the task (False: the `translate: false` ablation).
+    """
+    if len(prefixes) != len(steps):
+        raise ValueError(f"{len(steps)} steps but {len(prefixes)} prefixes")
+    labelled = [score_step(task, s, p) for s, p in zip(steps, prefixes)]
+    error = None
+    try:
+        success = plan_success(task, plan)
+    except InputError as exc:
+        success, error = False, f"final plan does not parse: {exc}"
+    return Score(success, labelled, _translation_ok(task, translation, translated), error)

@@ -1,0 +1,404 @@
+"""One method as one DSPy program: translate, plan step by step, validate, re-plan with feedback, execute.
+
+`MethodProgram` is a `dspy.Module` whose sub-modules are built once from the method config: the
+translator, the planner, the re-planner, and one `TypedStep` per model step of the validator (named
+``check_<alias>``). So `named_predictors()` lists every model step, `save()`/`load()` write and read the
+whole program, `set_lm()` points all of it at one model, and DSPy's optimisers see every step.
+
+The program decides only from what the model and the validator say and what the runtime observes. It never
+receives the true problem: the task arrives as text (or, for the `translate: false` ablation, as the PDDL
+task the model is given), and the per-step ground truth is written afterwards by `ip_runtime.scoring`.
+A rule-based check that simulates the real problem (`external_state: truth`, as ISR-LLM's validator does)
+is handed that task explicitly as `external_task`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import dspy
+
+from ip_runtime.domains import Domain
+from ip_runtime.errors import InputError
+from ip_runtime.records import StepRecord
+from ip_runtime.runtime import Runtime
+from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
+from pipelines.chain import run_chain
+from pipelines.config import MethodConfig, Schedule
+from pipelines.contract import Context
+from pipelines.demos import Demos
+from pipelines.steps import StepFailure, TypedStep
+from signatures import DONE, Vocabulary
+
+__all__ = ["ProgramSettings", "LoopResult", "MethodProgram", "describe_domain", "describe_vocabulary"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ProgramSettings:
+    """The run settings a program reads (conf/config.yaml holds their defaults)."""
+
+    max_refinements: int
+    translate: bool
+    translation_attempts: int
+    execute: bool
+    max_tokens: int | None  # per call; None: the LM's default
+
+
+@dataclass
+class LoopResult:
+    plan: list[str] = field(default_factory=list)
+    attempts: int = 0
+    steps: list[StepRecord] = field(default_factory=list)
+    prefixes: list[list[str]] = field(default_factory=list)  # per step: the actions before it (for the scorer)
+    validator_accepted: bool | None = None
+    goal_check: bool | None = None
+    translation: dict[str, Any] | None = None
+    execution_replans: int = 0
+    error: str | None = None
+
+
+@dataclass
+class _Outcome:
+    accepted: bool
+    steps: list[tuple[GroundAction, State]]  # the steps the validator accepted, in order
+    proposed: list[GroundAction]  # every action this attempt proposed (accepted ones, then a rejected one)
+    feedback: str = ""
+
+
+def describe_domain(domain: Domain) -> str:
+    """The actions with preconditions and effects, one line each, for prompts."""
+    lines = []
+    for s in domain.model.schemas.values():
+        head = "(" + " ".join([s.name, *(v for v, _ in s.params)]) + ")"
+
+        def lits(items, neg=False):
+            return " ".join(f"(not ({p} {' '.join(t)}))" if neg else f"({' '.join((p, *t))})" for p, t in items)
+
+        needs = " ".join(x for x in (lits(s.pre_pos), lits(s.pre_neg, neg=True)) if x)
+        lines.append(f"{head}: needs {needs or 'nothing'}; adds {lits(s.add) or 'nothing'}; "
+                     f"deletes {lits(s.delete) or 'nothing'}")
+    return "\n".join(lines)
+
+
+def describe_vocabulary(domain: Domain, vocab: Vocabulary) -> str:
+    preds = " ".join("(" + " ".join([p, *(f"?{t}" for t in types)]) + ")" for p, types in domain.model.predicates.items())
+    by_type: dict[str, list[str]] = {}
+    for o, t in vocab.objects.items():
+        by_type.setdefault(t, []).append(o)
+    objs = "; ".join(f"{t}: {' '.join(sorted(os))}" for t, os in by_type.items())
+    return f"Predicates: {preds}\nObjects: {objs}"
+
+
+def goal_list(task: Task) -> list[str]:
+    return list(task.problem.goal_pos) + [f"(not {a})" for a in task.problem.goal_neg]
+
+
+class MethodProgram(dspy.Module):
+    """A method's whole reasoning program for one domain; ``program(task_text, ...)`` plays one episode.
+
+    Args:
+        domain: the domain (its PDDL model, inverse map and messages).
+        vocab: the domain's vocabulary for the size the program plays (a call may pass another).
+        method: the method config (its steps were checked when it loaded).
+        schedule: temperatures per refinement.
+        settings: run settings (`ProgramSettings`).
+        demos: few-shot demos per step name.
+    """
+
+    def __init__(self, domain: Domain, vocab: Vocabulary, method: MethodConfig, schedule: Schedule,
+                 settings: ProgramSettings, demos: Demos) -> None:
+        super().__init__()
+        self.domain = domain
+        self.vocab = vocab
+        self.method = method
+        self.schedule = schedule
+        self.settings = settings
+        self.domain_text = describe_domain(domain)
+        self.inverses = "\n".join(domain.inverse_descriptions())
+        mt = settings.max_tokens
+        prog = method.programs.get
+        self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
+        plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+        self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
+        self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
+        for e in method.entries:
+            if e.spec.signature is not None:
+                setattr(self, self._attr(e.alias),
+                        TypedStep(e.step, demos.get(e.step), mt, method.program_for(e.alias, e.step), alias=e.alias))
+
+    @staticmethod
+    def _attr(alias: str) -> str:
+        return f"check_{alias}"
+
+    def step_module(self, alias: str) -> TypedStep:
+        return getattr(self, self._attr(alias))
+
+    def model_steps(self) -> list[str]:
+        """The aliases of the method's model steps, in order, after translate, plan and replan."""
+        return ["translate", self.planner.step, self.replanner.step] + [
+            e.alias for e in self.method.entries if e.spec.signature is not None]
+
+    # ------------------------------------------------------------------------------------ translate
+    def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
+                   res: LoopResult) -> Task | None:
+        if not self.settings.translate:
+            if given is None:
+                raise InputError("translate=false needs the problem's PDDL task (given_task)")
+            return given
+        feedback = ""
+        vocab_text = describe_vocabulary(self.domain, vocab)
+        for k in range(self.settings.translation_attempts):
+            try:
+                p = self.translator(vocab=vocab, temperature=self.schedule.translation.at(k), task=text,
+                                    domain=vocab_text, feedback=feedback)
+                task = self._belief_task(list(p.init), list(p.goal), vocab, problem_id)
+            except (StepFailure, InputError) as exc:
+                reason = exc.reason if isinstance(exc, StepFailure) else str(exc)
+                feedback = f"Translation {k + 1} was rejected: {reason}"
+                log.debug("translation attempt %d failed: %s", k + 1, reason)
+                res.error = f"translation failed after {k + 1} attempt(s): {reason}"
+                continue
+            res.error = None
+            res.translation = {"init": sorted(task.init), "goal": sorted(task.problem.goal_pos)
+                               + [f"(not {a})" for a in sorted(task.problem.goal_neg)], "attempts": k + 1}
+            return task
+        return None
+
+    def _belief_task(self, init: list[str], goal: list[str], vocab: Vocabulary, problem_id: str) -> Task:
+        init_atoms = list(dict.fromkeys(canonical(a) for a in init))
+        pos, neg = [], []
+        for g in dict.fromkeys(str(x).strip() for x in goal):
+            low = g.lower()
+            if low.startswith("(not ") or low.startswith("(not("):
+                neg.append(canonical(low[low.index("(", 1):-1]))
+            else:
+                pos.append(canonical(g))
+        if not pos and not neg:
+            raise InputError("the goal is empty")
+        if not init_atoms:
+            raise InputError("the initial state is empty")
+        pddl = self.domain.problem_pddl(f"{problem_id}-translated", self._size(vocab), init_atoms, pos, neg)
+        return self.domain.task(ProblemModel.parse(pddl, source="translation"))
+
+    def _size(self, vocab: Vocabulary) -> int:
+        """The problem size n of a vocabulary: its objects of the domain's sized type."""
+        constants = self.domain.model.constants
+        for typ, o in self.domain.spec.objects.items():
+            if o.count == "n":
+                return sum(1 for obj, t in vocab.objects.items() if t == typ and obj not in constants)
+        return 0
+
+    # ----------------------------------------------------------------------------------------- run
+    def forward(self, task_text: str, *, max_steps: int, problem_id: str = "problem", vocab: Vocabulary | None = None,
+                given_task: Task | None = None, external_task: Task | None = None,
+                runtime: Runtime | None = None) -> LoopResult:
+        """Play one episode.
+
+        Args:
+            task_text: the task in natural language (what the model is given).
+            max_steps: actions per plan (bounds a looping model).
+            problem_id: names the translated problem.
+            vocab: the vocabulary of this problem (default: the program's).
+            given_task: the PDDL task, used instead of a translation when `translate` is off.
+            external_task: the task a rule-based check simulates (`external_state: truth`); default: the
+                model's own translation.
+            runtime: the world plans execute on, already reset to the problem (when `execute` is on).
+        """
+        vocab = vocab or self.vocab
+        res = LoopResult()
+        belief = self._translate(task_text, vocab, problem_id, given_task, res)
+        if belief is None:
+            return res
+        goal = goal_list(belief)
+        external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
+        base_ctx = {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
+                    "external_task": external, "domain_spec": self.domain}
+        execute = self.settings.execute and runtime is not None
+        max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
+        executed: list[GroundAction] = []
+        observed: State = belief.init
+        prefix: list[tuple[GroundAction, State]] = []
+        feedback = ""
+        plan: list[GroundAction] = []
+        while res.attempts < max_attempts:
+            refinement = res.attempts
+            res.attempts += 1
+            start = prefix[-1][1] if prefix else observed
+            base = executed + [a for a, _ in prefix]
+            out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
+            plan = base + out.proposed
+            if not out.accepted:
+                res.validator_accepted = False if self.method.has_validator else None
+                feedback = out.feedback
+                prefix = prefix + out.steps if self.method.replan_from == "prefix" else []
+                continue
+            res.validator_accepted = True if self.method.has_validator else None
+            if not execute:
+                break
+            to_run = prefix + out.steps
+            prefix = []
+            discrepancy = ""
+            for k, (action, claimed) in enumerate(to_run):
+                obs = runtime.execute(action)
+                if obs.executed and not obs.fault:
+                    executed.append(action)
+                if not obs.executed or obs.fault or obs.state != claimed:
+                    discrepancy = self._execution_feedback(action, claimed, obs)
+                    observed = obs.state
+                    plan = executed + [a for a, _ in to_run[k + 1:]]
+                    break
+            if not discrepancy:
+                plan = list(executed)
+                break
+            res.execution_replans += 1
+            if not self.method.replan_on_execution or res.attempts >= max_attempts:
+                break
+            feedback = discrepancy
+        res.plan = [str(a) for a in plan]
+        return res
+
+    @staticmethod
+    def _execution_feedback(action: GroundAction, claimed: State, obs: Any) -> str:
+        if not obs.executed:
+            return f"Executing {action} failed: its preconditions do not hold in the observed state."
+        missing, extra = diff_states(claimed, obs.state)
+        text = f"After executing {action} the observed state differs from the planned one"
+        if obs.fault:
+            text += f" ({obs.fault})"
+        parts = []
+        if missing:
+            parts.append("planned but not observed: " + " ".join(missing))
+        if extra:
+            parts.append("observed but not planned: " + " ".join(extra))
+        return text + (": " + "; ".join(parts) if parts else "") + ". Plan again from the observed state."
+
+    # ------------------------------------------------------------------------------------- attempt
+    def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
+                 base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
+        temperature = self.schedule.planning.at(refinement)
+        planner = self.replanner if feedback else self.planner
+        extra = {"feedback": feedback} if feedback else {}
+        accepted: list[tuple[GroundAction, State]] = []
+        actions = list(base)
+        state = start
+        whole: list[Any] | None = None
+        if self.method.plan_mode == "whole":
+            try:
+                p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
+                            current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
+                whole = list(p.plan)
+            except StepFailure as exc:
+                self._record_failure(res, len(actions), exc.reason, actions)
+                return _Outcome(False, [], [], f"The plan could not be read: {exc.reason}.")
+        for index in range(len(base), max_steps):
+            if whole is not None:
+                if index - len(base) >= len(whole):
+                    break
+                item = whole[index - len(base)]
+                action_text, claimed_atoms = str(item.action), list(item.state)
+            else:
+                try:
+                    p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
+                                current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
+                except StepFailure as exc:
+                    self._record_failure(res, index, exc.reason, actions)
+                    return _Outcome(False, accepted, [a for a, _ in accepted],
+                                    f"Step {index + 1}: the planner's answer could not be read: {exc.reason}.")
+                action_text, claimed_atoms = str(p.action), list(p.next_state)
+            if action_text.strip().lower() == DONE:
+                break
+            try:
+                ga = belief.parse_action(action_text, where=f"step {index + 1}")
+                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in claimed_atoms)
+            except InputError as exc:
+                self._record_failure(res, index, str(exc), actions, action_text)
+                return _Outcome(False, accepted, [a for a, _ in accepted], f"Step {index + 1} is not valid: {exc}.")
+            verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed, actions,
+                                                                refinement)
+            res.steps.append(StepRecord(
+                attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
+                feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
+                inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
+                validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
+                reason=fields.get("reason")))
+            res.prefixes.append([str(a) for a in actions])
+            if verdict is False:
+                return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
+            accepted.append((ga, claimed))
+            actions.append(ga)
+            state = claimed
+            if belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
+                break
+        gv, gfb = self._check_goal(base_ctx, vocab, state, actions, refinement)
+        res.goal_check = gv
+        if gv is False:
+            return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
+        return _Outcome(True, accepted, [a for a, _ in accepted])
+
+    def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
+                        action: str = "") -> None:
+        res.steps.append(StepRecord(attempt=res.attempts, index=index, action=action, verdict=None,
+                                    parse_error=reason, feedback=reason))
+        res.prefixes.append([str(a) for a in actions])
+
+    # ------------------------------------------------------------------------------------ validation
+    def _check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
+                    claimed: State, actions: list[GroundAction], refinement: int
+                    ) -> tuple[bool | None, str, dict[str, Any], str]:
+        entries = self.method.step_entries
+        if not entries:
+            return None, "", {}, ""
+        ctx = Context({**base_ctx, "current_state": sorted(before), "action": str(ga), "claimed_state": sorted(claimed),
+                       "previous_actions": [str(a) for a in actions]})
+        try:
+            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+        except StepFailure as exc:
+            fields = _fields(ctx)
+            return (False, f"Step {index + 1} {ga} could not be checked: {exc.reason}.", fields, str(exc))
+        fields = _fields(ctx)
+        ok = bool(ctx.get("feasible"))
+        if ok:
+            return True, "", fields, ""
+        return False, ctx.get("feedback") or _feedback(index, ga, fields), fields, ""
+
+    def _check_goal(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
+                    refinement: int) -> tuple[bool | None, str]:
+        entries = self.method.goal_entries
+        if not entries:
+            return None, ""
+        ctx = Context({**base_ctx, "final_state": sorted(state), "actions": [str(a) for a in actions]})
+        try:
+            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+        except StepFailure as exc:
+            return False, f"The goal could not be checked: {exc.reason}."
+        if bool(ctx.get("goal_reached")):
+            return True, ""
+        if ctx.get("feedback"):
+            return False, ctx.get("feedback")
+        reason = str(ctx.get("reason") or "").strip()
+        return False, "The plan does not reach the goal" + (f": {reason.rstrip('.')}." if reason else ".")
+
+
+_RECORDED = ("resulting_state", "state_correct", "inverse_action", "inverted_state", "difference", "feasible", "reason")
+
+
+def _fields(ctx: Context) -> dict[str, Any]:
+    return {k: ctx.get(k) for k in _RECORDED if k in ctx}
+
+
+def _feedback(index: int, action: GroundAction, ctx: dict[str, Any]) -> str:
+    reason = str(ctx.get("reason") or "").strip()
+    text = f"Step {index + 1} {action} is wrong"
+    text += f": {reason.rstrip('.')}." if reason and reason.lower() != "ok" else "."
+    diff = ctx.get("difference")
+    if diff:
+        inverse = ctx.get("inverse_action")
+        undo = f"Undoing it with {inverse}" if inverse else "Undoing it"
+        text += f" {undo} does not return to the state before it; they differ in {' & '.join(diff)}."
+    elif ctx.get("state_correct") is False and ctx.get("resulting_state") is not None:
+        text += f" The state after it should be: {' '.join(ctx['resulting_state'])}."
+    return text
