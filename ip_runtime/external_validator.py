@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import re
 import weakref
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 from ip_runtime.errors import InputError
@@ -80,9 +80,20 @@ class ValidationResult:
     unsatisfied_goals: list[str]
     feedback: str
     final_state: list[str]
+    plan_length: int = 0  # steps in the plan (``steps`` stops at the first failure)
 
     def to_json(self) -> dict:
-        return asdict(self)
+        """The ``--json`` form (the same as `dataclasses.asdict`, built directly: it is on the batch path)."""
+        return {
+            "valid": self.valid,
+            "first_failure": self.first_failure,
+            "steps": [{"index": s.index, "action": s.action, "applicable": s.applicable, "unsatisfied": s.unsatisfied,
+                       "added": s.added, "deleted": s.deleted} for s in self.steps],
+            "unsatisfied_goals": self.unsatisfied_goals,
+            "feedback": self.feedback,
+            "final_state": self.final_state,
+            "plan_length": self.plan_length,
+        }
 
 
 # ------------------------------------------------------------------------------------------ literals
@@ -312,4 +323,5 @@ def validate_plan(domain: Any, task: Task, plan: Sequence[GroundAction]) -> Vali
         unsatisfied_goals=unsat_goals,
         feedback=feedback,
         final_state=sorted(state),
+        plan_length=len(plan),
     )

@@ -1,7 +1,13 @@
-"""Plans in the IPC text form: one ``(name arg1 arg2)`` per line; ``;`` starts a comment."""
+"""Plans in the IPC text form: one ``(name arg1 arg2)`` per line; ``;`` starts a comment.
+
+Lines are read as planners and benchmark suites write them: an IPC/VAL step prefix (``0:`` or
+``0.000:``) and a duration suffix (``[1]``, ``[1.000]``) are dropped, ``; cost = 6 (unit cost)`` is a
+comment, and names are case-insensitive (``(PICK-UP A)`` is ``(pick-up a)``).
+"""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from ip_runtime.errors import InputError
@@ -10,20 +16,33 @@ from ip_runtime.sim.model import GroundAction, Task, read_text
 __all__ = ["parse_plan", "read_plan"]
 
 
+_TIMED = re.compile(r"(?:\d+(?:\.\d*)?\s*:\s*)?(\([^()]*\))\s*(?:\[\s*\d+(?:\.\d*)?\s*\])?")
+
+
 def parse_plan(task: Task, text: str, source: str = "<plan>") -> list[GroundAction]:
     """Ground every line of a plan; an unparseable line, unknown action or object, wrong arity or a
     virtual action is an InputError naming the file and line."""
     plan = []
+    seen: dict[str, GroundAction] = task.__dict__.setdefault("_plan_lines", {})  # line -> action, per task
     for lineno, raw in enumerate(text.splitlines(), start=1):
+        known = seen.get(raw)
+        if known is not None:
+            plan.append(known)
+            continue
         line = raw.split(";", 1)[0].strip()
         if not line:
             continue
+        m = _TIMED.fullmatch(line)
+        if m:
+            line = m.group(1)
         try:
             ga = task.parse_action(line, where="action")
             if ga.name not in task.domain.schemas:  # a virtual action exists only in the validator's reasoning
                 known = ", ".join(sorted(task.domain.schemas))
                 raise InputError(f"action: {ga.name!r} is a virtual action and cannot appear in a plan (known: {known})")
             plan.append(ga)
+            if len(seen) < 100_000:
+                seen[raw] = ga
         except InputError as exc:
             raise InputError(str(exc), source=source, line=lineno) from None
     return plan

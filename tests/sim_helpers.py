@@ -28,6 +28,7 @@ def _up_env():
 
     env = get_environment()
     env.credits_stream = None
+    env.error_used_name = False  # tyreworld has an action and a predicate both named open, as PDDL allows
     return env
 
 
@@ -57,6 +58,7 @@ def up_verdict(problem, plan_lines: Sequence[str], use_validator: bool = True) -
     from its PlanValidator as well (``use_validator``), which must agree with the simulator's goal check.
     """
     from unified_planning.engines import ValidationResultStatus
+    from unified_planning.exceptions import UPInvalidActionError
     from unified_planning.shortcuts import PlanValidator, SequentialSimulator
 
     plan = _reader().parse_plan_string(problem, "\n".join(plan_lines) + "\n")
@@ -66,7 +68,10 @@ def up_verdict(problem, plan_lines: Sequence[str], use_validator: bool = True) -
     sim = sim[1]
     state = sim.get_initial_state()
     for i, ai in enumerate(plan.actions):
-        nxt = sim.apply(state, ai)
+        try:
+            nxt = sim.apply(state, ai)
+        except UPInvalidActionError:  # its grounding simplifies a static precondition to false
+            nxt = None
         if nxt is None:
             return False, i
         state = nxt

@@ -333,8 +333,9 @@ def _bad_cases(f):
         "problem is a directory": ([f["domain"], f["dir"], f["plan"]], "is a directory"),
         "plan is a directory": ([f["domain"], f["problem"], f["dir"]], "is a directory"),
         "domain dir without files": ([f["dir"], f["problem"], f["plan"]], "directory without domain.yaml"),
-        "problem syntax error": ([f["domain"], f["bad_problem"], f["plan"]], "bad.pddl:8: PDDL syntax error"),
-        "domain syntax error": ([f["bad_domain"], f["problem"], f["plan"]], "baddomain.pddl:21: PDDL syntax error"),
+        # the line of the missing ')' itself (the parser noticed it one line later)
+        "problem syntax error": ([f["domain"], f["bad_problem"], f["plan"]], "bad.pddl:7: PDDL syntax error: missing ')'"),
+        "domain syntax error": ([f["bad_domain"], f["problem"], f["plan"]], "baddomain.pddl:20: PDDL syntax error: missing ')'"),
         "unknown action": ([f["domain"], f["problem"], f["unknown_action"]], "unknown_action.plan:2: action: unknown action 'fly'"),
         "unknown object": ([f["domain"], f["problem"], f["unknown_object"]], "unknown_object.plan:1: action: unknown object 'b9'"),
         "unknown object in problem": ([f["domain"], f["bad_object_problem"], f["plan"]], "unknown object 'b7'"),
@@ -386,7 +387,7 @@ def test_console_script(files):
     bad = subprocess.run([SCRIPT, files["domain"], files["bad_problem"], files["plan"], "--json"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stdout == "" and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
-    assert "bad.pddl:8:" in bad.stderr
+    assert "bad.pddl:7:" in bad.stderr
     inv = subprocess.run([SCRIPT, files["domain"], files["problem"], files["unknown_object"].with_name("arity.plan")],
                          capture_output=True, text=True, timeout=60)
     assert inv.returncode == 2

@@ -1,12 +1,23 @@
-"""``ip-validate DOMAIN PROBLEM PLAN [--json]``: check a plan with the rule-based external validator.
+"""``ip-validate``: check plans with the rule-based external validator.
 
-DOMAIN is a domain.pddl file, a domain name (``blocksworld``), a ``domains/<name>`` folder or its
-domain.yaml. With a domain.yaml, or a domain.pddl identical to a known domain's, that domain's
-hand-written feedback rules are used; any other domain.pddl gets generic messages.
+    ip-validate DOMAIN PROBLEM PLAN [--json]     one plan
+    ip-validate --batch MANIFEST                 many plans in one process (MANIFEST '-' reads stdin)
+    ip-validate --inverse-map DOMAIN [PROBLEM...] the inverse-action map derived from the PDDL, as YAML
+
+DOMAIN is a domain.pddl file, a domain name (``blocksworld``), a domain folder or its domain.yaml. With a
+domain.yaml, or a domain.pddl identical to a known domain's, that domain's hand-written feedback rules are
+used; any other domain.pddl gets generic messages.
 
 Exit status: 0 valid (every step applies and the goal holds after the last one), 1 invalid, 2 bad input
 (unreadable file, PDDL syntax error, unknown action or object, wrong arity, unparseable plan line, a
 problem for another domain), always as one line on stderr.
+
+Batch mode: each manifest line is a JSON object ``{"domain": path, "problem": path, "plan": path}`` (or
+``"plan_text"`` instead of ``"plan"``; an optional ``"id"`` is echoed back); relative paths are read from
+the manifest's folder (the working directory for stdin). One JSON line per input is printed, in order,
+with the keys of ``--json`` plus ``id`` and ``error`` (null, or the one-line bad-input message of that
+line; the result keys are then null), and a summary on stderr. Exit 0 if every plan is valid, 1 if any is
+invalid, 2 if any line was bad input; every line is processed either way.
 """
 
 from __future__ import annotations
@@ -14,105 +25,219 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from ip_runtime.cli._common import cli_main
 from ip_runtime.errors import InputError
 
-__all__ = ["main", "resolve_domain"]
+__all__ = ["main", "resolve_domain", "batch"]
 
-EXIT_VALID, EXIT_INVALID = 0, 1
+EXIT_VALID, EXIT_INVALID, EXIT_BAD = 0, 1, 2
+USAGE = "DOMAIN PROBLEM PLAN [--json] | --batch MANIFEST | --inverse-map DOMAIN [PROBLEM ...]"
+MAX_ERROR = 1000  # characters of a batch line's error message
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse whose usage errors are InputErrors: one line on stderr and exit 2 through `cli_main`."""
 
     def error(self, message: str):  # type: ignore[override]
-        raise InputError(f"{message} (usage: {self.prog} DOMAIN PROBLEM PLAN [--json])")
+        raise InputError(f"{message} (usage: {self.prog} {USAGE})")
 
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="ip-validate",
+        usage=f"%(prog)s {USAGE}",
         description="Validate a plan; exit 0 valid, 1 invalid, 2 bad input.",
     )
-    p.add_argument("domain", metavar="DOMAIN", help="domain.pddl, a domain name, a domains/<name> folder or domain.yaml")
-    p.add_argument("problem", metavar="PROBLEM", help="problem PDDL file")
-    p.add_argument("plan", metavar="PLAN", help="plan file: one (action arg ...) per line, ';' comments")
+    p.add_argument("args", nargs="*", metavar="DOMAIN PROBLEM PLAN",
+                   help="domain (domain.pddl, a name, a folder or domain.yaml), problem file, plan file")
     p.add_argument("--json", action="store_true", help="print the full result as one JSON object")
+    p.add_argument("--batch", metavar="MANIFEST", help="JSON lines of {domain, problem, plan|plan_text, id}; '-': stdin")
+    p.add_argument("--inverse-map", metavar="DOMAIN", dest="inverse_map",
+                   help="print the inverse map derived from the PDDL (states sampled from the PROBLEMs, "
+                        "else from the problem files in the domain's folder)")
     return p
 
 
 def resolve_domain(arg: str):
     """``(Domain or None, DomainModel)`` for the DOMAIN argument; None means generic feedback only."""
-    from ip_runtime.domains import DOMAINS_DIR, available_domains, load_domain
-    from ip_runtime.sim.model import DomainModel
+    from ip_runtime.validation import Validator
 
-    p = Path(arg)
-    if p.is_dir():
-        if (p / "domain.yaml").is_file():
-            d = load_domain(p)
-            return d, d.model
-        if (p / "domain.pddl").is_file():
-            p = p / "domain.pddl"
-        else:
-            raise InputError("domain path is a directory without domain.yaml or domain.pddl", source=arg)
-    elif not p.exists():
-        if "/" not in arg and "." not in arg:
-            d = load_domain(arg)  # a domain name; unknown names are an InputError listing the known ones
-            return d, d.model
-        raise InputError("domain file not found", source=arg)
-    if p.suffix in (".yaml", ".yml"):
-        d = load_domain(p)
-        return d, d.model
-    model = DomainModel.load(p)
-    if model.name in available_domains(DOMAINS_DIR):
-        known = load_domain(model.name)
-        if _same_domain(known.model, model):
-            return known, known.model
-    return None, model
-
-
-def _same_domain(a, b) -> bool:
-    return (a.schemas, a.predicates, a.constants, a.types) == (b.schemas, b.predicates, b.constants, b.types)
+    ref = Validator().domain_ref(arg)
+    return ref.domain(), ref.model
 
 
 def validate_main(argv: list[str]) -> int:
-    from ip_runtime.external_validator import validate_plan
-    from ip_runtime.plans import read_plan
-    from ip_runtime.sim.model import ProblemModel, Task
-
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    domain, model = resolve_domain(args.domain)
-    problem = ProblemModel.load(args.problem)
-    task = domain.task(problem) if domain is not None else Task(model, problem)
-    plan = read_plan(task, args.plan)
-    result = validate_plan(domain, task, plan)
+    if args.batch is not None:
+        if args.args or args.inverse_map:
+            raise InputError(f"--batch takes no other arguments (usage: ip-validate {USAGE})")
+        return batch(args.batch)
+    if args.inverse_map is not None:
+        return inverse_map_main(args.inverse_map, args.args)
+    names = ["DOMAIN", "PROBLEM", "PLAN"]
+    if len(args.args) < 3:
+        raise InputError(f"the following arguments are required: {', '.join(names[len(args.args):])} "
+                         f"(usage: ip-validate {USAGE})")
+    if len(args.args) > 3:
+        raise InputError(f"unrecognized arguments: {' '.join(args.args[3:])} (usage: ip-validate {USAGE})")
+    from ip_runtime.validation import Validator
+
+    domain, problem, plan = args.args
+    result = Validator().validate(domain, problem, Path(plan))
     if args.json:
         print(json.dumps(result.to_json()))
     else:
-        print(_summary(result, len(plan)))
+        print(_summary(result))
     return EXIT_VALID if result.valid else EXIT_INVALID
 
 
-def _summary(result, n_steps: int) -> str:
+def _summary(result) -> str:
+    n = result.plan_length
     if result.valid:
-        return f"valid: all {n_steps} steps apply and the goal holds"
+        return f"valid: all {n} steps apply and the goal holds"
     if result.first_failure is not None:
         step = result.steps[result.first_failure]
         head = (
-            f"invalid: step {step.index + 1} of {n_steps} {step.action} is not applicable; "
+            f"invalid: step {step.index + 1} of {n} {step.action} is not applicable; "
             f"unsatisfied: {', '.join(step.unsatisfied)}"
         )
     else:
         head = (
-            f"invalid: all {n_steps} steps apply but the goal does not hold; "
+            f"invalid: all {n} steps apply but the goal does not hold; "
             f"unsatisfied: {', '.join(result.unsatisfied_goals)}"
         )
     return f"{head}\nfeedback: {result.feedback}"
+
+
+# ---------------------------------------------------------------------------------------------- batch
+_NULL_RESULT = {"valid": None, "first_failure": None, "steps": None, "unsatisfied_goals": None, "feedback": None,
+                "final_state": None}
+_KEYS = {"domain", "problem", "plan", "plan_text", "id"}
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= MAX_ERROR else text[:MAX_ERROR] + f"... ({len(text)} characters)"
+
+
+def batch(manifest: str, out=None, err=None) -> int:
+    """Validate every line of a manifest; see the module docstring. Returns the exit status."""
+    from ip_runtime.validation import Validator, resolve_path
+
+    out = out or sys.stdout
+    err = err or sys.stderr
+    if manifest == "-":
+        stream, base = sys.stdin, None
+    else:
+        p = Path(manifest)
+        if p.is_dir():
+            raise InputError("manifest path is a directory, expected a file", source=manifest)
+        try:
+            stream = p.open(encoding="utf-8", errors="surrogateescape")
+        except OSError as exc:
+            raise InputError(f"cannot read manifest: {exc.strerror or exc}", source=manifest) from None
+        base = str(p.parent)
+    v = Validator()
+    counts = {"valid": 0, "invalid": 0, "bad": 0}
+    t0 = time.perf_counter()
+    write = out.write
+    src = "<stdin>" if manifest == "-" else manifest
+    try:
+        for lineno, raw in enumerate(stream, start=1):
+            if not raw.strip():
+                continue
+            ident = None
+            try:
+                try:
+                    item = json.loads(raw)
+                except ValueError as exc:
+                    raise InputError(f"not a JSON line: {exc}", source=src, line=lineno) from None
+                if not isinstance(item, dict):
+                    raise InputError("expected a JSON object", source=src, line=lineno)
+                ident = item.get("id")
+                unknown = sorted(set(item) - _KEYS)
+                if unknown:
+                    raise InputError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(_KEYS))})",
+                                     source=src, line=lineno)
+                for k in ("domain", "problem"):
+                    if not isinstance(item.get(k), str):
+                        raise InputError(f"{k}: missing or not a string", source=src, line=lineno)
+                has_plan, has_text = "plan" in item, "plan_text" in item
+                if has_plan == has_text:
+                    raise InputError("give exactly one of plan, plan_text", source=src, line=lineno)
+                value = item["plan"] if has_plan else item["plan_text"]
+                if not isinstance(value, str):
+                    raise InputError(f"{'plan' if has_plan else 'plan_text'}: not a string", source=src, line=lineno)
+                domain = resolve_path(item["domain"], base) if "/" in item["domain"] or "." in item["domain"] else item["domain"]
+                problem = resolve_path(item["problem"], base)
+                if has_plan:
+                    result = v.validate(domain, problem, Path(resolve_path(value, base)))
+                else:
+                    result = v.validate(domain, problem, plan_text=value)
+                row = result.to_json()
+                row["id"] = ident
+                row["error"] = None
+                counts["valid" if result.valid else "invalid"] += 1
+            except InputError as exc:
+                row = {**_NULL_RESULT, "id": ident, "error": _one_line(str(exc))}
+                counts["bad"] += 1
+            except Exception as exc:  # a bug must not lose the other lines
+                row = {**_NULL_RESULT, "id": ident,
+                       "error": _one_line(f"{src}:{lineno}: internal error: {type(exc).__name__}: {exc}")}
+                counts["bad"] += 1
+            try:
+                write(json.dumps(row) + "\n")
+            except TypeError:  # an id that JSON cannot write back
+                row["id"] = str(ident)
+                write(json.dumps(row) + "\n")
+    except UnicodeDecodeError as exc:  # pragma: no cover - surrogateescape makes this unreachable
+        raise InputError(f"cannot read manifest: {exc}", source=src) from None
+    finally:
+        if stream is not sys.stdin:
+            stream.close()
+    out.flush()
+    total = sum(counts.values())
+    dt = time.perf_counter() - t0
+    rate = f", {total / dt:.0f} plans/s" if dt > 0 and total else ""
+    print(f"ip-validate: {total} plans: {counts['valid']} valid, {counts['invalid']} invalid, "
+          f"{counts['bad']} bad input{rate}", file=err)
+    if counts["bad"]:
+        return EXIT_BAD
+    return EXIT_INVALID if counts["invalid"] else EXIT_VALID
+
+
+# ---------------------------------------------------------------------------------------- inverse map
+def inverse_map_main(domain_arg: str, problems: list[str]) -> int:
+    from ip_runtime.domains import load_domain
+    from ip_runtime.generators import problem_files
+    from ip_runtime.sim.inverse import format_inverse_map
+    from ip_runtime.sim.model import ProblemModel
+
+    domain = load_domain(domain_arg)
+    files = [Path(p) for p in problems]
+    if not files:
+        for folder in (domain.folder, domain.folder / "problems"):
+            if folder.is_dir():
+                files = problem_files(folder)
+                if files:
+                    break
+    if not files:
+        raise InputError("no problem to sample states from: give problem files after the domain, or put them "
+                         "in the domain's folder", source=domain_arg)
+    tasks = [domain.task(ProblemModel.load(f), derive=False) for f in files[:5]]
+    entries = domain.derive_inverses(tasks, force=True)
+    virtual = {e.action: domain.virtual[e.action] for e in entries.values() if e.kind == "virtual"
+               and e.action not in domain.spec.virtual_actions}
+    print(f"# inverse map of {domain.name} ({domain.pddl_path}), checked on states sampled from "
+          f"{', '.join(f.name for f in files[:5])}")
+    print(format_inverse_map(domain.model, entries, virtual), end="")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

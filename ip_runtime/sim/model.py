@@ -15,6 +15,7 @@ of literals. Anything else is rejected with a message naming the construct.
 from __future__ import annotations
 
 import functools
+import os
 import re
 import sys
 from dataclasses import dataclass, field
@@ -185,17 +186,109 @@ def _literals(formula, where: str) -> tuple[list[Literal_], list[Literal_]]:
     return pos, neg
 
 
+# Requirements the reader and the simulator support; anything else is refused by name before parsing.
+# :equality is accepted for IPC files that declare it without using it (an `=` literal is still refused
+# as an unsupported construct). A negative precondition is accepted without :negative-preconditions, as
+# Fast Downward and unified-planning accept it (checked here: see docs/domains.md).
+SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality")
+_COMMENT = re.compile(r";[^\n]*")
+
+
+def _precheck(text: str, source: str) -> None:
+    """Errors the parser reports badly, found first: unbalanced parentheses (at the line where the
+    unclosed ``(`` is, judged by indentation) and unsupported requirements (by name)."""
+    lines = _COMMENT.sub("", text).split("\n")
+    depth = 0
+    starts: list[int] = []  # depth at the start of each line
+    opened: list[int] = []  # line numbers of the '(' still open
+    negative = None  # the first line where more ')' than '(' have been seen
+    for i, line in enumerate(lines, start=1):
+        starts.append(depth)
+        for ch in line:
+            if ch == "(":
+                depth += 1
+                opened.append(i)
+            elif ch == ")":
+                depth -= 1
+                if opened:
+                    opened.pop()
+                elif negative is None:
+                    negative = i
+    if negative is not None or depth < 0:
+        raise InputError("PDDL syntax error: unbalanced ')': it closes a '(' that is not open",
+                         source=source, line=_unbalanced_line(lines, starts, deeper=False) or negative)
+    if depth > 0:
+        raise InputError(
+            f"PDDL syntax error: missing ')': the '(' opened here is never closed ({depth} unclosed at the end)",
+            source=source, line=_unbalanced_line(lines, starts, deeper=True) or opened[-1],
+        )
+    joined = "\n".join(lines)
+    m = re.search(r"\(\s*:requirements\b([^()]*)\)", joined, flags=re.I)
+    if m:
+        for req in m.group(1).split():
+            if req.lower() not in SUPPORTED_REQUIREMENTS:
+                line = joined[: m.start()].count("\n") + 1
+                raise InputError(
+                    f"unsupported requirement {req} (supported: {', '.join(SUPPORTED_REQUIREMENTS)}; "
+                    "STRIPS with typing, constants and negative preconditions)",
+                    source=source, line=line,
+                )
+
+
+def _unbalanced_line(lines: list[str], starts: list[int], deeper: bool) -> int | None:
+    """The line with a missing (``deeper``) or an extra ')', judged by indentation: the first line that
+    starts deeper (shallower) than the last earlier line of the same indentation, its sibling in a file
+    indented as PDDL usually is, is preceded by the culprit: the last non-blank line before it."""
+    seen: dict[int, int] = {}  # indentation -> depth at the start of the last line so indented
+    last = None
+    for j, line in enumerate(lines):
+        if not line.strip():
+            continue
+        indent = len(line) - len(line.lstrip())
+        body = line.lstrip()
+        depth = starts[j] - (len(body) - len(body.lstrip(")")))  # a line of closing parens closes first
+        for k in [k for k in seen if k > indent]:
+            del seen[k]
+        if indent in seen and last is not None and (depth > seen[indent] if deeper else depth < seen[indent]):
+            return last + 1
+        seen[indent] = depth
+        last = j
+    return None
+
+
 def _parse_error(exc: Exception, source: str) -> InputError:
     line = getattr(exc, "line", None)
     first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     return InputError(f"PDDL syntax error: {first}", source=source, line=line)
 
 
+def _cached(parser_cls):
+    """A `pddl` parser whose LALR tables come from lark's grammar cache: building them costs about
+    0.1-0.3 s per parser, loading them a few ms. The cache file is keyed by lark's hash of the grammar
+    (a stale or foreign file is ignored and rewritten); where it cannot be written, the parser is built
+    as `pddl` builds it."""
+    from lark import Lark, Transformer
+    from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
+
+    folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "inverseprompt"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        cache: str | bool = str(folder / f"lark-{parser_cls.__name__}-{sys.version_info[0]}{sys.version_info[1]}.pickle")
+    except OSError:
+        cache = False
+    p = parser_cls.__new__(parser_cls)
+    Transformer.__init__(p)
+    p._transformer = p.transformer_cls()
+    p._parser = Lark(GRAMMAR_FILE.read_text(), parser="lalr", import_paths=[PARSERS_DIRECTORY],
+                     start=p.start_symbol, transformer=p._transformer, cache=cache)
+    return p
+
+
 @functools.cache
 def _domain_parser():
     from pddl.parser.domain import DomainParser
 
-    return DomainParser()
+    return _cached(DomainParser)
 
 
 def _parse_with(parser, text: str):
@@ -222,7 +315,7 @@ def _parse_with(parser, text: str):
 def _problem_parser():
     from pddl.parser.problem import ProblemParser
 
-    return ProblemParser()
+    return _cached(ProblemParser)
 
 
 def read_text(path: str | Path, what: str) -> str:
@@ -245,7 +338,8 @@ class DomainModel:
     predicates: dict[str, tuple[str, ...]]  # predicate -> argument types
     schemas: dict[str, Schema]  # in name order
     source: str = "<domain>"
-    text: str = ""
+    text: str = ""  # lower case, as parsed
+    text_raw: str = field(default="", compare=False, repr=False)  # the file as read
 
     @classmethod
     def load(cls, path: str | Path) -> "DomainModel":
@@ -253,6 +347,8 @@ class DomainModel:
 
     @classmethod
     def parse(cls, text: str, source: str = "<domain>") -> "DomainModel":
+        _precheck(text, source)
+        raw, text = text, text.lower()  # PDDL names are case-insensitive: LOAD-TRUCK is load-truck
         try:
             d = _parse_with(_domain_parser(), text)
         except Exception as exc:  # lark and pddl raise many kinds; all are syntax errors for us
@@ -283,7 +379,7 @@ class DomainModel:
                 add=tuple(add),
                 delete=tuple(delete),
             )
-        model = cls(str(d.name).lower(), types, constants, predicates, schemas, source, text)
+        model = cls(str(d.name).lower(), types, constants, predicates, schemas, source, text, raw)
         for s in schemas.values():
             model.check_schema(s, f"{source}: action {s.name}")
         return model
@@ -372,6 +468,17 @@ def _declaration_order(text: str, section: str) -> dict[str, int]:
     return {n: k for k, n in enumerate(dict.fromkeys(names))}
 
 
+def _declaration_order_flat(text: str, section: str) -> dict[str, int]:
+    """Names in the order a flat section such as ``(:objects a b - t c)`` lists them."""
+    low = text.lower()
+    i = low.find("(" + section)
+    if i < 0:
+        return {}
+    j = low.find(")", i)
+    names = [t for t in _TOKEN.findall(low[i + 1 + len(section): j if j > 0 else len(low)]) if t != "-"]
+    return {n: k for k, n in enumerate(dict.fromkeys(names))}
+
+
 def _type_of(term) -> str:
     tags = sorted(str(t).lower() for t in (getattr(term, "type_tags", None) or ()))
     if len(tags) > 1:
@@ -396,11 +503,16 @@ class ProblemModel:
 
     @classmethod
     def parse(cls, text: str, source: str = "<problem>") -> "ProblemModel":
+        _precheck(text, source)
+        text = text.lower()
         try:
             p = _parse_with(_problem_parser(), text)
         except Exception as exc:
             raise _parse_error(exc, source) from None
-        objects = {str(o.name).lower(): (str(o.type_tag).lower() if o.type_tag else "object") for o in p.objects}
+        # objects in the order the file declares them (the parser's set order changes with PYTHONHASHSEED)
+        order = _declaration_order_flat(text, ":objects")
+        objects = {str(o.name).lower(): (str(o.type_tag).lower() if o.type_tag else "object")
+                   for o in sorted(p.objects, key=lambda o: (order.get(str(o.name).lower(), len(order)), str(o.name)))}
         init_pos, init_neg = _literals(And(*p.init) if p.init else None, f"{source}: :init")
         if init_neg:
             raise InputError(f"{source}: :init may not hold negative literals")
