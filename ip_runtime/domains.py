@@ -79,13 +79,19 @@ class GoalTemplate(_Strict):
 
 
 class TaskText(_Strict):
-    """Natural-language task text. Templates use ``{n}`` and atom arguments ``{0}``, ``{1}``."""
+    """Natural-language task text. Templates use ``{n}`` and atom arguments ``{0}``, ``{1}``.
 
-    intro: str
+    Every key has a generic default, so a foreign domain may give only the templates it wants: ``intro``
+    None lists the problem's objects by type, a predicate without a template is said as the atom itself
+    (``(at tru1 pos1).``), and negative goal literals are said only with a ``goal_negative`` template.
+    """
+
+    intro: str | None = None
     init_intro: str = "Initially:"
-    init: dict[str, str | None]  # predicate -> sentence template; None: not said
-    goal_intro: str
-    goal: dict[str, Union[str, GoalTemplate]]
+    init: dict[str, str | None] = {}  # predicate -> sentence template; None: not said
+    goal_intro: str = "Your goal is: "
+    goal: dict[str, Union[str, GoalTemplate]] = {}
+    goal_negative: str | None = None  # e.g. "{atom} must not hold"; None: negative goal literals not said
     goal_outro: str = ""
 
 
@@ -121,7 +127,24 @@ class RecipesGenerator(_Strict):
     exact: bool = True  # forbid every other (container, item) pair with negative goal literals
 
 
-Generator = Annotated[Union[TowersGenerator, PlacementGenerator, RecipesGenerator], Field(discriminator="kind")]
+class RandomWalkGenerator(_Strict):
+    """Any domain: the start is a given initial state (``init``, over ``objects`` and constants, or the
+    ``init_problem`` file's), optionally moved by a random walk of ``start_walk`` steps; the goal is the
+    atoms a further random walk of ``min_length``..``max_length`` steps changed (at most ``max_goal``
+    of them, in atom order)."""
+
+    kind: Literal["random_walk"]
+    init: list[str] = []
+    init_problem: str | None = None  # a problem file relative to the domain folder: its objects and :init
+    start_walk: int = Field(0, ge=0)
+    min_length: int = Field(2, ge=1)
+    max_length: int = Field(6, ge=1)
+    max_goal: int | None = Field(None, ge=1)
+
+
+Generator = Annotated[
+    Union[TowersGenerator, PlacementGenerator, RecipesGenerator, RandomWalkGenerator], Field(discriminator="kind")
+]
 
 
 class FeedbackRule(_Strict):
@@ -147,19 +170,25 @@ class GoalFeedbackRule(_Strict):
 
 
 class DomainSpec(_Strict):
+    """domain.yaml. Only ``name`` is required: objects come from the problem files, the inverse map is
+    derived from the PDDL, the task text is rendered generically, demos are built by the simulator."""
+
     name: str
     version: int = 1  # bump on any change that can change scores
-    description: str
+    description: str = ""
     pddl: str = "domain.pddl"
-    objects: dict[str, ObjectSpec]
+    objects: dict[str, ObjectSpec] = {}  # numbered objects of generated problems; {}: the problem file's
+    size_type: str | None = None  # the type whose objects count as the size n; None: a count-n type, else all objects
     static_init: list[str] = []
-    task_text: TaskText
-    inverse: dict[str, InverseSpec]
+    task_text: TaskText = TaskText()
+    inverse: dict[str, InverseSpec] = {}  # actions left out are derived from the PDDL (or get a virtual inverse)
     virtual_actions: dict[str, VirtualAction] = {}
-    generator: Generator
+    generator: Generator | None = None  # None: the domain runs given problem sets only
     feedback: list[FeedbackRule] = []
     goal_feedback: list[GoalFeedbackRule] = []
-    demos: str | None = "demos.yaml"
+    demos: str | None = "demos.yaml"  # "none"/null: no demos; a missing file: built by the simulator
+    demo_problem: str | None = None  # the problem demos are built from; None: drawn from the problem set's first
+    reference_search: int = Field(100_000, ge=0)  # A* expansions for a problem without a .plan; then none
 
     @field_validator("name")
     @classmethod
@@ -204,17 +233,19 @@ class Domain:
                 vname, params, v.precondition, v.add, v.delete, where=f"{spec_path}: virtual_actions.{vname}"
             )
         self._check_inverse_map()
+        # action -> InverseEntry; the hand-written entries now, the others once derived (`derive_inverses`)
+        from ip_runtime.sim.inverse import InverseEntry
+
+        self.inverse_entries: dict[str, InverseEntry] = {
+            name: InverseEntry(inv.action, tuple(inv.args), "given") for name, inv in spec.inverse.items()
+        }
+        for t in (spec.size_type,) if spec.size_type else ():
+            if t not in model.types and t != "object":
+                raise InputError(f"size_type: {t!r} is not a type of {self.pddl_path.name}", source=str(spec_path))
 
     # ---- inverse actions
     def _check_inverse_map(self) -> None:
         src = str(self.spec_path)
-        for name in self.model.schemas:
-            if name not in self.spec.inverse:
-                raise InputError(
-                    f"inverse.{name}: missing key (every action of {self.pddl_path.name} needs an inverse; "
-                    "undo an irreversible effect with a virtual action)",
-                    source=src,
-                )
         for name, inv in self.spec.inverse.items():
             schema = self.model.schemas.get(name)
             if schema is None:
@@ -230,51 +261,109 @@ class Domain:
                     source=src,
                 )
 
+    @property
+    def needs_derivation(self) -> bool:
+        return any(name not in self.inverse_entries for name in self.model.schemas)
+
+    def derive_inverses(self, tasks: list[Task] | Task, force: bool = False) -> dict:
+        """Derive the inverse of every action domain.yaml leaves out, checked on states sampled from
+        ``tasks`` (10 random walks of 25 steps each, seed 0, as `checks.require_inverse_map`); actions no
+        PDDL action undoes get a virtual inverse. Returns the whole map (``InverseEntry`` per action)."""
+        from ip_runtime.sim.checks import sample_states
+        from ip_runtime.sim.inverse import derive_inverse_map
+
+        if not self.needs_derivation and not force:
+            return self.inverse_entries
+        tasks = [tasks] if isinstance(tasks, Task) else list(tasks)
+        plain = [Task(self.model, t.problem, self.virtual.values()) for t in tasks]
+        given = {n: (e.action, e.args) for n, e in self.inverse_entries.items() if e.kind == "given"}
+        def more(k: int):  # longer walks while some action never applied
+            return [(t, sample_states(t, walks=20, length=60, seed=k)) for t in plain]
+
+        entries, built = derive_inverse_map(
+            self.model, [(t, sample_states(t, walks=10, length=25, seed=0)) for t in plain], more, given,
+            self.virtual,
+        )
+        self.virtual.update(built)
+        self.inverse_entries = entries
+        return entries
+
+    @property
+    def inverse_map(self) -> dict[str, "InverseSpec"]:
+        """Action -> inverse (action and argument indices), hand-written and derived entries alike."""
+        return {n: InverseSpec(action=e.action, args=list(e.args)) for n, e in self.inverse_entries.items()}
+
+    def _entry(self, action_name: str):
+        e = self.inverse_entries.get(action_name)
+        if e is None:
+            if action_name in self.model.schemas:
+                raise InputError(f"inverse.{action_name}: not derived yet (load a problem of {self.name} first)")
+            raise InputError(f"no inverse for action {action_name!r} in domain {self.name}")
+        return e
+
     def inverse_schema(self, action_name: str) -> Schema:
-        inv = self.spec.inverse[action_name]
-        return self.model.schemas.get(inv.action) or self.virtual[inv.action]
+        e = self._entry(action_name)
+        return self.model.schemas.get(e.action) or self.virtual[e.action]
 
     def inverse(self, ga: GroundAction) -> GroundAction:
         """The inverse of a ground action: applied right after it, it restores the state."""
-        inv = self.spec.inverse.get(ga.name)
-        if inv is None:
-            raise InputError(f"no inverse for action {ga.name!r} in domain {self.name}")
-        return self.inverse_schema(ga.name).ground([ga.args[i] for i in inv.args])
+        e = self._entry(ga.name)
+        return self.inverse_schema(ga.name).ground([ga.args[i] for i in e.args])
 
     def inverse_descriptions(self) -> list[str]:
         """One line per action for prompts: ``pickup ?ob <-> putdown ?ob`` and the virtual ones' meaning."""
         out = []
-        for name, inv in self.spec.inverse.items():
+        for name, e in self.inverse_entries.items():
             s = self.model.schemas[name]
             args = [v for v, _ in s.params]
             target = self.inverse_schema(name)
-            line = f"({name} {' '.join(args)}) is undone by ({inv.action} {' '.join(args[i] for i in inv.args)})"
+            line = f"({name} {' '.join(args)}) is undone by ({e.action} {' '.join(args[i] for i in e.args)})"
             if target.virtual:
-                desc = self.spec.virtual_actions[inv.action].description
+                spec = self.spec.virtual_actions.get(e.action)
+                desc = spec.description if spec else f"undoes {name} exactly"
                 line += f" [a virtual action used only for checking{': ' + desc if desc else ''}]"
             out.append(line)
         return out
 
     # ---- objects and problems
     def object_names(self, n: int) -> dict[str, list[str]]:
-        """Problem objects per type for size ``n`` (constants excluded)."""
+        """Problem objects per type for size ``n`` (constants excluded); {} when objects come from problem files."""
         out = {}
         for typ, o in self.spec.objects.items():
             k = n if o.count == "n" else o.count
             out[typ] = [f"{o.prefix}{i}" for i in range(1, k + 1)]
         return out
 
-    def task(self, problem: ProblemModel) -> Task:
+    def size_of(self, problem: ProblemModel) -> int:
+        """The size n of a problem: the objects of the count-n type (or ``size_type``), else all its objects."""
+        typ = self.spec.size_type or next((t for t, o in self.spec.objects.items() if o.count == "n"), None)
+        if typ is None:
+            return len(problem.objects)
+        return sum(1 for t in problem.objects.values() if self.model.is_subtype(t, typ))
+
+    def task(self, problem: ProblemModel, derive: bool = True) -> Task:
+        """The task of a problem; the first task of a domain with underived inverses derives them."""
+        if derive and self.needs_derivation:
+            self.derive_inverses(Task(self.model, problem, self.virtual.values()))
         return Task(self.model, problem, self.virtual.values())
 
     def load_task(self, problem_path: str | Path) -> Task:
         return self.task(ProblemModel.load(problem_path))
 
     def problem_pddl(
-        self, name: str, n: int, init: list[Atom], goal_pos: list[Atom], goal_neg: list[Atom] = ()
+        self, name: str, n: int, init: list[Atom], goal_pos: list[Atom], goal_neg: list[Atom] = (),
+        objects: dict[str, str] | None = None,
     ) -> str:
-        """PDDL text of a problem; atoms kept in the given order (the goal order is meaningful)."""
-        objs = self.object_names(n)
+        """PDDL text of a problem; atoms kept in the given order (the goal order is meaningful).
+
+        ``objects`` (object -> type, as `ProblemModel.objects`) replaces the numbered objects of size ``n``.
+        """
+        if objects is None:
+            objs = self.object_names(n)
+        else:
+            objs = {}
+            for o, t in objects.items():
+                objs.setdefault(t, []).append(o)
         lines = [f"(define (problem {name})", f"  (:domain {self.model.name})", "  (:objects"]
         for typ, names in objs.items():
             lines.append(f"    {' '.join(names)} - {typ}")
@@ -289,10 +378,12 @@ class Domain:
         lines.append(")")
         return "\n".join(lines) + "\n"
 
-    def task_text(self, n: int, init: list[Atom], goal_pos: list[Atom]) -> str:
-        """The task in natural language, worded like ISR-LLM's prompts."""
+    def task_text(self, n: int, init: list[Atom], goal_pos: list[Atom], goal_neg: list[Atom] = (),
+                  objects: dict[str, str] | None = None) -> str:
+        """The task in natural language, worded like ISR-LLM's prompts (or generically, see `TaskText`)."""
         t = self.spec.task_text
-        sentences = [t.intro.format(n=n), t.init_intro]
+        intro = t.intro.format(n=n) if t.intro is not None else _generic_intro(objects or {})
+        sentences = [intro, t.init_intro]
         for a in init:
             pred, args = parse_atom(a)
             tpl = t.init[pred] if pred in t.init else "{atom}."
@@ -327,6 +418,10 @@ class Domain:
                 vals = list(dict.fromkeys(r[j] for r in rows))
                 merged.append(tpl.join.join(vals))
             phrases[phrases.index(f"\0{i}")] = tpl.template.format(*merged, n=n)
+        if t.goal_negative is not None:
+            for a in goal_neg:
+                _, args = parse_atom(a)
+                phrases.append(t.goal_negative.format(*args, n=n, atom=a))
         goal = t.goal_intro.format(n=n) + _english_list(phrases, grouped=bool(order)) + "."
         text = " ".join(s for s in sentences if s) + " " + goal
         if t.goal_outro:
@@ -337,7 +432,27 @@ class Domain:
         return [canonical(a) for a in self.spec.static_init]
 
     def demos_path(self) -> Path | None:
-        return self.folder / self.spec.demos if self.spec.demos else None
+        """The demos file; None for ``demos: none`` / null, or when the file does not exist (then the
+        demos are built by the simulator, see `has_demo_file`)."""
+        if not self.spec.demos or self.spec.demos == "none":
+            return None
+        return self.folder / self.spec.demos
+
+    @property
+    def builds_demos(self) -> bool:
+        """No demos file although demos are wanted: `ip_runtime.sim.demos` builds them."""
+        p = self.demos_path()
+        return p is not None and not p.exists() and self.spec.demos == "demos.yaml"
+
+
+def _generic_intro(objects: dict[str, str]) -> str:
+    by_type: dict[str, list[str]] = {}
+    for o, t in objects.items():
+        by_type.setdefault(t, []).append(o)
+    if not by_type:
+        return ""
+    parts = [f"{', '.join(names)} ({t})" for t, names in by_type.items()]
+    return "The objects are " + _english_list(parts) + "."
 
 
 def _english_list(items: list[str], grouped: bool = False) -> str:
@@ -357,6 +472,14 @@ def available_domains(root: Path = DOMAINS_DIR) -> list[str]:
 @functools.cache
 def _load(path: Path) -> Domain:
     if path.is_dir():
+        if not (path / "domain.yaml").is_file() and (path / "domain.pddl").is_file():
+            # a folder with only domain.pddl: the spec is the PDDL's name, everything else by default
+            model = DomainModel.load(path / "domain.pddl")
+            try:
+                spec = DomainSpec(name=model.name)
+            except ValidationError as exc:
+                raise InputError(f"domain name {model.name!r}: {_validation_message(exc)}", source=str(path)) from None
+            return Domain(spec, path, model, path / "domain.pddl")
         path = path / "domain.yaml"
     if not path.is_file():
         raise InputError("domain spec not found", source=str(path))

@@ -7,20 +7,26 @@ goal already holds, or that repeats an earlier case of the set, is drawn again.
 
 from __future__ import annotations
 
+import functools
+import logging
 import random
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from ip_runtime.domains import (
     Domain,
     PlacementGenerator,
+    RandomWalkGenerator,
     RecipesGenerator,
     TowersGenerator,
 )
 from ip_runtime.errors import InputError
-from ip_runtime.planner import optimal_plan
+from ip_runtime.planner import PlanningError, optimal_plan
 from ip_runtime.plans import read_plan
 from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Problem", "generate", "write_problem_set", "read_problem_set"]
 
@@ -29,7 +35,8 @@ MAX_DRAWS = 10_000
 
 @dataclass(frozen=True)
 class Problem:
-    """One generated case: its PDDL, task text and optimal reference plan."""
+    """One case: its PDDL, task text and reference plan (None when none was given or found cheaply;
+    ``length_hint`` then estimates the plan length from the problem, to size ``max_steps``)."""
 
     problem_id: str  # "p01"
     n: int
@@ -38,10 +45,25 @@ class Problem:
     goal_neg: tuple[Atom, ...]
     pddl: str
     text: str
-    plan: tuple[str, ...]
+    plan: tuple[str, ...] | None
+    length_hint: int = 0
 
     def task(self, domain: Domain) -> Task:
-        return domain.task(ProblemModel.parse(self.pddl, source=f"{self.problem_id}.pddl"))
+        return _task_of(domain, self.pddl, self.problem_id)
+
+    @property
+    def reference_length(self) -> int | None:
+        return None if self.plan is None else len(self.plan)
+
+    @property
+    def steps_hint(self) -> int:
+        """The reference plan's length, else the estimate: what ``max_steps`` is sized from."""
+        return len(self.plan) if self.plan is not None else self.length_hint
+
+
+@functools.lru_cache(maxsize=512)
+def _task_of(domain: Domain, pddl: str, problem_id: str) -> Task:
+    return domain.task(ProblemModel.parse(pddl, source=f"{problem_id}.pddl"))
 
 
 # --------------------------------------------------------------------------------------------- drawing
@@ -110,6 +132,46 @@ def _recipes(g: RecipesGenerator, objs: dict[str, list[str]], rng: random.Random
 _DRAW = {"towers": _towers, "placement": _placement, "recipes": _recipes}
 
 
+def _walk_start(domain: Domain, g: RandomWalkGenerator, n: int) -> ProblemModel:
+    """The given initial state of a random_walk generator as a problem (objects and :init; no goal)."""
+    if g.init_problem:
+        pm = ProblemModel.load(domain.folder / g.init_problem)
+        init = [*domain.init_atoms(), *sorted(pm.init)]
+        objects = pm.objects
+    else:
+        init = domain.init_atoms() + [atom(*_split(a)) for a in g.init]
+        objects = {o: t for t, names in domain.object_names(n).items() for o in names}
+    return ProblemModel(f"{domain.name}-start", domain.model.name, dict(objects), frozenset(init), (), (),
+                        source=f"{domain.spec_path}: generator")
+
+
+def _split(text: str) -> tuple[str, ...]:
+    from ip_runtime.sim.model import parse_atom
+
+    name, args = parse_atom(text)
+    return (name, *args)
+
+
+def _random_walk(domain: Domain, g: RandomWalkGenerator, start: Task, rng: random.Random):
+    """(init, goal, []) from random walks over ``start``: the goal is what the second walk made true."""
+    state = start.init
+    for _ in range(g.start_walk):
+        succ = [t for _, t in start.successors(state)]
+        if not succ:
+            break
+        state = rng.choice(succ)
+    end = state
+    for _ in range(rng.randint(g.min_length, max(g.min_length, g.max_length))):
+        succ = [t for _, t in start.successors(end)]
+        if not succ:
+            break
+        end = rng.choice(succ)
+    goal = sorted(end - state)
+    if g.max_goal is not None and len(goal) > g.max_goal:
+        goal = sorted(rng.sample(goal, g.max_goal))
+    return sorted(state), goal, []
+
+
 def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
     """`count` distinct non-trivial problems of size `n`, each with an optimal reference plan."""
     if n < 1:
@@ -119,7 +181,16 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
     rng = random.Random(f"{domain.name}/{n}/{seed}")
     objs = domain.object_names(n)
     gen = domain.spec.generator
-    static = domain.init_atoms()
+    if gen is None:
+        raise InputError(f"generator: domain {domain.name} has no generator; run it on a problem set "
+                         "(problems=<folder>) or add one (kind: random_walk serves any domain)",
+                         source=str(domain.spec_path))
+    objects = None
+    if gen.kind == "random_walk":
+        start_pm = _walk_start(domain, gen, n)
+        start = domain.task(start_pm)
+        objects = dict(start_pm.objects)
+    static = domain.init_atoms() if gen.kind != "random_walk" else []
     seen: set[tuple[frozenset[str], frozenset[str], frozenset[str]]] = set()
     out: list[Problem] = []
     draws = 0
@@ -131,7 +202,10 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
                 f"count: only {len(out)} distinct non-trivial problems found for {domain.name} n={n} "
                 f"after {MAX_DRAWS} draws, asked for {count}"
             )
-        init, goal, neg = _DRAW[gen.kind](gen, objs, rng)
+        if gen.kind == "random_walk":
+            init, goal, neg = _random_walk(domain, gen, start, rng)
+        else:
+            init, goal, neg = _DRAW[gen.kind](gen, objs, rng)
         init = static + init
         key = (frozenset(init), frozenset(goal), frozenset(neg))
         state = frozenset(init)
@@ -139,7 +213,7 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
             continue
         seen.add(key)
         pid = f"p{len(out) + 1:0{width}d}"
-        pddl = domain.problem_pddl(f"{domain.name}-n{n}-{pid}", n, init, goal, neg)
+        pddl = domain.problem_pddl(f"{domain.name}-n{n}-{pid}", n, init, goal, neg, objects=objects)
         task = domain.task(ProblemModel.parse(pddl, source=f"{pid}.pddl"))
         plan = optimal_plan(task)
         out.append(
@@ -150,7 +224,7 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
                 goal_pos=tuple(goal),
                 goal_neg=tuple(neg),
                 pddl=pddl,
-                text=domain.task_text(n, init, goal),
+                text=domain.task_text(n, init, goal, neg, objects=objects),
                 plan=tuple(str(a) for a in plan),
             )
         )
@@ -172,7 +246,8 @@ def write_problem_set(domain: Domain, problems: list[Problem], out: str | Path) 
     for p in problems:
         _write(d / f"{p.problem_id}.pddl", p.pddl)
         _write(d / f"{p.problem_id}.txt", p.text + "\n")
-        _write(d / f"{p.problem_id}.plan", plan_text(p.plan))
+        if p.plan is not None:
+            _write(d / f"{p.problem_id}.plan", plan_text(p.plan))
     return d
 
 
@@ -182,36 +257,84 @@ def _write(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-def read_problem_set(domain: Domain, folder: str | Path) -> list[Problem]:
-    """Load a problem set written by `write_problem_set` (or by hand: pNN.pddl with optional .txt/.plan)."""
+_DOMAIN_FILE = re.compile(r"^\s*(?:;[^\n]*\n\s*)*\(\s*define\s*\(\s*domain\b", re.I)
+
+
+def problem_files(folder: str | Path) -> list[Path]:
+    """The problem files of a folder: every ``*.pddl`` (any case) that does not define a domain, in
+    natural order (p2 before p10)."""
     d = Path(folder)
-    if not d.is_dir():
-        raise InputError("problem set folder not found", source=str(d))
-    out = []
-    for pf in sorted(d.glob("p*.pddl")):
-        pm = ProblemModel.load(pf)
-        task = domain.task(pm)
-        txt = pf.with_suffix(".txt")
-        plan = pf.with_suffix(".plan")
-        init = tuple(sorted(pm.init))
-        n = _size_of(domain, pm)
-        text = (
-            txt.read_text(encoding="utf-8").strip()
-            if txt.exists()
-            else domain.task_text(n, list(init), list(pm.goal_pos))
-        )
-        if plan.exists():
-            steps = tuple(str(a) for a in read_plan(task, plan))
-        else:
-            steps = tuple(str(a) for a in optimal_plan(task))
-        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, pf.read_text(encoding="utf-8"), text, steps))
-    if not out:
-        raise InputError("no problem files (p*.pddl) in the folder", source=str(d))
+    files = []
+    for f in d.iterdir():
+        if not f.is_file() or f.suffix.lower() != ".pddl":
+            continue
+        try:
+            head = f.read_text(encoding="utf-8", errors="replace")[:4096]
+        except OSError as exc:
+            raise InputError(f"cannot read problem file: {exc}", source=str(f)) from None
+        if _DOMAIN_FILE.match(head):
+            continue
+        files.append(f)
+    return sorted(files, key=lambda f: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", f.name.lower())])
+
+
+def _beside(pf: Path, *suffixes: str) -> Path | None:
+    for suf in suffixes:
+        for cand in (pf.with_suffix(suf), pf.with_suffix(suf.upper())):
+            if cand.is_file():
+                return cand
+    return None
+
+
+def problem_set_objects(domain: Domain, problems: list[Problem]) -> dict[str, str] | None:
+    """Object -> type over a problem set, for a domain whose objects come from its problem files
+    (None for a domain with numbered ``objects``: their names follow from n)."""
+    if domain.spec.objects:
+        return None
+    out: dict[str, str] = {}
+    for p in problems:
+        out.update(p.task(domain).problem.objects)
     return out
 
 
-def _size_of(domain: Domain, pm: ProblemModel) -> int:
-    for typ, o in domain.spec.objects.items():
-        if o.count == "n":
-            return sum(1 for t in pm.objects.values() if t == typ)
-    return 0
+def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | None = None) -> list[Problem]:
+    """Load a problem set: every problem file of the folder (`problem_files`), named freely, with an
+    optional task text beside it (``<stem>.txt`` or ``<stem>.nl``, used as is) and reference plan
+    (``<stem>.plan``). Without a plan, an optimal one is searched for with at most ``max_expansions``
+    A* expansions (default: the domain's ``reference_search``); when that gives up, one line says so and the problem has no reference plan."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise InputError("problem set folder not found", source=str(d))
+    if max_expansions is None:
+        max_expansions = domain.spec.reference_search
+    out = []
+    for pf in problem_files(d):
+        pm = ProblemModel.load(pf)
+        task = domain.task(pm)
+        txt = _beside(pf, ".txt", ".nl")
+        plan = _beside(pf, ".plan")
+        init = tuple(sorted(pm.init))
+        n = domain.size_of(pm)
+        text = (
+            txt.read_text(encoding="utf-8").strip()
+            if txt is not None
+            else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
+        )
+        hint = 0
+        if plan is not None:
+            steps: tuple[str, ...] | None = tuple(str(a) for a in read_plan(task, plan))
+        else:
+            try:
+                steps = tuple(str(a) for a in optimal_plan(task, max_expansions=max_expansions))
+            except PlanningError as exc:
+                from ip_runtime.sim.compiled import estimate_plan_length
+
+                steps = None
+                hint = estimate_plan_length(task)
+                log.warning("%s: no reference plan (%s); max_steps sized from an estimated length of %d",
+                            pf, exc, hint)
+        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, pf.read_text(encoding="utf-8"), text, steps,
+                           hint))
+    if not out:
+        raise InputError("no problem files (*.pddl) in the folder", source=str(d))
+    return out

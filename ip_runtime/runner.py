@@ -30,7 +30,7 @@ from pydantic import BaseModel, Field
 
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
-from ip_runtime.generators import Problem, generate, read_problem_set, write_problem_set
+from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
 from ip_runtime.runtime import build_runtime
@@ -178,8 +178,8 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     chash = config_hash(s, domain.spec.version)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     n = problems[0].n
-    vocab = vocabulary(domain, n)
-    demos = load_demos(domain, s.method.demos, s.method.max_demos)
+    vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems))
+    demos = load_demos(domain, s.method.demos, s.method.max_demos, problems=problems)
     build_program(s, domain, vocab, demos)  # a bad saved program fails before anything is written
     # the model is built (keys checked) before anything is written: bad input leaves no half result
     session = open_session(lm=s.lm, transcripts=run_dir / TRANSCRIPTS, cache=s.cache, cache_dir=s.cache_dir,
@@ -220,7 +220,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
                 if s.execute:
                     runtime.reset(task)  # the world the plan executes in is the true problem
                 result = program()(
-                    problem.text, max_steps=s.max_steps_for(len(problem.plan)), problem_id=problem.problem_id,
+                    problem.text, max_steps=s.max_steps_for(problem.steps_hint), problem_id=problem.problem_id,
                     vocab=vocab, given_task=None if s.translate else task,
                     external_task=task if s.method.reads_external and s.method.external_state == "truth" else None,
                     runtime=runtime if s.execute else None)
@@ -249,7 +249,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
             wall_s=round(time.perf_counter() - t0, 3),
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
-            reference_plan_length=len(problem.plan),
+            reference_plan_length=problem.reference_length,
             translation=result.translation if result else None, key=key, config_hash=chash,
         )
         with write_lock:

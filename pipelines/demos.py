@@ -59,12 +59,21 @@ def _load(path: Path) -> dict[str, list[dict]]:
     return raw
 
 
-def load_demos(domain: Domain, choice: str = "default", max_demos: int = 1) -> Demos:
-    """The demos per step name (at most `max_demos` each); empty for ``none`` or a domain without demos."""
-    path = _resolve(domain, choice)
-    if path is None:
-        return {}
-    raw = _load(path.resolve())
+def load_demos(domain: Domain, choice: str = "default", max_demos: int = 1, problems=()) -> Demos:
+    """The demos per step name (at most `max_demos` each); empty for ``none`` or a domain without demos.
+
+    A domain without a demos.yaml gets demos built by the simulator (`ip_runtime.sim.demos`) from its
+    ``demo_problem`` or a problem drawn from ``problems`` (never one of them).
+    """
+    if choice == "default" and domain.builds_demos:
+        from ip_runtime.sim.demos import build_demos
+
+        raw = build_demos(domain, problems)
+    else:
+        path = _resolve(domain, choice)
+        if path is None:
+            return {}
+        raw = _load(path.resolve())
     out: Demos = {}
     for step, examples in raw.items():
         sig = STEPS[step].signature

@@ -181,7 +181,12 @@ class MethodProgram(dspy.Module):
             raise InputError("the goal is empty")
         if not init_atoms:
             raise InputError("the initial state is empty")
-        pddl = self.domain.problem_pddl(f"{problem_id}-translated", self._size(vocab), init_atoms, pos, neg)
+        objects = None
+        if not self.domain.spec.objects:  # a domain whose objects come from its problem files: the vocabulary's
+            constants = self.domain.model.constants
+            objects = {o: t for o, t in vocab.objects.items() if o not in constants}
+        pddl = self.domain.problem_pddl(f"{problem_id}-translated", self._size(vocab), init_atoms, pos, neg,
+                                        objects=objects)
         return self.domain.task(ProblemModel.parse(pddl, source="translation"))
 
     def _size(self, vocab: Vocabulary) -> int:

@@ -135,11 +135,14 @@ class Vocabulary:
 
 
 @functools.cache
-def _vocab(domain: Domain, n: int) -> Vocabulary:
+def _vocab(domain: Domain, n: int, given: tuple[tuple[str, str], ...] | None = None) -> Vocabulary:
     model = domain.model
     objects = dict(model.constants)
-    for typ, names in domain.object_names(n).items():
-        objects.update({o: typ for o in names})
+    if given is None:
+        for typ, names in domain.object_names(n).items():
+            objects.update({o: typ for o in names})
+    else:
+        objects.update(dict(given))
 
     def pool(typ: str) -> list[str]:
         return sorted(o for o, t in objects.items() if model.is_subtype(t, typ))
@@ -154,12 +157,13 @@ def _vocab(domain: Domain, n: int) -> Vocabulary:
         )
 
     actions = ground(model.schemas.values())
-    targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.spec.inverse}
+    targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.inverse_entries}
     inverse = ground(targets[name] for name in sorted(targets))
     arity = max((len(t) for t in model.predicates.values()), default=0)
     return Vocabulary(objects, atoms, actions, inverse, tuple(model.predicates), arity)
 
 
-def vocabulary(domain: Domain, n: int) -> Vocabulary:
-    """The vocabulary of `domain` with `n` objects of each sized type (cached)."""
-    return _vocab(domain, n)
+def vocabulary(domain: Domain, n: int, objects: dict[str, str] | None = None) -> Vocabulary:
+    """The vocabulary of `domain` with `n` objects of each sized type, or with the given ``objects``
+    (object -> type: a problem set's objects, for a domain whose objects come from its problem files)."""
+    return _vocab(domain, n, None if objects is None else tuple(sorted(objects.items())))

@@ -92,13 +92,28 @@ class Oracle:
     def task_for(self, inputs: dict[str, Any]) -> Task:
         return next(iter(self.tasks.values()))
 
+    @property
+    def _objects(self) -> dict[str, str]:
+        """Every problem's objects (problems of a foreign domain name their own)."""
+        out: dict[str, str] = {}
+        for t in self.tasks.values():
+            out.update(t.problem.objects)
+        return out
+
+    def _any_task(self) -> Task:
+        """A task over every problem's objects, to ground the actions the validating steps are asked about."""
+        if getattr(self, "_union", None) is None:
+            base = next(iter(self.tasks.values()))
+            pm = ProblemModel(base.problem.name, base.problem.domain_name, self._objects, base.init, (), ())
+            self._union = self.domain.task(pm)
+        return self._union
+
     def _state_task(self, state: list[str], goal: list[str]) -> Task:
         base = next(iter(self.tasks.values()))
         pos = [g for g in goal if not g.startswith("(not ")]
         neg = [g[5:-1] for g in goal if g.startswith("(not ")]
-        n = sum(1 for t in base.problem.objects.values() if self.domain.spec.objects.get(t) and
-                self.domain.spec.objects[t].count == "n")
-        pddl = self.domain.problem_pddl("s", n, list(state), pos, neg)
+        pddl = self.domain.problem_pddl("s", self.domain.size_of(base.problem), list(state), pos, neg,
+                                        objects=self._objects)
         return self.domain.task(ProblemModel.parse(pddl))
 
     def __call__(self, step: str, x: dict[str, Any]) -> dict[str, Any]:
@@ -118,7 +133,7 @@ class Oracle:
                 s = a.apply(s)
                 out.append({"action": str(a), "state": sorted(s)})
             return {"plan": out}
-        t = next(iter(self.tasks.values()))
+        t = self._any_task()
         if step in ("verify_state", "standard_validate", "inverse_validate"):
             before = frozenset(x["current_state"])
             a = t.parse_action(x["action"])

@@ -88,11 +88,12 @@ def test_mistyped_top_level_key(tmp_path):
 
 
 def test_missing_key_names_file_and_key(tmp_path):
-    path = _edit(_copy(tmp_path, "blocksworld"), lambda raw: raw.pop("description"))
+    # only `name` is required now (everything else has a default): a spec without it names the key
+    path = _edit(_copy(tmp_path, "blocksworld"), lambda raw: raw.pop("name"))
     with pytest.raises(InputError) as ei:
         load_domain(path)
     msg = str(ei.value)
-    assert str(path) in msg and "description" in msg and "missing key" in msg
+    assert str(path) in msg and "name: missing key" in msg
 
 
 def test_missing_nested_key(tmp_path):

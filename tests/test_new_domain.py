@@ -196,15 +196,16 @@ def test_a_renamed_copy_works_by_path_without_registration(tmp_path):
     assert "(define (domain mygripper)" in (run_dir / rec["domain_file"]).read_text()
 
 
-def test_an_action_without_inverse_is_one_line_naming_file_and_key(tmp_path):
+def test_an_action_without_inverse_gets_a_derived_one(tmp_path):
+    # an action left out of `inverse:` is derived from the PDDL (it used to be a missing key)
     folder = copy_domain(tmp_path, "noinverse", lambda raw: raw["inverse"].pop("drop"))
-    with pytest.raises(InputError) as ei:
-        load_domain(folder)
-    msg = str(ei.value)
-    assert "\n" not in msg and msg.startswith(f"{folder / 'domain.yaml'}: inverse.drop: missing key")
+    d = load_domain(folder)
+    assert d.needs_derivation and "drop" not in d.inverse_entries
     p = cli("ip-generate", f"domain={folder}", "count=1", f"out={tmp_path / 'o'}")
-    err = p.stderr.strip().splitlines()
-    assert p.returncode == 2 and len(err) == 1 and err[0].startswith("ip-generate: error:") and "inverse.drop" in err[0]
+    assert p.returncode == 0, p.stderr
+    task = d.load_task(tmp_path / "o" / "p01.pddl")
+    assert d.inverse_entries["drop"].kind == "derived" and d.inverse_entries["move"].kind == "given"
+    assert str(d.inverse(task.parse_action("(drop ball1 room2 left)"))) == "(pick ball1 room2 left)"
 
 
 def _forgetful_putback(raw: dict) -> None:

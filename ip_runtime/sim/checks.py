@@ -8,6 +8,7 @@ after it is possible and restores the state exactly. `check_inverse_map` tests t
 
 from __future__ import annotations
 
+import logging
 import random
 from typing import Iterable, Iterator
 
@@ -16,13 +17,15 @@ from ip_runtime.sim.model import GroundAction, State, Task, diff_states, format_
 
 __all__ = ["check_inverse_map", "require_inverse_map", "sample_states"]
 
+log = logging.getLogger(__name__)
+
 
 def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
     """Violations of the inverse map (empty if it holds) over ``states``.
 
-    For every ground action applicable in a state whose add effects are not all already true there
-    (an action that adds nothing new, such as a second identical ``add``, has nothing to undo), the
-    inverse must apply in the successor and lead back to exactly the same state.
+    For every ground action applicable in a state that it changes (an action that changes nothing, such
+    as a second identical ``add``, has nothing to undo), the inverse must apply in the successor and lead
+    back to exactly the same state.
     """
     return [message for _, message in _violations(domain, task, states)]
 
@@ -30,10 +33,12 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
 def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[GroundAction, str]]:
     for state in states:
         for ga in task.ground_actions:
-            if not ga.applicable(state) or ga.add <= state:
+            if not ga.applicable(state):
+                continue
+            after = ga.apply(state)
+            if after == state:  # nothing changed: nothing to undo
                 continue
             inv = domain.inverse(ga)
-            after = ga.apply(state)
             bad = inv.unsatisfied(after)
             if bad:
                 yield ga, (
@@ -51,7 +56,9 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
 
 
 def require_inverse_map(domain, task: Task, states: Iterable[State] | None = None) -> None:
-    """Raise an InputError naming the domain file and ``inverse.<action>`` at the first violation.
+    """Raise an InputError naming the domain file and ``inverse.<action>`` at the first violation of a
+    hand-written entry; a derived entry that fails (an action deleting atoms it does not require) is
+    logged as a warning once per action.
 
     ``states`` defaults to `sample_states` of ``task`` (10 walks of 25 steps, seed 0). Command-line
     entry points call this on a domain's first problem, so a wrong map in a domain.yaml fails before
@@ -59,8 +66,19 @@ def require_inverse_map(domain, task: Task, states: Iterable[State] | None = Non
     """
     if states is None:
         states = sample_states(task, walks=10, length=25, seed=0)
+    warned: set[str] = set()
     for ga, message in _violations(domain, task, states):
-        raise InputError(f"inverse.{ga.name}: does not undo the action: {message}", source=str(domain.spec_path))
+        entry = getattr(domain, "inverse_entries", {}).get(ga.name)
+        kind = getattr(entry, "kind", "given")
+        if kind == "given":
+            raise InputError(f"inverse.{ga.name}: does not undo the action: {message}", source=str(domain.spec_path))
+        # a derived inverse is the best the effects allow: the run goes on (methods without the inverse
+        # validator do not use it), and the log says which steps the inverse validator may misjudge
+        if ga.name not in warned:
+            warned.add(ga.name)
+            log.warning("%s: inverse.%s: the %s inverse %s does not undo every step (%s); the inverse-prompt "
+                        "validator may misjudge these steps: write one in domain.yaml", domain.spec_path, ga.name,
+                        kind, entry.action, message)
 
 
 def sample_states(task: Task, walks: int = 20, length: int = 30, seed: int = 0) -> list[State]:

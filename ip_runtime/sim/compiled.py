@@ -77,3 +77,47 @@ class CompiledTask:
         for ca in self.actions:
             if s & ca.pre == ca.pre and not s & ca.neg:
                 yield ca, (s & ca.keep) | ca.add
+
+
+def estimate_plan_length(task: Task) -> int:
+    """The length of a relaxed plan (delete effects ignored, FF-style extraction): a quick estimate of how
+    long a plan for the task is, to size step budgets when no reference plan is known. 0 if the goal
+    holds; the number of positive goal atoms if the relaxation cannot reach them."""
+    ct = CompiledTask(task)
+    goal = ct.goal_pos & ~ct.init
+    if not goal and not ct.init & ct.goal_neg:
+        return 0
+    reached, layer_of = ct.init, {}
+    layers: list[list[CompiledAction]] = []
+    while reached & ct.goal_pos != ct.goal_pos:
+        new_acts = [ca for ca in ct.actions if reached & ca.pre == ca.pre and ca.add & ~reached]
+        if not new_acts:
+            return max(1, bin(goal).count("1"))
+        nxt = reached
+        for ca in new_acts:
+            nxt |= ca.add
+        layers.append(new_acts)
+        for i in range(len(ct.atoms)):
+            bit = 1 << i
+            if nxt & bit and not reached & bit:
+                layer_of[bit] = len(layers)
+        reached = nxt
+    # backward: for every open goal atom, one achiever from the layer that first reached it
+    chosen: set[int] = set()
+    open_atoms = [1 << i for i in range(len(ct.atoms)) if goal >> i & 1]
+    seen = set(open_atoms)
+    while open_atoms:
+        bit = open_atoms.pop()
+        k = layer_of.get(bit, 0)
+        if k == 0:
+            continue
+        ca = next(a for a in layers[k - 1] if a.add & bit)
+        if ca.index in chosen:
+            continue
+        chosen.add(ca.index)
+        for i in range(len(ct.atoms)):
+            b = 1 << i
+            if ca.pre & b and b not in seen and not ct.init & b:
+                seen.add(b)
+                open_atoms.append(b)
+    return max(1, len(chosen))

@@ -1,0 +1,8 @@
+(define (problem tyreworld-loosen)
+  (:domain tyreworld)
+  (:objects boot - container r1 w1 - wheel the-hub1 - hub nuts1 - nut)
+  (:init (in jack boot) (in pump boot) (in wrench boot) (in r1 boot)
+         (unlocked boot) (closed boot)
+         (intact r1) (not-inflated r1)
+         (on w1 the-hub1) (on-ground the-hub1) (tight nuts1 the-hub1) (fastened the-hub1))
+  (:goal (and (loose nuts1 the-hub1) (in wrench boot) (closed boot))))
