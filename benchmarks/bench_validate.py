@@ -136,14 +136,14 @@ def main() -> None:
         wall = time.perf_counter() - t0
         rows = [json.loads(line) for line in out.stdout.splitlines()]
         assert len(rows) == n and all(r["error"] is None for r in rows), out.stderr
-        print(f"ip-validate --batch: {n / wall:,.0f} plans/s ({wall:.2f} s wall, {cpu:.2f} s CPU, start-up included); "
-              f"{sum(r['valid'] for r in rows)} valid")
+        print(f"ip-validate --batch: {n / wall:,.0f} plans/s wall, {n / cpu:,.0f} plans per CPU second "
+              f"({wall:.2f} s wall, {cpu:.2f} s CPU, start-up included); {sum(r['valid'] for r in rows)} valid")
         from ip_runtime.cli.validate import batch
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         batch(str(mf), out=io.StringIO(), err=io.StringIO())
-        inproc = n / (time.perf_counter() - t0)
-        print(f"batch loop in-process: {inproc:,.0f} plans/s")
+        inproc, inproc_cpu = n / (time.perf_counter() - t0), n / (time.process_time() - c0)
+        print(f"batch loop in-process: {inproc:,.0f} plans/s wall, {inproc_cpu:,.0f} per CPU second")
 
         # 2. unified-planning in-process, on the same plans
         from unified_planning.engines import ValidationResultStatus
@@ -154,7 +154,7 @@ def main() -> None:
         reader = PDDLReader()
         parsed: dict[str, object] = {}
         agree = 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with PlanValidator(name="sequential_plan_validator") as v:
             for (dom, pddl, plan), row in zip(cases, rows):
                 up = parsed.get(pddl)
@@ -163,9 +163,10 @@ def main() -> None:
                 up_plan = reader.parse_plan_string(up, "".join(f"{a}\n" for a in plan))
                 ok = v.validate(up, up_plan).status == ValidationResultStatus.VALID
                 agree += ok == row["valid"]
-        up_rate = n / (time.perf_counter() - t0)
-        print(f"unified-planning PlanValidator in-process: {up_rate:,.0f} plans/s; batch is {n / wall / up_rate:.1f}x "
-              f"(in-process loop {inproc / up_rate:.1f}x); verdicts agree on {agree}/{n}")
+        up_rate, up_cpu = n / (time.perf_counter() - t0), n / (time.process_time() - c0)
+        print(f"unified-planning PlanValidator in-process: {up_rate:,.0f} plans/s wall, {up_cpu:,.0f} per CPU second; "
+              f"ip-validate --batch is {n / wall / up_rate:.1f}x by wall time, {n / cpu / up_cpu:.1f}x by CPU time "
+              f"(in-process loop {inproc_cpu / up_cpu:.1f}x by CPU); verdicts agree on {agree}/{n}")
 
         single_and_per_plan(manifest, code_env, "this checkout")
 

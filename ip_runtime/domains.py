@@ -9,6 +9,7 @@ and the key.
 from __future__ import annotations
 
 import functools
+import logging
 import re
 from pathlib import Path
 from typing import Annotated, Literal, Union
@@ -38,6 +39,8 @@ __all__ = [
     "load_domain",
     "available_domains",
 ]
+
+log = logging.getLogger(__name__)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DOMAINS_DIR = REPO_ROOT / "domains"
@@ -286,6 +289,12 @@ class Domain:
         )
         self.virtual.update(built)
         self.inverse_entries = entries
+        derived = [n for n, e in entries.items() if e.kind == "derived"]
+        virtual = [n for n, e in entries.items() if e.kind == "virtual"]
+        if derived or virtual:
+            log.info("%s: inverse map derived from %s (%d by actions%s); `ip-validate --inverse-map %s` prints it",
+                     self.name, self.pddl_path.name, len(derived),
+                     f", virtual inverses for {', '.join(virtual)}" if virtual else "", self.folder)
         return entries
 
     @property

@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 __all__ = ["Problem", "generate", "write_problem_set", "read_problem_set"]
 
 MAX_DRAWS = 10_000
+MAX_GROUNDING = 300_000  # ground actions beyond which no reference plan is searched for a given problem
 
 
 @dataclass(frozen=True)
@@ -308,8 +309,10 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
     if max_expansions is None:
         max_expansions = domain.spec.reference_search
     out = []
-    for pf in problem_files(d):
-        pm = ProblemModel.load(pf)
+    files = [(pf, ProblemModel.load(pf)) for pf in problem_files(d)]
+    if files and domain.needs_derivation:  # derive the inverse map on the smallest problem: the cheapest to ground
+        domain.task(min((pm for _, pm in files), key=lambda pm: len(pm.objects)))
+    for pf, pm in files:
         task = domain.task(pm)
         txt = _beside(pf, ".txt", ".nl")
         plan = _beside(pf, ".plan")
@@ -325,12 +328,14 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
             steps: tuple[str, ...] | None = tuple(str(a) for a in read_plan(task, plan))
         else:
             try:
+                if task.grounding_size() > MAX_GROUNDING:
+                    raise PlanningError(f"{task.grounding_size()} ground actions, more than {MAX_GROUNDING} to search")
                 steps = tuple(str(a) for a in optimal_plan(task, max_expansions=max_expansions))
             except PlanningError as exc:
                 from ip_runtime.sim.compiled import estimate_plan_length
 
                 steps = None
-                hint = estimate_plan_length(task)
+                hint = estimate_plan_length(task) if task.grounding_size() <= MAX_GROUNDING else 2 * len(pm.goal_pos)
                 log.warning("%s: no reference plan (%s); max_steps sized from an estimated length of %d",
                             pf, exc, hint)
         out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, pf.read_text(encoding="utf-8"), text, steps,

@@ -38,7 +38,8 @@ from pipelines.demos import load_demos
 
 DATA = Path(__file__).resolve().parent / "data" / "ipc"
 BIN = Path(sys.executable).parent
-METHODS = ["no_validator", "external_validator", "self_correction", "inverse_prompt", "inverse_prompt_whole"]
+ALL_METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
+PAPER_METHODS = ["no_validator", "external_validator", "self_correction", "inverse_prompt"]
 
 
 def copy(tmp_path: Path, name: str, src: Path | None = None) -> Path:
@@ -266,8 +267,9 @@ def _oracle_factory(domain, problems):
     return lambda writer: scripted_lm(oracle, writer)[0]
 
 
-@pytest.mark.parametrize("name", ["logistics", "tyreworld"])
-def test_every_method_runs_the_foreign_domain(tmp_path, name):
+@pytest.mark.parametrize("name, methods", [("logistics", ALL_METHODS), ("tyreworld", PAPER_METHODS)])
+def test_every_method_runs_the_foreign_domain(tmp_path, name, methods):
+    assert len(ALL_METHODS) >= 9
     folder = copy(tmp_path, name)
     d = load_domain(folder)
     problems = read_problem_set(d, folder)[:2]
@@ -278,7 +280,7 @@ def test_every_method_runs_the_foreign_domain(tmp_path, name):
         for f in folder.glob(f"{p.problem_id}.*"):
             shutil.copy(f, keep / f.name)
         assert src
-    for method in METHODS:
+    for method in methods:
         run_dir = tmp_path / f"run-{method}"
         cfg = composed([f"domain.path={folder}", f"problems={keep}", f"method={method}", "progress=false",
                         f"run_dir={run_dir}", "cache=false"])

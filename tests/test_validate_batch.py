@@ -296,3 +296,20 @@ def test_negative_preconditions_without_the_requirement_are_accepted_like_unifie
     pf = tmp_path / "p.pddl"
     pf.write_text(prob)
     assert validate_plan(dom, pf, "(putdown b1)").valid
+
+
+def test_action_costs_are_read_and_ignored(tmp_path):
+    # IPC 2008+ domains (barman, floortile, termes) declare :action-costs and (increase (total-cost) n)
+    dom = tmp_path / "d.pddl"
+    dom.write_text("""(define (domain costly) (:requirements :strips :typing :action-costs)
+ (:types a) (:predicates (p ?x - a) (q ?x - a)) (:functions (total-cost) - number)
+ (:action go :parameters (?x - a) :precondition (p ?x) :effect (and (q ?x) (not (p ?x)) (increase (total-cost) 2))))""")
+    prob = tmp_path / "p.pddl"
+    prob.write_text("(define (problem x) (:domain costly) (:objects o u - a) (:init (p o) (= (total-cost) 0))"
+                    " (:goal (and (q o))) (:metric minimize (total-cost)))")
+    from unified_planning.io import PDDLReader
+
+    up = PDDLReader().parse_problem(str(dom), str(prob))
+    for plan in (["(go o)"], ["(go u)"], ["(go o)", "(go o)"], []):
+        r = validate_plan(dom, prob, plan)
+        assert (r.valid, r.first_failure) == up_verdict(up, plan), plan

@@ -241,6 +241,10 @@ def inverse_map_main(domain_arg: str, problems: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if __name__ == "__main__" or sys.argv[0].endswith("ip-validate"):
+        # lark imports the third-party `regex` module when it is installed (50 ms) and never needs it for
+        # the PDDL grammar: a process that only validates skips it (not done when imported as a library)
+        sys.modules.setdefault("regex", None)  # type: ignore[arg-type]
     return cli_main(validate_main, argv, prog="ip-validate")
 
 

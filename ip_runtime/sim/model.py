@@ -15,6 +15,7 @@ of literals. Anything else is rejected with a message naming the construct.
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import re
 import sys
@@ -171,6 +172,8 @@ def _literals(formula, where: str) -> tuple[list[Literal_], list[Literal_]]:
     pos: list[Literal_] = []
     neg: list[Literal_] = []
     for f in parts:
+        if _is_cost(f):  # :action-costs: (increase (total-cost) n) and (= (total-cost) 0) do not change states
+            continue
         if isinstance(f, Predicate):
             pos.append((str(f.name).lower(), _terms(f)))
         elif isinstance(f, Not) and isinstance(f.argument, Predicate):
@@ -188,9 +191,10 @@ def _literals(formula, where: str) -> tuple[list[Literal_], list[Literal_]]:
 
 # Requirements the reader and the simulator support; anything else is refused by name before parsing.
 # :equality is accepted for IPC files that declare it without using it (an `=` literal is still refused
-# as an unsupported construct). A negative precondition is accepted without :negative-preconditions, as
+# as an unsupported construct); with :action-costs, the (total-cost) terms are read and ignored: a plan's
+# validity does not depend on its cost. A negative precondition is accepted without :negative-preconditions, as
 # Fast Downward and unified-planning accept it (checked here: see docs/domains.md).
-SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality")
+SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality", ":action-costs")
 _COMMENT = re.compile(r";[^\n]*")
 
 
@@ -256,6 +260,16 @@ def _unbalanced_line(lines: list[str], starts: list[int], deeper: bool) -> int |
     return None
 
 
+def _is_cost(f) -> bool:
+    """An :action-costs term: ``(increase (total-cost) n)`` in an effect, ``(= (total-cost) n)`` in :init."""
+    name = type(f).__name__
+    if name not in ("Increase", "EqualTo"):
+        return False
+    ops = getattr(f, "operands", None) or ()
+    head = ops[0] if ops else None
+    return type(head).__name__ == "NumericFunction" and str(getattr(head, "name", "")).lower() == "total-cost"
+
+
 def _parse_error(exc: Exception, source: str) -> InputError:
     line = getattr(exc, "line", None)
     first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -273,7 +287,12 @@ def _cached(parser_cls):
     folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "inverseprompt"
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        cache: str | bool = str(folder / f"lark-{parser_cls.__name__}-{sys.version_info[0]}{sys.version_info[1]}.pickle")
+        import lark
+        import pddl
+
+        where = hashlib.sha256(str(PARSERS_DIRECTORY).encode()).hexdigest()[:8]  # lark hashes the import path too
+        tag = f"{parser_cls.__name__}-pddl{pddl.__version__}-lark{lark.__version__}-py{sys.version_info[0]}{sys.version_info[1]}-{where}"
+        cache: str | bool = str(folder / f"lark-{tag}.pickle")
     except OSError:
         cache = False
     p = parser_cls.__new__(parser_cls)
@@ -632,6 +651,16 @@ class Task:
 
     def is_goal(self, state: State) -> bool:
         return self.goal_pos <= state and not (self.goal_neg & state)
+
+    def grounding_size(self) -> int:
+        """How many type-correct ground actions `ground_actions` would build (without building them)."""
+        total = 0
+        for s in self.domain.schemas.values():
+            k = 1
+            for _, t in s.params:
+                k *= len(self.objects_of(t))
+            total += k
+        return total
 
     @functools.cached_property
     def ground_actions(self) -> tuple[GroundAction, ...]:
