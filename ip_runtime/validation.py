@@ -8,8 +8,8 @@
   or a built-in domain's name. A domain.yaml, or a domain.pddl identical to a built-in domain's, brings
   that domain's hand-written feedback messages; any other domain gets the generic ones.
 - ``problem``: a problem file.
-- ``plan``: a plan file (a `pathlib.Path`, or a ``str`` without ``(``), the plan's text (a ``str``
-  holding ``(``), or a sequence of action strings. IPC/VAL step prefixes and durations, ``;`` comments
+- ``plan``: a plan file (a `pathlib.Path`, or a one-line ``str`` without ``(``), the plan's text (a
+  ``str`` holding ``(`` or a newline, or empty), or a sequence of action strings. IPC/VAL step prefixes and durations, ``;`` comments
   and upper case are read as planners write them (`ip_runtime.plans`).
 
 The result is an `ip_runtime.external_validator.ValidationResult` (typed fields: ``valid``,
@@ -203,10 +203,10 @@ class Validator:
             return parse_plan(task, plan_text, source="<plan_text>")
         if plan is None:
             raise InputError("no plan given")
-        if isinstance(plan, Path) or (isinstance(plan, str) and "(" not in plan):
+        if isinstance(plan, str) and (not plan.strip() or "(" in plan or "\n" in plan):
+            return parse_plan(task, plan, source="<plan>")  # the plan's text (empty: the empty plan)
+        if isinstance(plan, (str, Path)):
             return parse_plan(task, read_text(plan, "plan"), source=str(plan))
-        if isinstance(plan, str):
-            return parse_plan(task, plan, source="<plan>")
         return parse_plan(task, "\n".join(str(a) for a in plan), source="<plan>")
 
 

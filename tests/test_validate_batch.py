@@ -204,6 +204,8 @@ def test_the_api_takes_text_lists_and_paths(tmp_path):
     r = validate_plan(str(d.pddl_path), prob, "(pickup b1)\n(pickup b2)\n")
     assert (r.valid, r.first_failure, r.steps[1].unsatisfied) == (False, 1, ["(arm-empty)"])
     assert "the arm is already holding b1" in r.feedback  # the built-in domain's own messages
+    empty = validate_plan("blocksworld", prob, "")
+    assert (empty.valid, empty.first_failure, empty.plan_length) == (False, None, 0)
     with pytest.raises(InputError, match="plan file not found"):
         validate_plan("blocksworld", prob, str(tmp_path / "missing.plan"))
 
