@@ -72,9 +72,7 @@ def demo_task(domain, problems: Sequence[Any]) -> tuple[Task, list[GroundAction]
 
 def _shortcut(task: Task, path: list[GroundAction]) -> list[GroundAction]:
     """The walk cut at the first state that satisfies the goal."""
-    state = task.init
-    for i, ga in enumerate(path):
-        state = ga.apply(state)
+    for i, state in enumerate(task.simulate(path).states[1:]):
         if task.is_goal(state):
             return path[: i + 1]
     return path
@@ -95,9 +93,7 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
     """One demo per reasoning step (the demos.yaml form), computed by the simulator."""
     task, plan = demo_task(domain, problems)
     goal = list(task.problem.goal_pos) + [f"(not {a})" for a in task.problem.goal_neg]
-    states = [task.init]
-    for ga in plan:
-        states.append(ga.apply(states[-1]))
+    states = list(task.simulate(plan).states)
     s0, s1 = states[0], states[1]
     a0 = plan[0]
     inv0 = domain.inverse(a0)

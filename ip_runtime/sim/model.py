@@ -684,9 +684,8 @@ class Task:
         cur = self.init if state is None else state
         states = [cur]
         for i, ga in enumerate(plan):
-            bad = ga.unsatisfied(cur)
-            if bad:
-                return Trace(tuple(states), i, tuple(bad))
+            if not (ga.pre_pos <= cur and not ga.pre_neg & cur):  # `applicable`, inlined: the batch path
+                return Trace(tuple(states), i, tuple(ga.unsatisfied(cur)))
             cur = ga.apply(cur)
             states.append(cur)
         return Trace(tuple(states), None, ())
