@@ -84,7 +84,7 @@ def episode_examples(s: Any, domain: Domain, problems: list[Problem]) -> list[ds
     external = s.method.reads_external and s.method.external_state == "truth"
     for p in problems:
         task = p.task(domain)
-        inputs = {"task_text": p.text, "max_steps": s.max_steps_for(len(p.plan)), "problem_id": p.problem_id}
+        inputs = {"task_text": p.text, "max_steps": s.max_steps_for(p.steps_hint), "problem_id": p.problem_id}
         if not s.translate:
             inputs["given_task"] = task
         if external:
