@@ -7,6 +7,13 @@ allowed actions (from a Literal, or built from the field's pattern and the domai
 a hash of the request) until the request lists `plan_length` previous actions, then ``(done)``. The answers are not meant to be right, only to parse, so the episode loop runs
 its usual course and every request costs one round trip of ``delay_s``.
 
+It speaks three wire formats, so one recorder checks what every conf/lm/*.yaml sends: OpenAI's
+``/v1/chat/completions`` (OpenAI, vLLM, llama.cpp servers), Ollama's native ``/api/chat`` and Gemini's
+``/v1beta/models/<model>:generateContent``. Every request body is kept in ``requests_seen`` (path, body),
+and ``faults`` scripts failures in order: ``"500"`` answers HTTP 500, ``"hang"`` holds the request for
+``hang_s`` seconds before answering (a client with a shorter timeout gives up while the server "computes"),
+``"garbage"`` answers text that is no JSON at all.
+
 Safety: binds 127.0.0.1 on a free port, serves at most ``max_requests`` requests, and shuts itself down
 after ``lifetime_s`` seconds whatever happens (a daemon timer), so a forgotten server cannot linger.
 
@@ -24,7 +31,7 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
-__all__ = ["LoopbackLLM", "answer_for"]
+__all__ = ["LlamaCppServer", "LoopbackLLM", "answer_for", "free_port"]
 
 _FIELD = re.compile(r"^\d+\. `(\w+)` \((.+?)\):(?: |$)", re.M)
 _PREVIOUS = re.compile(r"\[\[ ## previous_actions ## \]\]\n(.*?)(?:\n\n|\Z)", re.S)
@@ -133,15 +140,46 @@ def _previous_actions(messages: list[dict]) -> int:
         return 0
 
 
+def _gemini_as_chat(body: dict) -> dict:
+    """A Gemini generateContent body as an OpenAI-style one (messages, response_format)."""
+    def text(content: dict) -> str:
+        return "".join(str(p.get("text", "")) for p in (content or {}).get("parts") or [] if isinstance(p, dict))
+
+    messages = []
+    if body.get("system_instruction") or body.get("systemInstruction"):
+        messages.append({"role": "system", "content": text(body.get("system_instruction") or body["systemInstruction"])})
+    for content in body.get("contents") or []:
+        messages.append({"role": "assistant" if content.get("role") == "model" else "user", "content": text(content)})
+    config = body.get("generationConfig") or {}
+    schema = next((config[k] for k in ("responseJsonSchema", "response_json_schema", "responseSchema", "response_schema")
+                   if isinstance(config.get(k), dict)), None)
+    return {"messages": messages, "response_format": {"type": "json_schema", "json_schema": {"schema": schema}}
+            if isinstance(schema, dict) else None}
+
+
+def _schema_in(body: dict) -> dict | None:
+    """The JSON schema a request carries, in whichever place its provider puts it."""
+    rf = body.get("response_format") or {}
+    if isinstance(rf, dict):
+        schema = (rf.get("json_schema") or {}).get("schema") or rf.get("schema")
+        if isinstance(schema, dict):
+            return schema
+    for key in ("format", "guided_json"):  # Ollama's native API; vLLM's extra parameter
+        if isinstance(body.get(key), dict):
+            return body[key]
+    structured = body.get("structured_outputs") or {}
+    return structured.get("json") if isinstance(structured, dict) and isinstance(structured.get("json"), dict) else None
+
+
 def answer_for(body: dict, plan_length: int = 3) -> str:
-    """The assistant's text for one chat-completions request body (JSON or DSPy's chat format)."""
+    """The assistant's text for one chat request body (JSON or DSPy's chat format)."""
     messages = body.get("messages") or []
     text = "\n".join(m.get("content") or "" for m in messages if isinstance(m.get("content"), str))
     done = _previous_actions(messages) >= plan_length
     salt = sum(text.encode()) if text else 0
     arities = {name: len(params.split()) for name, params in _SIGNATURE.findall(text)}
-    rf = body.get("response_format") or {}
-    schema = (rf.get("json_schema") or {}).get("schema") if isinstance(rf, dict) else None
+    rf = body.get("response_format") or body.get("format") or body.get("guided_json") or {}
+    schema = _schema_in(body)
     if schema:
         fields = _from_schema(schema, done, salt, arities)
     else:
@@ -161,13 +199,34 @@ def answer_for(body: dict, plan_length: int = 3) -> str:
     return json.dumps(fields)
 
 
+def _reply(kind: str, number: int, model: str, content: str, prompt_tokens: int, completion_tokens: int) -> dict:
+    """A response body in the wire format of `kind` (openai | ollama | gemini)."""
+    if kind == "ollama":  # https://github.com/ollama/ollama/blob/main/docs/api.md#generate-a-chat-completion
+        return {"model": model, "created_at": "2026-01-01T00:00:00Z",
+                "message": {"role": "assistant", "content": content}, "done": True, "done_reason": "stop",
+                "prompt_eval_count": prompt_tokens, "eval_count": completion_tokens}
+    if kind == "gemini":  # https://ai.google.dev/api/generate-content#generatecontentresponse
+        return {"candidates": [{"content": {"role": "model", "parts": [{"text": content}]},
+                                "finishReason": "STOP", "index": 0}],
+                "usageMetadata": {"promptTokenCount": prompt_tokens, "candidatesTokenCount": completion_tokens,
+                                  "totalTokenCount": prompt_tokens + completion_tokens},
+                "modelVersion": model or "loopback"}
+    return {"id": f"loopback-{number}", "object": "chat.completion", "created": int(time.time()), "model": model,
+            "choices": [{"index": 0, "finish_reason": "stop", "message": {"role": "assistant", "content": content}}],
+            "usage": {"prompt_tokens": prompt_tokens, "completion_tokens": completion_tokens,
+                      "total_tokens": prompt_tokens + completion_tokens}}
+
+
 class LoopbackLLM:
     """A threaded HTTP server on 127.0.0.1 answering ``/v1/chat/completions`` after `delay_s`."""
 
     def __init__(self, delay_s: float = 0.2, max_requests: int = 10_000, lifetime_s: float = 600.0,
-                 plan_length: int = 3) -> None:
+                 plan_length: int = 3, faults: list[str | None] | None = None, hang_s: float = 2.0) -> None:
         self.delay_s = delay_s
         self.plan_length = plan_length
+        self.faults = list(faults or [])
+        self.hang_s = hang_s
+        self.requests_seen: list[tuple[str, dict]] = []
         self.max_requests = max_requests
         self.lifetime_s = lifetime_s
         self.requests = 0
@@ -186,6 +245,11 @@ class LoopbackLLM:
     @property
     def api_base(self) -> str:
         return f"http://127.0.0.1:{self.port}/v1"
+
+    @property
+    def root(self) -> str:
+        """The address without /v1 (Ollama's native API, Gemini's base URL)."""
+        return f"http://127.0.0.1:{self.port}"
 
     def start(self) -> "LoopbackLLM":
         srv = self
@@ -214,12 +278,16 @@ class LoopbackLLM:
             def do_POST(self) -> None:
                 length = int(self.headers.get("Content-Length") or 0)
                 raw = self.rfile.read(length) if length else b"{}"
-                if not self.path.rstrip("/").endswith("/chat/completions"):
+                path = self.path.split("?", 1)[0].rstrip("/")
+                kind = ("openai" if path.endswith("/chat/completions") else "ollama" if path.endswith("/api/chat")
+                        else "gemini" if path.endswith(":generateContent") else None)
+                if kind is None:
                     self._send(404, {"error": {"message": f"no route {self.path}"}})
                     return
                 with srv._lock:
                     srv.requests += 1
                     over = srv.requests > srv.max_requests
+                    fault = srv.faults.pop(0) if srv.faults else None
                     srv.concurrent += 1
                     srv.max_concurrent = max(srv.max_concurrent, srv.concurrent)
                 try:
@@ -231,20 +299,20 @@ class LoopbackLLM:
                     except json.JSONDecodeError:
                         self._send(400, {"error": {"message": "bad JSON"}})
                         return
-                    time.sleep(srv.delay_s)
-                    content = answer_for(body, srv.plan_length)
-                    prompt_tokens = sum(len(str(m.get("content", ""))) for m in body.get("messages", [])) // 4
+                    with srv._lock:
+                        srv.requests_seen.append((path, body))
+                    if fault == "500":
+                        self._send(500, {"error": {"message": "loopback: scripted server error"}})
+                        return
+                    time.sleep(srv.hang_s if fault == "hang" else srv.delay_s)
+                    chat = _gemini_as_chat(body) if kind == "gemini" else body
+                    content = "no JSON here, sorry" if fault == "garbage" else answer_for(chat, srv.plan_length)
+                    prompt_tokens = sum(len(str(m.get("content", ""))) for m in chat.get("messages", [])) // 4
                     completion_tokens = max(1, len(content) // 4)
-                    self._send(200, {
-                        "id": f"loopback-{srv.requests}",
-                        "object": "chat.completion",
-                        "created": int(time.time()),
-                        "model": body.get("model", "loopback"),
-                        "choices": [{"index": 0, "finish_reason": "stop",
-                                     "message": {"role": "assistant", "content": content}}],
-                        "usage": {"prompt_tokens": prompt_tokens, "completion_tokens": completion_tokens,
-                                  "total_tokens": prompt_tokens + completion_tokens},
-                    })
+                    self._send(200, _reply(kind, srv.requests, body.get("model", "loopback"), content,
+                                           prompt_tokens, completion_tokens))
+                except (BrokenPipeError, ConnectionResetError):  # the client gave up (a timeout): nothing to send
+                    pass
                 finally:
                     with srv._lock:
                         srv.concurrent -= 1
@@ -267,6 +335,104 @@ class LoopbackLLM:
             self._server = None
 
     def __enter__(self) -> "LoopbackLLM":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+class LlamaCppServer:
+    """llama-cpp-python's own OpenAI-compatible server (``python -m llama_cpp.server``) on 127.0.0.1.
+
+    A real server process for tests and benchmarks about serving: it loads `model_path` (the shipped
+    SmolLM2 GGUF by default), listens on a free port and is killed on `stop()` / leaving the block, however
+    the block ends. `start()` waits until ``/v1/models`` answers (at most `ready_s` seconds) and raises
+    with the server's last output if it does not.
+
+        with LlamaCppServer(n_threads=2) as srv:
+            ... lm=vllm lm.api_base={srv.api_base} lm.model=hosted_vllm/{srv.alias} lm.structured=json_object_schema
+    """
+
+    def __init__(self, model_path: str | None = None, *, n_threads: int = 2, n_ctx: int = 8192,
+                 alias: str = "smollm2", ready_s: float = 120.0, python: str | None = None,
+                 log_path: str | None = None) -> None:
+        import sys
+
+        self.model_path = model_path
+        self.n_threads = n_threads
+        self.n_ctx = n_ctx
+        self.alias = alias
+        self.ready_s = ready_s
+        self.python = python or sys.executable
+        self.log_path = log_path
+        self.port = 0
+        self._proc: Any = None
+        self._log: Any = None
+
+    @property
+    def api_base(self) -> str:
+        return f"http://127.0.0.1:{self.port}/v1"
+
+    def start(self) -> "LlamaCppServer":
+        import subprocess
+        import tempfile
+        import urllib.request
+
+        path = self.model_path
+        if path is None:
+            from ip_runtime.lm.engine import smollm2_path
+
+            path = str(smollm2_path())
+        self.port = free_port()
+        self._log = open(self.log_path, "w+b") if self.log_path else tempfile.TemporaryFile()  # noqa: SIM115
+        self._proc = subprocess.Popen(
+            [self.python, "-m", "llama_cpp.server", "--model", path, "--model_alias", self.alias,
+             "--host", "127.0.0.1", "--port", str(self.port), "--n_threads", str(self.n_threads),
+             "--n_ctx", str(self.n_ctx), "--seed", "0", "--verbose", "false"],
+            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        deadline = time.monotonic() + self.ready_s
+        while time.monotonic() < deadline:
+            if self._proc.poll() is not None:
+                break
+            try:
+                with urllib.request.urlopen(f"{self.api_base}/models", timeout=2) as reply:
+                    if reply.status == 200:
+                        return self
+            except OSError:
+                time.sleep(0.3)
+        output = self.output()[-2000:]
+        self.stop()
+        raise RuntimeError(f"llama_cpp.server did not come up on port {self.port}: {output}")
+
+    def output(self) -> str:
+        if self._log is None:
+            return ""
+        self._log.flush()
+        self._log.seek(0)
+        return self._log.read().decode("utf-8", "replace")
+
+    def stop(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None and proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except Exception:
+                proc.kill()
+                proc.wait(timeout=10)
+        if self._log is not None and proc is not None:
+            self._log.close()
+            self._log = None
+
+    def __enter__(self) -> "LlamaCppServer":
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

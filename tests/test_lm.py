@@ -193,7 +193,8 @@ def test_cache_hits_are_recorded_and_cost_no_tokens(tmp_path, memory_cache):
         second = dspy.Predict(Echo)(question="cached?").answer
     assert first == second
     assert [r["cache_hit"] for r in read_transcript(path)] == [False, True]
-    assert usage.as_dict() | {"lm_latency_s": 0} == {"lm_calls": 2, "prompt_tokens": 11, "completion_tokens": 7,
+    assert usage.as_dict() | {"lm_latency_s": 0} == {"lm_calls": 2, "lm_requests": 1, "lm_failed_requests": 0,
+                                                     "lm_repairs": 0, "prompt_tokens": 11, "completion_tokens": 7,
                                                      "cached_prompt_tokens": 0, "cache_hits": 1, "lm_errors": 0,
                                                      "lm_latency_s": 0}
 
@@ -257,7 +258,7 @@ def test_hosted_config_without_key_fails_fast_naming_the_variable(name, variable
         build_lm(name)
     monkeypatch.setenv(variable, "test-key-not-real")
     lm = build_lm(name)
-    assert lm.model == load_settings(name).model and lm.num_retries == 5
+    assert lm.model == load_settings(name).model and lm.retries == 5 and lm.num_retries == 0  # ours, not DSPy's
 
 
 def test_every_config_loads_and_served_ones_build_without_keys(monkeypatch):
@@ -267,7 +268,7 @@ def test_every_config_loads_and_served_ones_build_without_keys(monkeypatch):
         assert settings.name == name
     monkeypatch.delenv("VLLM_API_KEY", raising=False)
     vllm = build_lm("vllm", api_base="http://127.0.0.1:9/v1", model="hosted_vllm/some-model")
-    assert vllm.kwargs["api_base"] == "http://127.0.0.1:9/v1" and vllm.kwargs["timeout"] == 300
+    assert vllm.kwargs["api_base"] == "http://127.0.0.1:9/v1" and vllm.kwargs["timeout"] == load_settings("vllm").timeout_s
     assert build_lm("ollama").model.startswith("ollama_chat/")
     with pytest.raises(LMConfigError, match="lm.path"):
         build_lm("replay")
@@ -324,7 +325,9 @@ def test_served_model_retries_server_errors_and_sends_no_key_to_the_transcript(t
     finally:
         server.shutdown()
     assert len(seen) == 2 and seen[-1]["auth"] == f"Bearer {secret}" and seen[-1]["body"]["temperature"] == 0.7
-    (line,) = read_transcript(path)
+    failed, line = read_transcript(path)  # one line per request sent
+    assert failed["attempt"] == 1 and failed["retried"] is True and failed["error"]["type"] == "LMServerError"
+    assert line["attempt"] == 2 and line["request_key"] == failed["request_key"]
     assert line["response"] == "served answer" and line["prompt_tokens"] == 5 and line["temperature"] == 0.7
     assert secret not in path.read_text()
 

@@ -5,9 +5,15 @@ model: ollama_chat/llama3.1
 api_base: http://127.0.0.1:11434   # Ollama's native API (litellm's ollama_chat route), no /v1
 api_key_env: null                  # keyless
 engine: litellm                    # litellm speaks Ollama's native API at this address
-timeout_s: 300                     # local models are slow
-num_retries: 3
-max_tokens: 2048
-temperature: 0.0
+structured: ollama_format          # the schema as Ollama's `format`, which it enforces with a grammar
+repair: 0
+timeout_s: 600                     # local models are slow; a long prompt on a CPU can take minutes
+num_retries: 2                     # re-sends only after the server said it failed (HTTP error, refused connection)
+retry_timeouts: false              # Ollama keeps computing a request its client gave up on: never re-send it
+max_tokens: 2048                   # litellm: options.num_predict
+temperature: 0.0                   # litellm: options.temperature
 temperature_range: [0.0, 2.0]
+seed: 0                            # litellm: options.seed
+max_string_length: 400             # caps added to free strings / arrays, so a grammar-bound answer ends
+max_array_items: 32
 cache: true

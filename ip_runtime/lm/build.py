@@ -14,6 +14,7 @@ import yaml
 
 from ip_runtime.lm.errors import LMConfigError
 from ip_runtime.lm.recording import TranscribedLM
+from ip_runtime.lm.structured import MODES, dialect_of, plan_for
 from ip_runtime.lm.transcripts import TranscriptWriter
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,7 @@ def available() -> list[str]:
 
 
 class LMSettings(pydantic.BaseModel):
-    """The `lm` config node. Unknown keys are errors, so a typo fails loudly."""
+    """The `lm` config node. Unknown keys are errors, so a typo fails loudly. Defaults live in conf/lm/*.yaml."""
 
     model_config = pydantic.ConfigDict(extra="forbid")
 
@@ -44,20 +45,25 @@ class LMSettings(pydantic.BaseModel):
     api_key_env: str | None = None
     api_key_required: bool = True
     engine: Literal["auto", "lm15", "litellm"] = "auto"
-    timeout_s: float | None = None
+    # how the output schema is sent (ip_runtime.lm.structured): auto picks by the model's provider
+    structured: Literal[MODES] = "auto"  # type: ignore[valid-type]
+    repair: int = pydantic.Field(0, ge=0, le=3)  # re-asks quoting the parse error before a step fails
+    timeout_s: float | None = pydantic.Field(None, gt=0)
     num_retries: int = pydantic.Field(3, ge=0)
+    retry_timeouts: bool = False  # re-send a request that timed out (a local server is still computing it)
     max_tokens: int | None = pydantic.Field(None, gt=0)
     temperature: float | None = 0.0
     temperature_range: tuple[float, float] = (0.0, 2.0)
+    seed: int | None = 0  # sampling seed sent with every call (null: none sent)
     cache: bool = True
+    # caps added to free strings / arrays of a schema a grammar enforces (embedded, llama.cpp, vLLM, Ollama)
+    max_string_length: int | None = pydantic.Field(400, gt=0)
+    max_array_items: int | None = pydantic.Field(64, gt=0)
     # embedded
     model_path: str | None = None
     n_ctx: int = pydantic.Field(8192, gt=0)
     n_threads: int | None = None
     n_batch: int = pydantic.Field(512, gt=0)
-    seed: int = 0
-    max_string_length: int | None = 400
-    max_array_items: int | None = 64
     # replay
     path: str | None = None
 
@@ -129,12 +135,18 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         "lm_name": settings.name,
         "cache": settings.cache,
         "num_retries": settings.num_retries,
+        "retry_timeouts": settings.retry_timeouts,
+        "structured": plan_for(settings.structured, settings.model, settings.backend, settings.api_base,
+                               settings.max_string_length, settings.max_array_items),
     }
     if settings.backend == "embedded":
-        return _embedded(settings, common)
-    if settings.backend == "replay":
-        return _replay(settings, common)
-    return _hosted(settings, common)
+        lm = _embedded(settings, common)
+    elif settings.backend == "replay":
+        lm = _replay(settings, common)
+    else:
+        lm = _hosted(settings, common)
+    lm.repair = settings.repair  # read by TypedJSONAdapter
+    return lm
 
 
 def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
@@ -142,7 +154,7 @@ def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
 
     engine = LlamaCppEngine(
         settings.model_path, n_ctx=settings.n_ctx, n_threads=settings.n_threads, n_batch=settings.n_batch,
-        seed=settings.seed, temperature=settings.temperature or 0.0, max_tokens=settings.max_tokens or 512,
+        seed=settings.seed or 0, temperature=settings.temperature or 0.0, max_tokens=settings.max_tokens or 512,
         max_string_length=settings.max_string_length, max_array_items=settings.max_array_items,
     )
     return TranscribedLM(settings.model, engine=engine, async_engine=AsyncLlamaCppEngine(engine),
@@ -152,6 +164,13 @@ def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
 def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
     kwargs: dict[str, Any] = {"engine": settings.engine, "temperature": settings.temperature,
                               "max_tokens": settings.max_tokens}
+    if settings.seed is not None:
+        kwargs["seed"] = settings.seed
+    # OpenAI's own endpoint names the cap max_completion_tokens (max_tokens is deprecated there and refused
+    # by its reasoning models); every OpenAI-compatible server, vLLM and llama.cpp's included, honours
+    # max_tokens, and litellm renames it for Gemini (maxOutputTokens) and Ollama (options.num_predict).
+    kwargs["token_cap"] = ("max_completion_tokens" if dialect_of(settings.model, settings.api_base) == "openai_strict"
+                           else "max_tokens")
     if settings.api_key_env:
         key = os.environ.get(settings.api_key_env, "").strip()
         if key:
@@ -180,6 +199,6 @@ def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
     engine = ReplayEngine(path)
     # The recorded LM's defaults, so predictors derive the same per-call settings from them.
     defaults = engine.recording.records[0].get("lm_defaults") or {}
-    common = {**common, "cache": False, "num_retries": 0}
+    common = {**common, "cache": False, "num_retries": 0, "retry_timeouts": False}
     return TranscribedLM(f"replay/{engine.recording.model}", engine=engine, async_engine=AsyncReplayEngine(engine),
                          temperature=defaults.get("temperature"), max_tokens=defaults.get("max_tokens"), **common)

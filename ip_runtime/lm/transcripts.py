@@ -65,19 +65,27 @@ def transcript_context(**tags: Any) -> Iterator[dict[str, Any]]:
 
 
 class UsageMeter:
-    """Counts LM calls and tokens made inside its block, from any thread or task DSPy spawns there.
+    """Counts LM calls, requests and tokens made inside its block, from any thread or task DSPy spawns there.
 
         with UsageMeter() as usage:
             run_episode(...)
-        record.update(usage.as_dict())   # lm_calls, prompt_tokens, completion_tokens, cache_hits, ...
+        record.update(usage.as_dict())   # lm_calls, lm_requests, lm_failed_requests, prompt_tokens, ...
 
+    - `lm_calls`: calls a step made (each answered, failed or served from the cache; a repair re-ask is a
+      call of its own, also counted in `lm_repairs`);
+    - `lm_requests`: requests sent to the model, every retry included (a cache hit sends none);
+    - `lm_failed_requests`: requests that got no answer (timeout, HTTP error, refused connection);
+    - `lm_errors`: calls that failed after their retries.
     Cache hits count as calls (`cache_hits` says how many) but add no tokens: nothing was sent.
-    Meters nest; every active meter sees each call. Failed calls count in `errors` only.
+    Meters nest; every active meter sees each call.
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self.lm_calls = 0
+        self.requests = 0
+        self.failed_requests = 0
+        self.repairs = 0
         self.prompt_tokens = 0
         self.completion_tokens = 0
         self.cached_prompt_tokens = 0
@@ -97,13 +105,20 @@ class UsageMeter:
         self._context = None
 
     def add(self, *, prompt_tokens: int = 0, completion_tokens: int = 0, cached_prompt_tokens: int = 0,
-            cache_hit: bool = False, error: bool = False, latency_s: float = 0.0) -> None:
+            cache_hit: bool = False, error: bool = False, latency_s: float = 0.0, final: bool = True,
+            repair: bool = False) -> None:
+        """One attempt of a call; `final` marks the call's last attempt (answered, or failed for good)."""
         with self._lock:
-            if error:
-                self.errors += 1
-                return
-            self.lm_calls += 1
             self.latency_s += latency_s
+            if not cache_hit:
+                self.requests += 1
+                self.failed_requests += int(error)
+            if final:
+                self.lm_calls += 1
+                self.errors += int(error)
+                self.repairs += int(repair)
+            if error:
+                return
             if cache_hit:
                 self.cache_hits += 1
                 return
@@ -113,9 +128,11 @@ class UsageMeter:
 
     def as_dict(self) -> dict[str, Any]:
         with self._lock:
-            return {"lm_calls": self.lm_calls, "prompt_tokens": self.prompt_tokens,
-                    "completion_tokens": self.completion_tokens, "cached_prompt_tokens": self.cached_prompt_tokens,
-                    "cache_hits": self.cache_hits, "lm_errors": self.errors, "lm_latency_s": round(self.latency_s, 6)}
+            return {"lm_calls": self.lm_calls, "lm_requests": self.requests,
+                    "lm_failed_requests": self.failed_requests, "lm_repairs": self.repairs,
+                    "prompt_tokens": self.prompt_tokens, "completion_tokens": self.completion_tokens,
+                    "cached_prompt_tokens": self.cached_prompt_tokens, "cache_hits": self.cache_hits,
+                    "lm_errors": self.errors, "lm_latency_s": round(self.latency_s, 6)}
 
 
 def _secret_values() -> list[str]:
