@@ -64,7 +64,9 @@ class EpisodeRecord(BaseModel):
     goal_check: bool | None = None  # the validator's goal verdict on the final plan, where it has one
     translation_ok: bool | None = None  # translated (s0, goal) equal the problem's (None: not translated)
     execution_replans: int = 0
-    lm_calls: int = 0
+    lm_calls: int = 0  # calls the steps made: answered, failed or from the cache (a repair re-ask is one)
+    lm_requests: int = 0  # requests sent to the model, every retry included (cache hits send none)
+    lm_failed_requests: int = 0  # requests that got no answer (timeout, HTTP error, refused connection)
     prompt_tokens: int = 0
     completion_tokens: int = 0
     wall_s: float = 0.0

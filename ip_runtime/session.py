@@ -18,14 +18,15 @@ from typing import Any, Callable, Iterator
 
 import dspy
 
-from ip_runtime.lm import TranscriptWriter, build_lm, transcript_context
+from ip_runtime.lm import TranscriptWriter, TypedJSONAdapter, build_lm, transcript_context
 
 __all__ = ["Session", "open_session", "make_adapter"]
 
 
 def make_adapter(kind: str) -> dspy.Adapter:
-    """`json`: typed answers with a JSON schema (constrained decoding); `chat`: DSPy's ChatAdapter."""
-    return dspy.JSONAdapter() if kind == "json" else dspy.ChatAdapter()
+    """`json`: typed answers with a JSON schema (constrained decoding; `lm.repair` re-asks); `chat`: DSPy's
+    ChatAdapter."""
+    return TypedJSONAdapter() if kind == "json" else dspy.ChatAdapter()
 
 
 def configure_cache(cache: bool, cache_dir: str | None) -> None:
