@@ -298,8 +298,8 @@ def test_a_timed_out_request_is_not_sent_again_while_the_server_computes_it(tmp_
 
 
 def test_retry_timeouts_re_sends_and_every_request_is_counted(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=2.0, lifetime_s=60) as srv:
-        lm = build_lm("vllm", api_base=srv.api_base, cache=False, timeout_s=0.5, num_retries=1, retry_timeouts=True)
+    with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=3.0, lifetime_s=60) as srv:
+        lm = build_lm("vllm", api_base=srv.api_base, cache=False, timeout_s=1, num_retries=1, retry_timeouts=True)
         usage, error = _probe(lm)
         assert error is None and srv.requests == 2
     assert (usage["lm_calls"], usage["lm_requests"], usage["lm_failed_requests"], usage["lm_errors"]) == (1, 2, 1, 0)
@@ -357,3 +357,25 @@ def test_transcripts_say_what_was_sent(recorder, tmp_path):
     # config: what the caller asked (the replay key); sent: the provider's form of it
     assert line["config"]["response_format"]["type"] == "json_schema"
     assert line["sent"]["response_format"] == json.loads(json.dumps(body["response_format"]))
+
+
+def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path):
+    """Issue 10, item 7: a record said lm_calls=0 although requests had been sent."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ip_runtime.cli.run import CONF_DIR
+    from ip_runtime.records import read_jsonl
+    from ip_runtime.runner import run
+
+    with LoopbackLLM(delay_s=0.0, faults=["500"] * 100, lifetime_s=120) as srv:
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            cfg = compose("config", overrides=["lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=1",
+                                               "count=1", "cache=false", "progress=false", f"run_dir={tmp_path}"])
+        run(cfg)
+        sent = srv.requests
+    (record,) = read_jsonl(tmp_path / "episodes.jsonl")
+    assert record["error"] and "LMServerError" in record["error"]
+    assert sent >= 2 and record["lm_requests"] == record["lm_failed_requests"] == sent
+    assert record["lm_calls"] == sent // 2 >= 1  # each call: the first request and its one retry

@@ -8,8 +8,8 @@ exactly as for a plain `dspy.LM` (it does not override the deprecated `forward`/
 - its own retry loop in place of DSPy's (DSPy's engines then make exactly one attempt each), so that every
   request sent is seen: one transcript line per attempt, and every active `UsageMeter` counts calls,
   requests and failed requests. A request that timed out is re-sent only when `retry_timeouts` is set: a
-  local server (llama.cpp, vLLM, Ollama) keeps computing a request whose client gave up, so re-sending it
-  queues a second copy behind the first;
+  local server may still be computing a request whose client gave up (llama-cpp-python's server runs a
+  non-streamed request to its end under its model lock), so re-sending it queues a second copy behind it;
 - the request key `lm=replay` answers by, computed from what the caller asked (not the provider form), so
   a recording replays whichever provider made it.
 """
