@@ -349,12 +349,25 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: ask Linux to SIGKILL it when its parent dies, so that a killed test run
+    (no finalizer runs then) cannot leave a server behind. Not SIGTERM: uvicorn would first finish the
+    request in flight, minutes on a busy CPU. A no-op where prctl is unavailable."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 class LlamaCppServer:
     """llama-cpp-python's own OpenAI-compatible server (``python -m llama_cpp.server``) on 127.0.0.1.
 
     A real server process for tests and benchmarks about serving: it loads `model_path` (the shipped
-    SmolLM2 GGUF by default), listens on a free port and is killed on `stop()` / leaving the block, however
-    the block ends. `start()` waits until ``/v1/models`` answers (at most `ready_s` seconds) and raises
+    SmolLM2 GGUF by default), listens on a free port and is stopped on `stop()` / leaving the block, however
+    the block ends, and by the kernel if this process dies first. `start()` waits until ``/v1/models`` answers (at most `ready_s` seconds) and raises
     with the server's last output if it does not.
 
         with LlamaCppServer(n_threads=2) as srv:
@@ -397,7 +410,7 @@ class LlamaCppServer:
             [self.python, "-m", "llama_cpp.server", "--model", path, "--model_alias", self.alias,
              "--host", "127.0.0.1", "--port", str(self.port), "--n_threads", str(self.n_threads),
              "--n_ctx", str(self.n_ctx), "--seed", "0", "--verbose", "false"],
-            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
         deadline = time.monotonic() + self.ready_s
         while time.monotonic() < deadline:
             if self._proc.poll() is not None:
