@@ -98,7 +98,11 @@ class TaskText(_Strict):
     goal_outro: str = ""
 
 
-class TowersGenerator(_Strict):
+class _GeneratorSpec(_Strict):
+    max_n: int | None = Field(None, ge=1)  # largest n whose optimal reference plans stay cheap (None: no bound)
+
+
+class TowersGenerator(_GeneratorSpec):
     """ISR-LLM's blocksworld: random layered start, the goal one full tower in random order."""
 
     kind: Literal["towers"]
@@ -108,7 +112,7 @@ class TowersGenerator(_Strict):
     clear: str = "clear"
 
 
-class PlacementGenerator(_Strict):
+class PlacementGenerator(_GeneratorSpec):
     """Items (and agents) placed uniformly over locations; items get uniform goal locations."""
 
     kind: Literal["placement"]
@@ -118,7 +122,7 @@ class PlacementGenerator(_Strict):
     agents: dict[str, str] = {}  # agent object -> predicate (pred agent location)
 
 
-class RecipesGenerator(_Strict):
+class RecipesGenerator(_GeneratorSpec):
     """Each container gets a random set of distinct items; success is an exact match of contents."""
 
     kind: Literal["recipes"]
@@ -130,7 +134,7 @@ class RecipesGenerator(_Strict):
     exact: bool = True  # forbid every other (container, item) pair with negative goal literals
 
 
-class RandomWalkGenerator(_Strict):
+class RandomWalkGenerator(_GeneratorSpec):
     """Any domain: the start is a given initial state (``init``, over ``objects`` and constants, or the
     ``init_problem`` file's), optionally moved by a random walk of ``start_walk`` steps; the goal is the
     atoms a further random walk of ``min_length``..``max_length`` steps changed (at most ``max_goal``
@@ -494,6 +498,8 @@ def _load(path: Path) -> Domain:
         raise InputError("domain spec not found", source=str(path))
     try:
         raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the domain spec: {getattr(exc, 'strerror', None) or exc}", source=str(path)) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise InputError(f"YAML syntax error: {getattr(exc, 'problem', exc)}", source=str(path),

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
 import random
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from ip_runtime.domains import (
     Domain,
@@ -21,10 +24,10 @@ from ip_runtime.domains import (
     RecipesGenerator,
     TowersGenerator,
 )
-from ip_runtime.errors import InputError
+from ip_runtime.errors import InputError, OutputError
 from ip_runtime.planner import PlanningError, optimal_plan
 from ip_runtime.plans import read_plan
-from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom
+from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom, read_text
 
 log = logging.getLogger(__name__)
 
@@ -173,12 +176,35 @@ def _random_walk(domain: Domain, g: RandomWalkGenerator, start: Task, rng: rando
     return sorted(state), goal, []
 
 
-def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
-    """`count` distinct non-trivial problems of size `n`, each with an optimal reference plan."""
+Progress = Callable[[int, int, float], None]  # (problems done, asked for, seconds so far)
+
+
+def check_size(domain: Domain, n: int, count: int) -> None:
+    """Refuse, before any work, a size whose optimal reference plans would take too long to find.
+
+    The bound is the domain's ``generator.max_n`` (domain.yaml): optimal plans come from an A* search
+    whose cost grows exponentially with n, and max_n is the largest n at which a set of 20 problems
+    takes about a minute at most (the measured figures are beside it).
+    """
     if n < 1:
         raise InputError(f"n: must be at least 1, got {n}")
     if count < 1:
         raise InputError(f"count: must be at least 1, got {count}")
+    limit = getattr(domain.spec.generator, "max_n", None)
+    if limit is not None and n > limit:
+        raise InputError(
+            f"n: {n} is above {domain.name}'s limit of {limit} (generator.max_n in {domain.spec_path}): "
+            "reference plans are optimal, and their search grows exponentially with n"
+        )
+
+
+def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress | None = None) -> list[Problem]:
+    """`count` distinct non-trivial problems of size `n`, each with an optimal reference plan.
+
+    `progress(done, count, elapsed_s)` is called after each problem (ip-generate shows it on stderr).
+    """
+    check_size(domain, n, count)
+    started = time.monotonic()
     rng = random.Random(f"{domain.name}/{n}/{seed}")
     objs = domain.object_names(n)
     gen = domain.spec.generator
@@ -216,7 +242,7 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
         pid = f"p{len(out) + 1:0{width}d}"
         pddl = domain.problem_pddl(f"{domain.name}-n{n}-{pid}", n, init, goal, neg, objects=objects)
         task = domain.task(ProblemModel.parse(pddl, source=f"{pid}.pddl"))
-        plan = optimal_plan(task)
+        plan = _reference_plan(task, f"{domain.name} n={n} {pid}")
         out.append(
             Problem(
                 problem_id=pid,
@@ -229,7 +255,16 @@ def generate(domain: Domain, n: int, count: int, seed: int) -> list[Problem]:
                 plan=tuple(str(a) for a in plan),
             )
         )
+        if progress is not None:
+            progress(len(out), count, time.monotonic() - started)
     return out
+
+
+def _reference_plan(task: Task, what: str) -> list[GroundAction]:
+    try:
+        return optimal_plan(task)
+    except PlanningError as exc:
+        raise InputError(f"{what}: no reference plan: {exc}") from None
 
 
 def plan_text(plan: list[str] | tuple[str, ...] | list[GroundAction]) -> str:
@@ -239,10 +274,19 @@ def plan_text(plan: list[str] | tuple[str, ...] | list[GroundAction]) -> str:
 def write_problem_set(domain: Domain, problems: list[Problem], out: str | Path) -> Path:
     """Write ``domain.pddl`` and per problem ``pNN.pddl``, ``pNN.txt``, ``pNN.plan`` into `out`.
 
-    Files are written to a temporary name and renamed, so an interrupted write leaves no half file.
+    Files are written to a temporary name and renamed, so an interrupted write leaves no half file; a
+    write that fails (a full disk, `out` an existing file) removes its temporary file and raises
+    `OutputError`.
     """
     d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    if not str(out).strip():
+        raise InputError("out: must name a folder, got an empty value")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError.of(exc, d, "cannot create the problem-set folder") from None
+    if not d.is_dir():
+        raise OutputError("not a folder", source=str(d))
     _write(d / "domain.pddl", domain.pddl_path.read_text(encoding="utf-8"))
     for p in problems:
         _write(d / f"{p.problem_id}.pddl", p.pddl)
@@ -253,9 +297,19 @@ def write_problem_set(domain: Domain, problems: list[Problem], out: str | Path) 
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        tmp.replace(path)
+    except OSError as exc:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise OutputError.of(exc, path) from None
 
 
 _DOMAIN_FILE = re.compile(r"^\s*(?:;[^\n]*\n\s*)*\(\s*define\s*\(\s*domain\b", re.I)
@@ -319,7 +373,7 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
         init = tuple(sorted(pm.init))
         n = domain.size_of(pm)
         text = (
-            txt.read_text(encoding="utf-8").strip()
+            read_text(txt, "task text").strip()
             if txt is not None
             else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
         )
@@ -338,7 +392,7 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
                 hint = estimate_plan_length(task) if task.grounding_size() <= MAX_GROUNDING else 2 * len(pm.goal_pos)
                 log.warning("%s: no reference plan (%s); max_steps sized from an estimated length of %d",
                             pf, exc, hint)
-        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, pf.read_text(encoding="utf-8"), text, steps,
+        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, read_text(pf, "problem"), text, steps,
                            hint))
     if not out:
         raise InputError("no problem files (*.pddl) in the folder", source=str(d))

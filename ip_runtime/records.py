@@ -8,16 +8,27 @@ rejects can be counted.
 
 from __future__ import annotations
 
+import errno
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Iterator
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticSerializationError
 
-__all__ = ["StepRecord", "EpisodeRecord", "append_jsonl", "read_jsonl", "episode_key", "RECORD_VERSION"]
+from ip_runtime.errors import InputError, OutputError, clip
+
+__all__ = ["INFRASTRUCTURE", "StepRecord", "EpisodeRecord", "append_jsonl", "read_jsonl", "read_records", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
+# `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
+# throughout, a key refused, a runtime crash), not because the model planned badly
+INFRASTRUCTURE = "infrastructure error: "
+
+log = logging.getLogger(__name__)
+_MAX_WARNINGS = 5  # per file: a binary file must not print a warning per line
 
 
 class StepRecord(BaseModel):
@@ -83,35 +94,116 @@ def episode_key(domain: str, n: int, problem_id: str, method: str, model: str, s
 
 
 def append_jsonl(path: str | Path, obj: BaseModel | dict) -> None:
-    """Append one whole line with a single write, then flush and fsync: a kill never leaves half a
-    record before a complete one (a torn last line is skipped by `read_jsonl`)."""
-    data = obj.model_dump_json() if isinstance(obj, BaseModel) else json.dumps(obj, sort_keys=True)
-    line = (data + "\n").encode("utf-8")
-    fd = os.open(str(path), os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    """Append one whole line, then fsync: the record is on disk when this returns, or not at all.
+
+    A kill never leaves half a record before a complete one (a torn last line is skipped by
+    `read_jsonl`). A write that fails or falls short (a full disk) is undone by truncating the file back
+    to its size before, and raises `OutputError`: nothing half-written is ever taken for a record.
+    """
+    line = _json_line(obj)
     try:
-        # a torn line from an earlier kill would glue onto ours: start on a fresh line if needed
+        fd = os.open(str(path), os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        raise OutputError.of(exc, path) from None
+    size = None
+    done = False
+    try:
         size = os.fstat(fd).st_size
-        if size:
-            with open(path, "rb") as fh:
-                fh.seek(size - 1)
-                if fh.read(1) != b"\n":
-                    line = b"\n" + line
-        os.write(fd, line)
+        # a torn line from an earlier kill would glue onto ours: start on a fresh line if needed
+        if size and os.pread(fd, 1, size - 1) != b"\n":
+            line = b"\n" + line
+        view = memoryview(line)
+        while view:
+            written = os.write(fd, view)
+            if written <= 0:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            view = view[written:]
         os.fsync(fd)
+        done = True
+    except OSError as exc:
+        raise OutputError.of(exc, path) from None
     finally:
+        if not done and size is not None:  # an error or a Ctrl-C in the middle: take the part back
+            try:
+                os.ftruncate(fd, size)
+            except OSError:
+                pass  # left as a torn last line, which every reader skips
         os.close(fd)
 
 
+def _json_line(obj: BaseModel | dict) -> bytes:
+    if not isinstance(obj, BaseModel):
+        return (json.dumps(obj, sort_keys=True) + "\n").encode("utf-8")
+    try:
+        return (obj.model_dump_json() + "\n").encode("utf-8")
+    except PydanticSerializationError:
+        # a lone surrogate, which a model can send as the JSON escape "\udc80": written back as that escape
+        text = json.dumps(obj.model_dump(mode="json"), ensure_ascii=False, separators=(",", ":"))
+        return (text + "\n").encode("utf-8", "backslashreplace")
+
+
 def read_jsonl(path: str | Path) -> Iterator[dict]:
-    """The complete JSON lines of a file; a torn or corrupt line is skipped."""
+    """The complete JSON objects of a file, one per line.
+
+    A torn last line (a kill during a write) is skipped silently; any other line that is not a JSON
+    object (invalid UTF-8, broken JSON, a bare value) is skipped with a warning naming the file and the
+    line. A path that is a directory or cannot be read is an `InputError`.
+    """
     p = Path(path)
-    if not p.exists():
+    try:
+        fh = p.open("rb")
+    except FileNotFoundError:
         return
-    with p.open("rb") as fh:
-        for raw in fh:
-            if not raw.endswith(b"\n"):
-                break  # torn last line
-            try:
-                yield json.loads(raw)
-            except json.JSONDecodeError:
-                continue
+    except IsADirectoryError:
+        raise InputError("is a directory, expected a JSON-lines file", source=str(p)) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", source=str(p)) from None
+    with fh:
+        lineno = skipped = 0
+
+        def skip(why: str) -> None:
+            nonlocal skipped
+            skipped += 1
+            if skipped <= _MAX_WARNINGS:
+                log.warning("%s:%d: skipping a line that is %s", p, lineno, why)
+
+        try:
+            while True:
+                try:
+                    raw = fh.readline()
+                except OSError as exc:
+                    raise InputError(f"cannot read: {exc.strerror or exc}", source=str(p), line=lineno + 1) from None
+                if not raw:
+                    return
+                lineno += 1
+                if not raw.endswith(b"\n"):
+                    return  # torn last line
+                if not raw.strip():
+                    continue
+                try:
+                    obj = json.loads(raw.decode("utf-8"))
+                except UnicodeDecodeError as exc:
+                    skip(f"not valid UTF-8 (byte {exc.start + 1})")
+                    continue
+                except (ValueError, RecursionError) as exc:
+                    skip(f"not valid JSON ({clip(str(exc), 80)})")
+                    continue
+                if not isinstance(obj, dict):
+                    skip("not a JSON object")
+                    continue
+                yield obj
+        finally:
+            if skipped > _MAX_WARNINGS:
+                log.warning("%s: %d more unreadable line(s) skipped", p, skipped - _MAX_WARNINGS)
+
+
+def read_records(path: str | Path) -> Iterator[EpisodeRecord]:
+    """The valid episode records of an episodes.jsonl; anything else is skipped with a warning."""
+    for obj in read_jsonl(path):
+        try:
+            yield EpisodeRecord.model_validate(obj)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            where = ".".join(str(x) for x in err.get("loc", ()))
+            log.warning("%s: skipping a line that is not a valid episode record (%s: %s)", path, where,
+                        clip(err.get("msg", ""), 80))

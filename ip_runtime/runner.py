@@ -32,7 +32,8 @@ from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
-from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
+from ip_runtime.records import INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, read_jsonl, read_records
+from ip_runtime.runlock import hold_run_dir
 from ip_runtime.runtime import build_runtime
 from ip_runtime.scoring import score_episode
 from ip_runtime.session import open_session
@@ -123,6 +124,7 @@ class Summary(BaseModel):
     planned: int
     done: int
     skipped: int  # already in episodes.jsonl when the run started
+    infrastructure_errors: int = 0  # of the `done` episodes, those that ended in an infrastructure error
     rows: list[MethodRow]
     files: dict[str, str]
     wall_s: float
@@ -169,6 +171,11 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
 
     `lm_factory(writer)` replaces `build_lm(cfg.lm, transcript=writer)` (tests plug in scripted models).
     """
+    with hold_run_dir(_run_dir(settings_from(cfg))):  # one process per run directory (ip_runtime.runlock)
+        return _run(cfg, lm_factory)
+
+
+def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> Summary:
     started = time.perf_counter()
     s = settings_from(cfg)
     run_dir = _run_dir(s)
@@ -228,7 +235,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
                 raise
             except Exception as exc:  # an LM or runtime failure ends this episode, not the run
                 log.warning("%s: %s: %s", key, type(exc).__name__, exc)
-                error = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+                error = f"{INFRASTRUCTURE}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
             finally:
                 runtime.close()
         # the scorer labels the played episode with the simulator's truth; the program never saw it
@@ -279,9 +286,12 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         if bar:
             bar.close()
         writer.close()
-    records = [EpisodeRecord.model_validate(r) for r in read_jsonl(episodes_path)]
+    records = list(read_records(episodes_path))
+    run_now = {episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) for p in todo}
+    broken = sum(1 for r in records if r.key in run_now and (r.error or "").startswith(INFRASTRUCTURE))
     summary = Summary(
         run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(todo), skipped=skipped,
+        infrastructure_errors=broken,
         rows=summarize(records),
         files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
                "config": ".hydra/config.yaml"},

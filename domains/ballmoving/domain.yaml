@@ -26,6 +26,9 @@ inverse:
   drop: {action: pick, args: [0, 1]}
 generator:
   kind: placement
+  # the largest n accepted (ip-generate, ip-run): reference plans are optimal A* plans, exponential in n;
+  # 20 problems at n=7 took 36 s of CPU on the 2-core dev machine; 5 at n=8 over a minute
+  max_n: 7
   item_type: ball
   item_predicate: at
   location_type: room

@@ -28,6 +28,9 @@ inverse:
   unstack: {action: stack, args: [0, 1]}
 generator:
   kind: towers
+  # the largest n accepted (ip-generate, ip-run): reference plans are optimal A* plans, exponential in n;
+  # 20 problems at n=7 took 34 s of CPU on the 2-core dev machine; 5 at n=8 over a minute
+  max_n: 7
   type: block
 # External-validator messages (ip_runtime.external_validator): per action, the first rule whose `when`
 # precondition the step violates (and whose lookups all find an atom) wins, so rules go by priority.

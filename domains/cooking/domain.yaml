@@ -48,6 +48,9 @@ virtual_actions:
     delete: ["(contain ?p ?i)"]
 generator:
   kind: recipes
+  # the largest n accepted (ip-generate, ip-run): reference plans are optimal A* plans, exponential in n;
+  # 5 problems at n=12 took 8 s of CPU on the 2-core dev machine
+  max_n: 12
   container_type: pot
   item_type: ingredient
   predicate: contain

@@ -29,6 +29,9 @@ inverse:
   drop: {action: pick, args: [0, 1, 2]}
 generator:
   kind: placement
+  # the largest n accepted (ip-generate, ip-run): reference plans are optimal A* plans, exponential in n;
+  # 5 problems at n=11 took 10 s of CPU, at n=12 15 s, on the 2-core dev machine
+  max_n: 11
   item_type: ball
   item_predicate: at
   location_type: room

@@ -44,9 +44,11 @@ def generate_main(argv: list[str]) -> int:
     from ip_runtime.sim.checks import require_inverse_map
 
     cfg = parse_overrides(argv, DEFAULTS)
+    if cfg["out"] is not None and not cfg["out"].strip():
+        raise InputError("out: must name a folder, got an empty value (leave out= off for the default)")
     domain = load_domain(cfg["domain"])
     out = cfg["out"] or f"outputs/problems/{domain.name}-n{cfg['n']}-s{cfg['seed']}"
-    problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"])
+    problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"], progress=_Progress(domain.name, cfg["n"]))
     require_inverse_map(domain, problems[0].task(domain))
     write_problem_set(domain, problems, out)
     lengths = [len(p.plan) for p in problems]
@@ -55,6 +57,22 @@ def generate_main(argv: list[str]) -> int:
         f"mean reference plan length {mean(lengths):.2f} (min {min(lengths)}, max {max(lengths)})"
     )
     return 0
+
+
+class _Progress:
+    """One line on stderr every few seconds once generation has taken more than `after_s` seconds."""
+
+    def __init__(self, name: str, n: int, after_s: float = 2.0, every_s: float = 5.0) -> None:
+        self.label = f"ip-generate: {name} n={n}"
+        self.after_s, self.every_s = after_s, every_s
+        self.shown_at: float | None = None
+
+    def __call__(self, done: int, count: int, elapsed: float) -> None:
+        due = self.after_s if self.shown_at is None else self.shown_at + self.every_s
+        if elapsed >= due or (self.shown_at is not None and done == count):
+            print(f"{self.label}: {done}/{count} problems with reference plans, {elapsed:.0f} s", file=sys.stderr,
+                  flush=True)
+            self.shown_at = elapsed
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ip_runtime.cli._common import cli_main
+from ip_runtime.errors import OutputError
 
 __all__ = ["main", "report_main"]
 
@@ -37,7 +38,10 @@ def report_main(argv: list[str]) -> int:
     records = load_records(args.run_dirs)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
     rep = build_report(records, sources=args.run_dirs)
-    paths = write_report(rep, out)
+    try:
+        paths = write_report(rep, out)
+    except OSError as exc:  # --out an existing file, a read-only place, a full disk
+        raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
     if not args.quiet:
         print(render_markdown(rep, image=None))
     print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)

@@ -4,6 +4,11 @@ the embedded offline model; ``ip-run -m method=a,b domain=x,y`` sweeps.
 The entry point is thin: `@hydra.main` calls `ip_runtime.runner.run`. Before Hydra starts, the command
 line is composed once per swept value and the config validated, so a typo or a bad override ends as one
 line on stderr and exit code 2, never a traceback.
+
+Exit codes: 0 done; 2 bad input, an unwritable or full output folder, or a run directory another process
+owns; 3 every episode the job ran ended in an infrastructure error (endpoint down, HTTP 500 throughout,
+key refused: see the records' `error`), so a sweep or a job queue can tell a broken cell from a model
+that planned badly (in a sweep, the other jobs still run and the code comes at the end); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -14,12 +19,14 @@ import sys
 from pathlib import Path
 
 from ip_runtime.domains import REPO_ROOT
-from ip_runtime.errors import InputError
+from ip_runtime.errors import InputError, OutputError
 
 __all__ = ["main", "CONF_DIR", "preflight"]
 
 CONF_DIR = REPO_ROOT / "conf"
 PROG = "ip-run"
+EXIT_INFRASTRUCTURE = 3
+_broken_jobs: list[str] = []  # run directories of sweep jobs whose every episode hit an infrastructure error
 # Hydra flags that take no part in composing the job config.
 _PASS = ("-h", "--help", "--hydra-help", "--info", "-i", "--cfg", "-c", "--resolve", "--package", "-p",
          "--shell-completion", "-sc", "--version", "--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd")
@@ -100,10 +107,35 @@ def _job(cfg) -> None:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print(format_summary(summary))
+    if summary.done and summary.infrastructure_errors == summary.done:
+        print(f"{PROG}: error: all {summary.done} episode(s) ended in an infrastructure error (see `error` in "
+              f"{summary.run_dir}/episodes.jsonl)", file=sys.stderr)
+        if not _in_sweep():
+            raise SystemExit(EXIT_INFRASTRUCTURE)
+        _broken_jobs.append(summary.run_dir)
+
+
+def _output_dir() -> str | None:
+    from hydra.core.hydra_config import HydraConfig
+
+    try:
+        return str(HydraConfig.get().runtime.output_dir)
+    except Exception:  # Hydra failed before it had one
+        return None
+
+
+def _in_sweep() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
 def main() -> None:
     os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+    # Hydra's own writes (.hydra/*.yaml) raise to us instead of a stripped traceback: a full disk is one line
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+    logging.raiseExceptions = False  # a log file on a full disk must not print a traceback per message
     logging.getLogger("httpx").setLevel(logging.WARNING)
     argv = sys.argv[1:]
     overrides = _overrides(argv)
@@ -121,6 +153,13 @@ def main() -> None:
     except KeyboardInterrupt:
         print("interrupted (run the same command with hydra.run.dir=<run dir> to resume)", file=sys.stderr)
         raise SystemExit(130) from None
+    except OSError as exc:  # Hydra cannot write the run directory (a full or read-only disk)
+        print(f"{PROG}: error: {OutputError.of(exc, exc.filename or _output_dir(), 'cannot write')}", file=sys.stderr)
+        raise SystemExit(2) from None
+    if _broken_jobs:
+        print(f"{PROG}: error: {len(_broken_jobs)} job(s) ended in infrastructure errors only: "
+              f"{', '.join(_broken_jobs)}", file=sys.stderr)
+        raise SystemExit(EXIT_INFRASTRUCTURE)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from dspy.clients._deprecation import warn_openai_messages
 from dspy.clients.backend_selection import CLIENT_KEYS
 from dspy.utils.callback import with_callbacks
 
+from ip_runtime.errors import OutputError
 from ip_runtime.lm.errors import TemperatureError
 from ip_runtime.lm.transcripts import SCHEMA_VERSION, TranscriptWriter, current_scope, request_key, scrub
 
@@ -219,7 +220,9 @@ class TranscribedLM(dspy.LM):
         record["latency_s"] = round(latency, 6)
         try:
             self.transcript.write(record)
-        except Exception:  # a full disk must not turn a good answer into a failed episode
+        except OutputError:  # a full disk stops the run (exit 2): a record without its transcript is half a result
+            raise
+        except Exception:  # anything else must not turn a good answer into a failed episode
             import logging
 
             logging.getLogger(__name__).exception("could not write transcript line to %s", self.transcript)

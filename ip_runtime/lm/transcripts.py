@@ -21,6 +21,8 @@ from typing import Any
 
 import dspy
 
+from ip_runtime.errors import OutputError
+
 log = logging.getLogger(__name__)
 
 SCOPE_KEY = "ip_lm_scope"
@@ -159,7 +161,8 @@ class TranscriptWriter:
             with open(self.path, "rb") as fh:
                 fh.seek(-1, os.SEEK_END)
                 torn = fh.read(1) != b"\n"
-        self._file = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 (kept open for the run)
+        # backslashreplace: a lone surrogate (a model's "\udc80" escape) is written back as that JSON escape
+        self._file = open(self.path, "a", encoding="utf-8", errors="backslashreplace")  # noqa: SIM115
         if torn:  # a killed run left half a line: never glue the next record onto it
             self._file.write("\n")
 
@@ -168,15 +171,21 @@ class TranscriptWriter:
         for secret in _secret_values():
             line = line.replace(secret, "***")
         with self._lock:
-            if self._file is None or self._file.closed:
-                self._open()
-            self._file.write(line + "\n")
-            self._file.flush()
+            try:
+                if self._file is None or self._file.closed:
+                    self._open()
+                self._file.write(line + "\n")
+                self._file.flush()
+            except OSError as exc:  # a full disk: stop the run rather than lose the recording
+                raise OutputError.of(exc, self.path) from None
 
     def close(self) -> None:
         with self._lock:
             if self._file is not None:
-                self._file.close()
+                try:
+                    self._file.close()
+                except OSError as exc:
+                    raise OutputError.of(exc, self.path) from None
 
     def __enter__(self) -> TranscriptWriter:
         return self
@@ -200,14 +209,16 @@ class TranscriptWriter:
 def read_transcript(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The records of a transcripts.jsonl; a partial line (a killed run, resumed after) is skipped."""
     records = []
-    with open(path, encoding="utf-8") as f:
-        lines = f.read().split("\n")
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
+    with open(path, "rb") as f:
+        lines = f.read().split(b"\n")
+    for number, raw in enumerate(lines, 1):
+        if not raw.strip():
             continue
         try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
+            records.append(json.loads(raw.decode("utf-8")))
+        except UnicodeDecodeError:  # a torn multi-byte write: this line only, not the whole file
+            log.warning("%s:%d: skipping a line that is not valid UTF-8", path, number)
+        except (ValueError, RecursionError):
             log.warning("%s:%d: skipping a partial line (interrupted run?)", path, number)
     return records
 
