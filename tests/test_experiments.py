@@ -8,7 +8,6 @@ import itertools
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -155,19 +154,20 @@ def test_joblib_multirun_then_report(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
-    """Against an endpoint with a fixed latency, 8 workers are many times faster than 1."""
+    """8 workers keep 8 requests in flight at once, and every episode is recorded once.
+
+    Nothing here is timed, so a busy machine cannot fail it; the speed-up itself (about 7x against a 0.2 s
+    endpoint) is measured by benchmarks/bench_harness.py.
+    """
     from ip_runtime.runner import run
 
-    timings = {}
-    with LoopbackLLM(delay_s=0.1, max_requests=1000, lifetime_s=300) as srv:
-        for workers, count in ((1, 1), (1, 8), (8, 8)):  # the first run warms imports up, untimed
-            job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", f"count={count}",
-                            f"workers={workers}", "translate=false", "cache=false", "progress=false",
-                            f"run_dir={tmp_path / f'w{workers}-{count}'}"])
-            t0 = time.perf_counter()
-            summary = run(job)
-            timings[(workers, count)] = time.perf_counter() - t0
-            assert summary.done == count
-        assert srv.max_concurrent >= 6
-    speedup = timings[(1, 8)] / timings[(8, 8)]
-    assert speedup >= 4, timings  # about 7x here; the margin absorbs a busy CI machine
+    run_dir = tmp_path / "w8"
+    # a 1 s round trip: the 8 first requests overlap unless a thread is held up for a whole second
+    with LoopbackLLM(delay_s=1.0, max_requests=1000, lifetime_s=300) as srv:
+        job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
+                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}"])
+        summary = run(job)
+        assert summary.done == 8
+        assert srv.max_concurrent == 8  # one request per worker at once: no more (none lost), no fewer
+    keys = [r["key"] for r in read_jsonl(run_dir / "episodes.jsonl")]
+    assert len(keys) == 8 and len(set(keys)) == 8
