@@ -3,8 +3,9 @@
 Two runs appending to one ``episodes.jsonl`` would both run every unfinished episode and both write it.
 `hold_run_dir` takes an exclusive `flock` on a lock file inside the directory for as long as the run
 lasts. The kernel drops the lock when the holder's file is closed, which includes any death of the
-process (``kill -9`` too), so a stale lock never needs cleaning up; the file itself stays, and holds the
-PID of the last owner for the message a second process prints.
+process (``kill -9`` too), so a stale lock never needs cleaning up. The file holds the owner's PID for
+the message a second process prints; a run that ends removes it, one that was killed leaves it behind,
+harmless.
 
 To run in parallel, give each run its own directory: a sweep (``ip-run -m ...``, one job directory per
 combination, ``hydra/launcher=joblib`` for processes) or ``workers=k`` inside one run.
@@ -60,16 +61,10 @@ def hold_run_dir(run_dir: str | Path) -> Iterator[Path]:
     path = d / LOCK_FILE
     try:
         d.mkdir(parents=True, exist_ok=True)
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
     except OSError as exc:
         raise OutputError.of(exc, d, "cannot create the run directory") from None
+    fd = _lock(d, path)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise RunDirBusy(d, _owner(fd)) from None
-            raise OutputError.of(exc, path, "cannot lock the run directory") from None
         try:
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
@@ -77,4 +72,33 @@ def hold_run_dir(run_dir: str | Path) -> Iterator[Path]:
             pass  # a full disk: the lock holds all the same, only the PID in the message is lost
         yield d
     finally:
+        # unlinked while still locked, so that a process that opened it meanwhile sees a stale file and
+        # retries (see `_lock`); a failed run leaves its directory as it found it
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
         os.close(fd)  # releases the lock
+
+
+def _lock(d: Path, path: Path) -> int:
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise OutputError.of(exc, path, "cannot create the lock file") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            pid = _owner(fd) if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES) else None
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise RunDirBusy(d, pid) from None
+            raise OutputError.of(exc, path, "cannot lock the run directory") from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # the owner finished and unlinked this file between our open and our lock: again

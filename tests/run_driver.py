@@ -7,6 +7,7 @@ codes) except the model: `build_lm` returns the simulator-backed `Oracle` of tes
 answers in microseconds, so a run costs what the harness costs. Fault injection through the environment:
 
 - ``DRIVER_DELAY_S``: seconds each model call takes (so a kill can land inside an episode);
+- ``DRIVER_DOWN``: every model call fails as if the endpoint were down;
 - ``DRIVER_SLOW_WRITE_S``: every record is written in two halves with this pause between them, and
   ``DRIVER_WRITING`` (a path) is created during the pause, so a test can kill the process mid-write;
 - ``DRIVER_ENOSPC_AFTER``: the record file refuses writes with ENOSPC after this many records, the
@@ -45,9 +46,13 @@ def _install(argv: list[str]) -> None:
     oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, n, count, seed)})
     delay = float(os.environ.get("DRIVER_DELAY_S", "0"))
 
+    down = os.environ.get("DRIVER_DOWN")
+
     def answer(step, inputs):
         if delay:
             time.sleep(delay)
+        if down:
+            raise ConnectionError(f"connection refused ({down})")
         return oracle(step, inputs)
 
     runner.build_lm = lambda cfg, transcript=None, **kw: scripted_lm(answer, transcript)[0]

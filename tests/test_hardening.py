@@ -80,6 +80,7 @@ def test_lock_refuses_a_second_holder_and_names_the_owner(tmp_path: Path) -> Non
                 pass
         assert str(tmp_path / "run") in str(exc.value) and f"process {os.getpid()}" in str(exc.value)
         assert "\n" not in str(exc.value)
+    assert not (tmp_path / "run" / LOCK_FILE).exists()  # a finished run leaves its directory as it was
     with hold_run_dir(tmp_path / "run"):  # released when the block ends
         pass
 
