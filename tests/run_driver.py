@@ -36,7 +36,7 @@ def _arg(argv: list[str], key: str, default: str) -> str:
 
 def _install(argv: list[str]) -> None:
     import ip_runtime.records as records
-    import ip_runtime.runner as runner
+    import ip_runtime.session as session
     from fakes import Oracle, scripted_lm
     from ip_runtime.domains import load_domain
     from ip_runtime.generators import generate
@@ -55,7 +55,7 @@ def _install(argv: list[str]) -> None:
             raise ConnectionError(f"connection refused ({down})")
         return oracle(step, inputs)
 
-    runner.build_lm = lambda cfg, transcript=None, **kw: scripted_lm(answer, transcript)[0]
+    session.build_lm = lambda cfg, transcript=None, **kw: scripted_lm(answer, transcript)[0]
 
     slow = float(os.environ.get("DRIVER_SLOW_WRITE_S", "0"))
     marker = os.environ.get("DRIVER_WRITING")

@@ -234,13 +234,13 @@ def test_full_disk_during_a_run_then_rerun(tmp_path: Path, monkeypatch, capsys) 
     space is freed completes exactly the planned episodes (main: a traceback, and a short write went
     undetected and was counted as done)."""
     import ip_runtime.records as records
-    import ip_runtime.runner as runner
+    import ip_runtime.session as session
     from ip_runtime.cli.run import _job
 
     run_dir = tmp_path / "run"
     episodes = run_dir / "episodes.jsonl"
     cfg = composed(run_args(run_dir, count=4)[:-1] + [f"run_dir={run_dir}"])
-    monkeypatch.setattr(runner, "build_lm", _oracle_build(4))
+    monkeypatch.setattr(session, "build_lm", _oracle_build(4))
     monkeypatch.setattr(records, "os", _FullDiskOS(room=2))
     with pytest.raises(SystemExit) as exc:
         _job(cfg)
@@ -274,7 +274,7 @@ def test_a_really_full_disk(size: str, tmp_path: Path, monkeypatch, capsys) -> N
     """ip-run and ip-generate on a small tmpfs: one line and exit 2, no temporary file left; after the
     mount grows, the same commands complete exactly the planned episodes and problems (main: exit 1 with
     1 to 38 tracebacks, pNN.pddl.tmp left behind, a torn record)."""
-    import ip_runtime.runner as runner
+    import ip_runtime.session as session
     from ip_runtime.cli.generate import main as ip_generate
     from ip_runtime.cli.run import _job
 
@@ -284,7 +284,7 @@ def test_a_really_full_disk(size: str, tmp_path: Path, monkeypatch, capsys) -> N
     try:
         run_dir = mnt / "run"
         cfg = composed(run_args(run_dir, count=8)[:-1] + [f"run_dir={run_dir}"])
-        monkeypatch.setattr(runner, "build_lm", _oracle_build(8))
+        monkeypatch.setattr(session, "build_lm", _oracle_build(8))
         with pytest.raises(SystemExit) as exc:
             _job(cfg)
         assert exc.value.code == 2
@@ -467,10 +467,10 @@ def _down_lm(transcript=None):
 
 
 def test_ip_run_exits_3_when_every_episode_hit_infrastructure(tmp_path: Path, monkeypatch, capsys) -> None:
-    import ip_runtime.runner as runner
+    import ip_runtime.session as session
     from ip_runtime.cli.run import EXIT_INFRASTRUCTURE, _job
 
-    monkeypatch.setattr(runner, "build_lm", lambda cfg, transcript=None, **kw: _down_lm(transcript))
+    monkeypatch.setattr(session, "build_lm", lambda cfg, transcript=None, **kw: _down_lm(transcript))
     cfg = composed(["method=no_validator", "count=2", "translate=false", "cache=false", "progress=false",
                     f"run_dir={tmp_path / 'down'}"])
     with pytest.raises(SystemExit) as exc:
@@ -482,11 +482,11 @@ def test_ip_run_exits_3_when_every_episode_hit_infrastructure(tmp_path: Path, mo
 
 
 def test_ip_run_exits_0_when_the_model_only_planned_badly(tmp_path: Path, monkeypatch) -> None:
-    import ip_runtime.runner as runner
+    import ip_runtime.session as session
     from ip_runtime.cli.run import _job
 
     bad = lambda step, x: {"action": "(done)", "next_state": []}  # noqa: E731: parses, plans nothing
-    monkeypatch.setattr(runner, "build_lm", lambda cfg, transcript=None, **kw: scripted_lm(bad, transcript)[0])
+    monkeypatch.setattr(session, "build_lm", lambda cfg, transcript=None, **kw: scripted_lm(bad, transcript)[0])
     _job(composed(["method=no_validator", "count=2", "translate=false", "cache=false", "progress=false",
                    f"run_dir={tmp_path / 'bad'}"]))
     recs = list(read_records(tmp_path / "bad" / "episodes.jsonl"))
