@@ -30,6 +30,7 @@ from dspy.clients.backend_selection import CLIENT_KEYS
 from dspy.utils.callback import with_callbacks
 from dspy.utils.exceptions import LMTimeoutError, is_retryable_lm_error
 
+from ip_runtime.errors import OutputError
 from ip_runtime.lm.errors import TemperatureError
 from ip_runtime.lm.structured import Structured, StructuredPlan
 from ip_runtime.lm.transcripts import SCHEMA_VERSION, TranscriptWriter, current_scope, request_key, scrub
@@ -331,5 +332,7 @@ class TranscribedLM(dspy.LM):
         record["latency_s"] = round(latency, 6)
         try:
             self.transcript.write(record)
-        except Exception:  # a full disk must not turn a good answer into a failed episode
+        except OutputError:  # a full disk stops the run (exit 2): a record without its transcript is half a result
+            raise
+        except Exception:  # anything else must not turn a good answer into a failed episode
             log.exception("could not write transcript line to %s", self.transcript)
