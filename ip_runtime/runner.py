@@ -32,12 +32,14 @@ from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
+from ip_runtime.progress import Progress
 from ip_runtime.records import EpisodeRecord, append_jsonl, episode_key, read_jsonl
 from ip_runtime.runtime import build_runtime
 from ip_runtime.scoring import score_episode
 from ip_runtime.session import open_session
 from ip_runtime.sim.checks import require_inverse_map
 from ip_runtime.configs import Strict, validated
+from ip_runtime.view import write_run_view
 from pipelines.config import MethodConfig, Schedule
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
@@ -215,6 +217,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         result = None
         with session.context(episode=key, problem_id=problem.problem_id, method=s.method.name), \
                 UsageMeter() as usage:
+            progress.watch(usage)
             runtime = build_runtime(s.runtime, seed=s.seed)
             try:
                 if s.execute:
@@ -254,37 +257,29 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         )
         with write_lock:
             append_jsonl(episodes_path, rec)
+        progress.episode_done(rec, usage)
         return rec
 
-    bar = None
-    if s.progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(problems), initial=skipped, desc=f"{s.method.name} {domain.name} n={n}",
-                   unit="ep", disable=None)
+    progress = Progress(len(problems), skipped, f"{s.method.name} {domain.name} n={n}", enabled=s.progress)
     try:
         if s.workers == 1:
             for p in todo:
                 one(p)
-                if bar:
-                    bar.update(1)
         else:
             with ThreadPoolExecutor(max_workers=s.workers) as pool:
                 futures = [pool.submit(one, p) for p in todo]
                 for f in as_completed(futures):
                     f.result()
-                    if bar:
-                        bar.update(1)
     finally:
-        if bar:
-            bar.close()
+        progress.close()
         writer.close()
     records = [EpisodeRecord.model_validate(r) for r in read_jsonl(episodes_path)]
+    page = write_run_view(run_dir)  # the run viewer (view.html); never fails the run
     summary = Summary(
         run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(todo), skipped=skipped,
         rows=summarize(records),
         files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
-               "config": ".hydra/config.yaml"},
+               "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3),
     )
     _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
@@ -349,4 +344,6 @@ def format_summary(summary: Summary) -> str:
     lines.append(f"{summary.domain} n={summary.n}: {summary.done} episode(s) run, {summary.skipped} already done, "
                  f"{summary.wall_s:.1f} s")
     lines.append(f"run directory: {summary.run_dir}  (episodes.jsonl, transcripts.jsonl, summary.json, problems/, .hydra/)")
+    if "view" in summary.files:
+        lines.append(f"viewer: {Path(summary.run_dir) / summary.files['view']}  (open it in a browser; no server needed)")
     return "\n".join(lines)

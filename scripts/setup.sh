@@ -14,4 +14,10 @@ export CMAKE_ARGS="-DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON 
 export FORCE_CMAKE=1
 .venv/bin/python -m pip install --quiet "llama-cpp-python==0.3.36"
 .venv/bin/python -m pip install --quiet -e ".[test]"
+# The run viewer's browser test drives a real headless Chromium from Debian's packages (no browser is
+# downloaded at test time). Only as root, only where apt-get exists, only when it is missing.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } \
+    || echo "setup: could not install chromium; the viewer's browser test will be skipped" >&2
+fi
 echo "setup: .venv ready ($(.venv/bin/python --version))"

@@ -3,7 +3,8 @@
 Reads every ``episodes.jsonl`` under the given directories (a Hydra sweep directory holds one per job),
 counts each episode once, and writes ``report.md``, ``table1.csv``, ``table2.csv``, ``steps.csv``,
 ``cost.csv``, ``attempts.csv`` and ``attempts.png`` into ``--out`` (default: the run directory when one
-is given, ``./report`` for several). The Markdown is printed too.
+is given, ``./report`` for several). The Markdown is printed too. ``--html`` also writes the run viewer
+(``view.html`` and ``view_files/``, as ``ip-view`` does) into the same folder.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="a run or sweep directory (searched recursively)")
     p.add_argument("--out", metavar="DIR", help="where to write the report (default: RUN_DIR, or ./report for several)")
     p.add_argument("-q", "--quiet", action="store_true", help="do not print the Markdown")
+    p.add_argument("--html", action="store_true", help="also write the run viewer, view.html (opens from disk)")
     return p
 
 
@@ -41,6 +43,10 @@ def report_main(argv: list[str]) -> int:
     if not args.quiet:
         print(render_markdown(rep, image=None))
     print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
+    if args.html:
+        from ip_runtime.view import build_view
+
+        print(f"ip-report: viewer -> {build_view(args.run_dirs, out)}", file=sys.stderr)
     return 0
 
 

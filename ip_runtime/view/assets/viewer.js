@@ -1,0 +1,383 @@
+/* The InversePrompt run viewer. Plain ES2017, no libraries, no network: the page carries the overview and
+   the episode index; an episode's detail and its calls are loaded from view_files/ by <script> tags
+   (file:// pages may not fetch). State lives in the URL hash, so every view can be linked and tested:
+     #overview | #episodes?domain=..&n=..&method=..&model=..&success=true|false&verdict=accepted|rejected|none
+     #episode/I | #episode/I/calls[?step=J|attempt=K] | #episode/I/call/C
+   Data is only ever inserted as text (textContent), never as HTML. */
+(function () {
+  "use strict";
+  var D = window.IPV_DATA;
+  var t0 = performance.now();
+  var PAGE = 500;
+  var episodes = {}, calls = {}, waiting = {};
+  var app = document.getElementById("app");
+
+  function h(tag, attrs) {
+    var el = document.createElement(tag);
+    if (attrs) for (var k in attrs) {
+      var v = attrs[k];
+      if (v === null || v === undefined || v === false) continue;
+      if (k === "text") el.textContent = v;
+      else if (k === "cls") el.className = v;
+      else if (k.slice(0, 2) === "on") el.addEventListener(k.slice(2), v);
+      else el.setAttribute(k, v === true ? "" : v);
+    }
+    for (var i = 2; i < arguments.length; i++) add(el, arguments[i]);
+    return el;
+  }
+  function add(el, c) {
+    if (c === null || c === undefined || c === false) return;
+    if (Array.isArray(c)) { c.forEach(function (x) { add(el, x); }); return; }
+    el.appendChild(typeof c === "object" ? c : document.createTextNode(String(c)));
+  }
+  function fmt(x, digits) {
+    if (x === null || x === undefined || x === "") return "—";
+    if (typeof x === "number") return digits === undefined ? x.toLocaleString("en") : x.toFixed(digits);
+    return String(x);
+  }
+  function yesno(x) { return x === true ? "yes" : x === false ? "no" : "—"; }
+  function cls(x) { return x === true ? "ok" : x === false ? "bad" : "na"; }
+
+  /* ------------------------------------------------------------------------- loading data files */
+  function load(kind, i) {
+    var store = kind === "e" ? episodes : calls;
+    if (store[i]) return Promise.resolve(store[i]);
+    var key = kind + i;
+    if (!waiting[key]) waiting[key] = new Promise(function (resolve, reject) {
+      var s = document.createElement("script");
+      s.src = D.files + "/" + kind + "/" + i + ".js";
+      s.onload = function () { store[i] ? resolve(store[i]) : reject(new Error("empty " + s.src)); };
+      s.onerror = function () { delete waiting[key]; reject(new Error("cannot load " + s.src)); };
+      document.head.appendChild(s);
+    });
+    return waiting[key];
+  }
+  window.IPV = {
+    episodeLoaded: function (i, d) { episodes[i] = d; },
+    callsLoaded: function (i, d) { calls[i] = d; }
+  };
+
+  /* ------------------------------------------------------------------------------------ routing */
+  function parseHash() {
+    var raw = decodeURIComponent(location.hash.replace(/^#/, "")) || "overview";
+    var q = raw.indexOf("?"), path = q < 0 ? raw : raw.slice(0, q), params = {};
+    if (q >= 0) raw.slice(q + 1).split("&").forEach(function (kv) {
+      var p = kv.split("="); if (p[0]) params[p[0]] = p.slice(1).join("=");
+    });
+    return { parts: path.split("/"), params: params };
+  }
+  function go(hash) { if (location.hash !== "#" + hash) location.hash = hash; else route(); }
+  function query(params) {
+    var ks = Object.keys(params).filter(function (k) { return params[k] !== "" && params[k] !== undefined; });
+    return ks.length ? "?" + ks.map(function (k) { return k + "=" + encodeURIComponent(params[k]); }).join("&") : "";
+  }
+
+  function tabs(active, ep) {
+    var nav = document.getElementById("tabs");
+    nav.textContent = "";
+    var items = [["overview", "Overview"], ["episodes", "Episodes (" + D.episodes.length + ")"]];
+    if (ep !== undefined) {
+      items.push(["episode/" + ep, "Episode " + ep]);
+      items.push(["episode/" + ep + "/calls", "Calls"]);
+    }
+    items.forEach(function (it) {
+      nav.appendChild(h("a", { href: "#" + it[0], cls: active === it[0] ? "active" : null }, it[1]));
+    });
+  }
+
+  function route() {
+    var r = parseHash(), view = r.parts[0];
+    var start = performance.now();
+    document.body.removeAttribute("data-ready");
+    app.textContent = "";
+    var done = function () {
+      document.body.setAttribute("data-view", view);
+      document.body.setAttribute("data-render-ms", (performance.now() - start).toFixed(1));
+      document.body.setAttribute("data-since-start-ms", performance.now().toFixed(1));
+      document.body.setAttribute("data-ready", "1");
+    };
+    var fail = function (e) {
+      app.appendChild(h("p", { cls: "error", id: "load-error" }, String(e && e.message || e)));
+      done();
+    };
+    if (view === "episodes") { tabs("episodes"); renderEpisodes(r.params); done(); }
+    else if (view === "episode") {
+      var i = parseInt(r.parts[1], 10);
+      if (!(i >= 0 && i < D.episodes.length)) { tabs("episodes"); fail("no episode " + r.parts[1]); return; }
+      if (r.parts[2] === "calls" || r.parts[2] === "call") {
+        view = "calls"; tabs("episode/" + i + "/calls", i);
+        Promise.all([load("e", i), load("c", i)]).then(function (x) {
+          renderCalls(i, x[0], x[1], r.parts[2] === "call" ? parseInt(r.parts[3], 10) : null, r.params); done();
+        }, fail);
+      } else {
+        tabs("episode/" + i, i);
+        load("e", i).then(function (d) { renderEpisode(i, d); done(); }, fail);
+      }
+    } else { view = "overview"; tabs("overview"); renderOverview(); done(); }
+  }
+
+  /* ---------------------------------------------------------------------------------- tables */
+  function sortable(header, rows, opts) {
+    opts = opts || {};
+    var state = { col: null, dir: 1 };
+    var tbody = h("tbody");
+    var table = h("table", { cls: "grid sortable" + (opts.cls ? " " + opts.cls : ""), id: opts.id || null });
+    var thead = h("thead", null, h("tr", null, header.map(function (name, c) {
+      return h("th", { title: "sort", onclick: function () { state.dir = state.col === c ? -state.dir : 1; state.col = c; fill(); } }, name);
+    })));
+    function fill() {
+      var rs = rows.slice();
+      if (state.col !== null) rs.sort(function (a, b) {
+        var x = a.cells[state.col].v, y = b.cells[state.col].v;
+        if (x === null || x === undefined) return 1;
+        if (y === null || y === undefined) return -1;
+        return (x < y ? -1 : x > y ? 1 : 0) * state.dir;
+      });
+      Array.prototype.forEach.call(thead.querySelectorAll("th"), function (th, c) {
+        th.className = c === state.col ? (state.dir > 0 ? "asc" : "desc") : "";
+      });
+      tbody.textContent = "";
+      rs.forEach(function (r) {
+        tbody.appendChild(h("tr", r.attrs || null, r.cells.map(function (c) { return h("td", { cls: c.cls || null }, c.node || c.t); })));
+      });
+    }
+    fill();
+    table.appendChild(thead); table.appendChild(tbody);
+    return table;
+  }
+
+  /* -------------------------------------------------------------------------------- overview */
+  function renderOverview() {
+    var sec = h("section", { id: "overview" });
+    sec.appendChild(h("p", null, D.episodes.length + " episodes; models: " + D.models.join(", ") + ". Sources: " + D.sources.join(", ") +
+      (D.invalid ? "; " + D.invalid + " invalid record(s) skipped" : "") + (D.duplicates ? "; " + D.duplicates + " duplicate(s) skipped" : "") + "."));
+    D.tables.forEach(function (t) {
+      sec.appendChild(h("h2", null, t.title));
+      sec.appendChild(sortable(t.header, t.rows.map(function (r) { return { cells: r }; }), { cls: "t-" + t.id }));
+      if (t.note) sec.appendChild(h("p", { cls: "note" }, t.note));
+    });
+    sec.appendChild(h("h2", null, "Fig. 4: planning attempts"));
+    var plot = h("div", { cls: "plots" });
+    plot.appendChild(document.getElementById("attempts-plot").content.cloneNode(true));
+    sec.appendChild(plot);
+    app.appendChild(sec);
+  }
+
+  /* -------------------------------------------------------------------------------- episodes */
+  var FILTERS = ["domain", "n", "method", "model", "success", "verdict"];
+  function matches(e, p) {
+    return (!p.domain || e.domain === p.domain) && (!p.n || String(e.n) === p.n) && (!p.method || e.method === p.method) &&
+      (!p.model || e.model === p.model) && (!p.success || String(e.success) === p.success) && (!p.verdict || e.verdict === p.verdict) &&
+      (!p.q || e.key.indexOf(p.q) >= 0);
+  }
+  function values(name) {
+    var seen = {};
+    D.episodes.forEach(function (e) { seen[String(e[name])] = true; });
+    return Object.keys(seen).sort(function (a, b) { return name === "n" ? a - b : a < b ? -1 : a > b ? 1 : 0; });
+  }
+  function renderEpisodes(p) {
+    var sec = h("section", { id: "episodes" });
+    var bar = h("form", { cls: "filters", id: "filters", onsubmit: function (ev) { ev.preventDefault(); } });
+    FILTERS.forEach(function (name) {
+      var opts = name === "success" ? ["true", "false"] : name === "verdict" ? ["accepted", "rejected", "none"] : values(name);
+      var sel = h("select", { name: name, id: "f-" + name, onchange: function () {
+        var np = {}; FILTERS.forEach(function (f) { np[f] = p[f] || ""; }); np[name] = sel.value; np.q = p.q || "";
+        go("episodes" + query(np));
+      } }, h("option", { value: "" }, "any " + name), opts.map(function (o) {
+        return h("option", { value: o, selected: p[name] === o }, name === "success" ? (o === "true" ? "solved" : "failed") : o);
+      }));
+      bar.appendChild(h("label", null, sel));
+    });
+    bar.appendChild(h("a", { href: "#episodes", cls: "reset" }, "clear"));
+    sec.appendChild(bar);
+    var rows = D.episodes.filter(function (e) { return matches(e, p); });
+    var page = Math.max(0, parseInt(p.page || "0", 10) || 0);
+    var shown = rows.slice(page * PAGE, (page + 1) * PAGE);
+    var solved = rows.filter(function (e) { return e.success; }).length;
+    sec.appendChild(h("p", { id: "ep-summary" }, h("span", { id: "ep-count", "data-count": rows.length }, String(rows.length)),
+      " of " + D.episodes.length + " episodes; ", h("span", { id: "ep-solved", "data-count": solved }, String(solved)), " solved" +
+      (rows.length > PAGE ? "; rows " + (page * PAGE + 1) + "–" + (page * PAGE + shown.length) : "") + "."));
+    if (rows.length > PAGE) {
+      var pager = h("p", { cls: "pager" });
+      for (var k = 0; k * PAGE < rows.length; k++) {
+        var np = Object.assign({}, p, { page: String(k) });
+        pager.appendChild(h("a", { href: "#episodes" + query(np), cls: k === page ? "active" : "" }, String(k + 1)));
+      }
+      sec.appendChild(pager);
+    }
+    var header = ["#", "domain", "n", "problem", "method", "model", "solved", "validator", "attempts", "steps", "false accepts", "calls", "tokens", "wall s", "error"];
+    sec.appendChild(sortable(header, shown.map(function (e) {
+      var link = h("a", { href: "#episode/" + e.i }, String(e.i));
+      return {
+        attrs: { cls: "ep-row " + (e.success ? "solved" : "failed"), "data-i": e.i, "data-key": e.key, onclick: function (ev) { if (ev.target.tagName !== "A") go("episode/" + e.i); } },
+        cells: [{ node: link, v: e.i }, { t: e.domain, v: e.domain }, { t: String(e.n), v: e.n }, { t: e.problem, v: e.problem },
+          { t: e.method, v: e.method }, { t: e.model, v: e.model }, { t: yesno(e.success), v: e.success ? 1 : 0, cls: cls(e.success) },
+          { t: e.verdict, v: e.verdict, cls: "v-" + e.verdict }, { t: String(e.attempts), v: e.attempts }, { t: String(e.steps), v: e.steps },
+          { t: String(e.false_accepts), v: e.false_accepts, cls: e.false_accepts ? "bad" : null }, { t: fmt(e.calls), v: e.calls },
+          { t: fmt(e.tokens), v: e.tokens }, { t: fmt(e.wall, 1), v: e.wall }, { t: e.error || "", v: e.error || "", cls: e.error ? "err" : null }]
+      };
+    }), { id: "episode-table" }));
+    app.appendChild(sec);
+  }
+
+  /* --------------------------------------------------------------------------------- episode */
+  function atoms(list, against, mark) {
+    if (list === null || list === undefined) return h("span", { cls: "na" }, "—");
+    var other = against ? new Set(against) : null;
+    return h("span", { cls: "atoms" }, list.length ? list.map(function (a) {
+      return h("code", { cls: other && !other.has(a) ? mark || "extra" : null, title: other && !other.has(a) ? "not in the true state" : null }, a);
+    }) : h("span", { cls: "na" }, "(empty)"));
+  }
+  function missing(list, truth) {
+    if (!list || !truth) return null;
+    var have = new Set(list);
+    var miss = truth.filter(function (a) { return !have.has(a); });
+    return miss.length ? h("div", { cls: "missing" }, "missing: ", miss.map(function (a) { return h("code", { cls: "miss" }, a); })) : null;
+  }
+  function kv(pairs) {
+    return h("dl", { cls: "kv" }, pairs.map(function (p) { return [h("dt", null, p[0]), h("dd", { cls: p[2] || null }, p[1])]; }));
+  }
+  function stepClass(s) {
+    if (s.verdict === null || s.verdict === undefined) return s.parse_error ? "unread" : "noverdict";
+    var ok = s.applicable === true && s.claimed_state_correct === true;
+    return s.verdict ? (ok ? "agree" : "false-accept") : (ok ? "false-reject" : "agree");
+  }
+  var STEP_LABEL = { "agree": "validator agrees with the simulator", "false-accept": "false accept: accepted a step that is wrong",
+    "false-reject": "false reject: rejected a correct step", "noverdict": "no validator verdict", "unread": "the answer could not be read" };
+
+  function renderEpisode(i, d) {
+    var r = d.record, row = D.episodes[i];
+    var sec = h("section", { id: "episode", "data-i": i, "data-key": row.key });
+    sec.appendChild(h("h2", null, row.key));
+    sec.appendChild(kv([
+      ["solved (simulator)", yesno(r.success), cls(r.success)], ["validator's final verdict", row.verdict, "v-" + row.verdict],
+      ["goal check", yesno(r.goal_check)], ["attempts", String(r.attempts)], ["LM calls", fmt(r.lm_calls)],
+      ["tokens in / out", fmt(r.prompt_tokens) + " / " + fmt(r.completion_tokens)], ["wall time", fmt(r.wall_s, 1) + " s"],
+      ["execution re-plans", String(r.execution_replans)], ["run", D.runs[d.run]], ["config hash", r.config_hash || "—"],
+      ["error", r.error || "—", r.error ? "err" : null]
+    ]));
+    sec.appendChild(h("p", null, h("a", { href: "#episode/" + i + "/calls", id: "all-calls" }, "all " + d.calls.length + " LM calls of this episode")));
+
+    sec.appendChild(h("h3", null, "Task"));
+    sec.appendChild(h("pre", { cls: "task" }, d.task_text || "(no task text in the run directory)"));
+
+    sec.appendChild(h("h3", null, "Translation against the true problem"));
+    if (!r.translation) sec.appendChild(h("p", null, r.translation_ok === null ? "Not translated (the ground-truth PDDL was used)." : "No translation was accepted."));
+    else if (!d.truth) sec.appendChild(h("p", { cls: "err" }, "The true problem cannot be read: " + d.truth_error));
+    else {
+      var td = d.translation_diff;
+      sec.appendChild(h("table", { cls: "grid", id: "translation" }, h("thead", null, h("tr", null, h("th", null, ""), h("th", null, "model's translation"), h("th", null, "true problem"), h("th", null, "missing"), h("th", null, "extra"))),
+        h("tbody", null, ["init", "goal"].map(function (k) {
+          return h("tr", { cls: td[k].missing.length || td[k].extra.length ? "differs" : "same" }, h("th", null, k),
+            h("td", null, atoms(r.translation[k], d.truth[k])), h("td", null, atoms(d.truth[k])),
+            h("td", { cls: "n-missing", "data-count": td[k].missing.length }, atoms(td[k].missing, [], "miss")),
+            h("td", { cls: "n-extra", "data-count": td[k].extra.length }, atoms(td[k].extra, [], "extra")));
+        }))));
+      sec.appendChild(h("p", { cls: "note" }, "Translated in " + r.translation.attempts + " attempt(s); " + (r.translation_ok ? "equal to the true problem." : "differs from the true problem.")));
+    }
+
+    sec.appendChild(h("h3", null, "Attempts"));
+    sec.appendChild(h("p", { cls: "legend" }, Object.keys(STEP_LABEL).map(function (k) { return h("span", { cls: "chip " + k }, STEP_LABEL[k]); })));
+    var byAttempt = {};
+    r.steps.forEach(function (s, j) { (byAttempt[s.attempt] = byAttempt[s.attempt] || []).push([s, j]); });
+    var callsOf = function (pred) { return d.calls.filter(pred); };
+    for (var a = 1; a <= Math.max(r.attempts, 0); a++) {
+      var steps = byAttempt[a] || [];
+      var box = h("div", { cls: "attempt", "data-attempt": a });
+      var attemptCalls = callsOf(function (c) { return c.attempt === a; });
+      box.appendChild(h("h4", null, "Attempt " + a, " ", h("a", { href: "#episode/" + i + "/calls?attempt=" + a, cls: "calls-link" }, attemptCalls.length + " calls")));
+      if (!steps.length) box.appendChild(h("p", { cls: "note" }, "No step was proposed and validated in this attempt."));
+      steps.forEach(function (sj) { box.appendChild(stepCard(i, d, sj[0], sj[1])); });
+      var goal = callsOf(function (c) { return c.attempt === a && c.phase === "goal"; });
+      goal.forEach(function (c) {
+        box.appendChild(h("div", { cls: "goal" }, "Goal check: ", h("code", null, c.answer || c.error || "—"), " ", h("a", { href: "#episode/" + i + "/call/" + c.c }, "call " + c.c)));
+      });
+      var last = steps.length ? steps[steps.length - 1][0] : null;
+      if (a < r.attempts) {
+        var fb = last && last.feedback ? last.feedback : goal.length ? "the goal check's reason (above)" : "—";
+        box.appendChild(h("div", { cls: "feedback" }, h("strong", null, "Feedback to attempt " + (a + 1) + ": "), fb));
+      }
+      sec.appendChild(box);
+    }
+
+    sec.appendChild(h("h3", null, "Final plan on the simulator"));
+    if (!d.final) sec.appendChild(h("p", { cls: "err" }, "The true problem cannot be read: " + (d.truth_error || "?")));
+    else if (!d.final.steps.length) sec.appendChild(h("p", null, "The final plan is empty."));
+    else {
+      sec.appendChild(h("table", { cls: "grid", id: "final-plan" }, h("thead", null, h("tr", null, ["#", "action", "applicable", "state after / unsatisfied"].map(function (x) { return h("th", null, x); }))),
+        h("tbody", null, d.final.steps.map(function (s, k) {
+          return h("tr", { cls: cls(s.applicable) }, h("td", null, String(k + 1)), h("td", null, h("code", null, s.action)), h("td", { cls: cls(s.applicable) }, yesno(s.applicable)),
+            h("td", null, s.applicable ? atoms(s.state) : s.error || atoms(s.unsatisfied, [], "miss")));
+        }))));
+      sec.appendChild(h("p", { cls: d.final.goal_reached ? "ok" : "bad" }, d.final.goal_reached ? "The goal holds after the plan." :
+        "The goal does not hold" + (d.final.unsatisfied_goals ? ": " + d.final.unsatisfied_goals.join(" ") : " (the plan stops at a failing step)") + "."));
+    }
+    if (r.execution_replans) sec.appendChild(h("p", null, "Executed on the runtime with " + r.execution_replans + " re-plan(s) after a discrepancy; the feedback of each names what was planned and what was observed."));
+    app.appendChild(sec);
+  }
+
+  function stepCard(i, d, s, j) {
+    var k = stepClass(s);
+    var n = d.calls.filter(function (c) { return c.rec === j; }).length;
+    var hasInverse = s.inverse_action !== null && s.inverse_action !== undefined;
+    return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] },
+      h("div", { cls: "step-head" }, h("span", { cls: "idx" }, "step " + (s.index + 1)), " ", h("code", { cls: "action" }, s.action || "(unreadable)"),
+        " ", h("span", { cls: "verdict " + cls(s.verdict) }, s.verdict === true ? "accepted" : s.verdict === false ? "rejected" : "no verdict"),
+        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls")),
+      s.parse_error ? h("div", { cls: "err" }, s.parse_error) : null,
+      h("div", { cls: "cols" },
+        h("div", { cls: "col" }, h("h5", null, "planner"), kv([["claimed state", [atoms(s.claimed_state, s.true_state), missing(s.claimed_state, s.true_state)]]])),
+        h("div", { cls: "col" }, h("h5", null, "validator"), kv([
+          ["resulting state", atoms(s.validator_state, s.true_state)],
+          ["claimed state correct?", yesno(s.validator_state_correct), s.validator_state_correct === null || s.validator_state_correct === undefined ? null : (s.validator_state_correct === s.claimed_state_correct ? "ok" : "bad")],
+          hasInverse ? ["inverse action", h("code", null, s.inverse_action)] : null,
+          hasInverse ? ["inverted state", atoms(s.inverted_state)] : null,
+          s.difference ? ["difference", atoms(s.difference)] : null,
+          ["verdict", s.verdict === true ? "feasible" : s.verdict === false ? "infeasible" : "—"],
+          ["reason", s.reason || "—"]
+        ].filter(Boolean))),
+        h("div", { cls: "col truth" }, h("h5", null, "simulator (truth)"), kv([
+          ["applicable?", yesno(s.applicable), cls(s.applicable)],
+          s.unsatisfied && s.unsatisfied.length ? ["unsatisfied", atoms(s.unsatisfied, [], "miss")] : null,
+          ["claimed state correct?", yesno(s.claimed_state_correct), cls(s.claimed_state_correct)],
+          ["true state", atoms(s.true_state)]
+        ].filter(Boolean)))),
+      s.feedback ? h("div", { cls: "step-feedback" }, h("strong", null, "feedback: "), s.feedback) : null);
+  }
+
+  /* ----------------------------------------------------------------------------------- calls */
+  function renderCalls(i, d, bodies, open, p) {
+    var row = D.episodes[i];
+    var sec = h("section", { id: "calls", "data-i": i });
+    var list = d.calls.filter(function (c) {
+      return (p.step === undefined || String(c.rec) === p.step) && (p.attempt === undefined || String(c.attempt) === p.attempt) &&
+        (open === null || open === undefined || isNaN(open) || c.c === open);
+    });
+    sec.appendChild(h("h2", null, "LM calls — ", h("a", { href: "#episode/" + i }, row.key)));
+    sec.appendChild(h("p", null, h("span", { id: "call-count", "data-count": list.length }, String(list.length)), " of " + d.calls.length + " calls" +
+      (p.step !== undefined && d.record.steps[p.step] ? " for step " + (d.record.steps[p.step].index + 1) + " of attempt " + d.record.steps[p.step].attempt : "") + (p.attempt !== undefined ? " of attempt " + p.attempt : "") +
+      ". Requests and answers as recorded in transcripts.jsonl (keys are never recorded). ", (p.step !== undefined || p.attempt !== undefined || open !== null) ? h("a", { href: "#episode/" + i + "/calls" }, "show all") : null));
+    list.forEach(function (c) {
+      var body = bodies[c.c] || {};
+      var det = h("details", { cls: "call" + (c.error ? " failed" : ""), id: "call-" + c.c, open: open === c.c },
+        h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
+          c.attempt ? " · attempt " + c.attempt : "", c.rec !== null && c.rec !== undefined && d.record.steps[c.rec] ? " · step " + (d.record.steps[c.rec].index + 1) + " " + d.record.steps[c.rec].action : "",
+          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out · " +
+          (c.latency === null || c.latency === undefined ? "—" : c.latency.toFixed(2) + " s") + (c.hit ? " · cache hit" : "") +
+          (c.temperature !== null && c.temperature !== undefined ? " · T=" + c.temperature : "") + (c.finish ? " · " + c.finish : ""),
+          c.error ? h("span", { cls: "err" }, " " + c.error) : null),
+        (body.messages || []).map(function (m) {
+          return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
+        }),
+        h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
+        body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null);
+      sec.appendChild(det);
+    });
+    app.appendChild(sec);
+    if (open !== null && !isNaN(open)) { var el = document.getElementById("call-" + open); if (el) el.scrollIntoView(); }
+  }
+
+  window.addEventListener("hashchange", route);
+  route();
+  document.body.setAttribute("data-boot-ms", (performance.now() - t0).toFixed(1));
+})();

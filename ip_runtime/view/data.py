@@ -1,0 +1,183 @@
+"""What the run viewer shows, gathered from run directories: pure data, no HTML.
+
+For every episode (deduplicated by key as `ip_runtime.report` does) the viewer needs a small index row
+(the Episodes table), a detail object (opened on demand: task text, translation against the true problem,
+attempts, the final plan on the simulator, the calls' headlines) and the calls themselves (requests and
+answers from `transcripts.jsonl`, opened on demand). The calls are tied to the steps they served by
+`align_calls`: transcripts carry the episode key and the step name, the records the order of steps.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+from pydantic import ValidationError
+
+from ip_runtime.errors import InputError
+from ip_runtime.lm.transcripts import _secret_values, scrub
+from ip_runtime.records import EpisodeRecord, episode_key, read_jsonl
+from ip_runtime.report import find_episode_files
+
+__all__ = ["EpisodeData", "ViewData", "collect", "align_calls", "PLANNER_STEPS"]
+
+log = logging.getLogger(__name__)
+
+TRANSCRIPTS_FILE = "transcripts.jsonl"
+PLANNER_STEPS = frozenset({"plan_next", "replan_next", "plan_whole", "replan_whole"})
+WHOLE_PLANNERS = frozenset({"plan_whole", "replan_whole"})
+ERROR_CHARS = 300  # the index row's error text; the episode shows all of it
+
+
+@dataclass
+class EpisodeData:
+    """One episode: its record, where it came from, and its calls (transcript lines, in order)."""
+
+    index: int
+    record: EpisodeRecord
+    run_dir: Path
+    calls: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def key(self) -> str:
+        return self.record.key or episode_key(self.record.domain, self.record.n, self.record.problem_id,
+                                              self.record.method, self.record.model, self.record.seed)
+
+
+@dataclass
+class ViewData:
+    episodes: list[EpisodeData]
+    run_dirs: list[Path]
+    sources: list[str]
+    invalid: int = 0
+    duplicates: int = 0
+
+
+def collect(run_dirs: Sequence[str | Path]) -> ViewData:
+    """Every episode under the run or sweep directories, with its calls. Bad input is an `InputError`."""
+    files = find_episode_files(run_dirs)
+    episodes: list[EpisodeData] = []
+    seen: set[str] = set()
+    invalid = duplicates = 0
+    dirs: list[Path] = []
+    for path in files:
+        run_dir = path.parent
+        dirs.append(run_dir)
+        for lineno, obj in enumerate(read_jsonl(path), start=1):
+            try:
+                rec = EpisodeRecord.model_validate(obj)
+            except ValidationError as exc:
+                invalid += 1
+                log.warning("%s: record %d is not a valid episode record: %s", path, lineno,
+                            exc.errors()[0].get("msg", exc))
+                continue
+            ep = EpisodeData(len(episodes), rec, run_dir)
+            if ep.key in seen:
+                duplicates += 1
+                continue
+            seen.add(ep.key)
+            episodes.append(ep)
+    if not episodes:
+        raise InputError(f"no episode records in {', '.join(map(str, run_dirs))}")
+    by_dir: dict[Path, dict[str, EpisodeData]] = defaultdict(dict)
+    for ep in episodes:
+        by_dir[ep.run_dir][ep.key] = ep
+    for run_dir, eps in by_dir.items():
+        for line in _transcript_lines(run_dir / TRANSCRIPTS_FILE):
+            ep = eps.get(str((line.get("tags") or {}).get("episode", "")))
+            if ep is not None:
+                ep.calls.append(line)
+    return ViewData(episodes, dirs, [str(d) for d in run_dirs], invalid, duplicates)
+
+
+def _transcript_lines(path: Path) -> Iterator[dict[str, Any]]:
+    """Transcript lines, scrubbed again (credential-like keys, secret environment values): a transcript
+    never holds them, and a page must not be the place where one would leak."""
+    secrets = _secret_values()
+    for obj in read_jsonl(path):
+        if not isinstance(obj, dict):
+            continue
+        if secrets:
+            text = json.dumps(obj, ensure_ascii=False)
+            if any(s in text for s in secrets):
+                for s in secrets:
+                    text = text.replace(s, "***")
+                obj = json.loads(text)
+        yield scrub(obj)
+
+
+def _answer(call: dict[str, Any]) -> dict[str, Any] | None:
+    text = call.get("response")
+    if not isinstance(text, str):
+        return None
+    try:
+        out = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    return out if isinstance(out, dict) else None
+
+
+def _ends_attempt(step: Any) -> bool:
+    """A rejected step, or one that could not be read or grounded, ends its planning pass."""
+    return step.verdict is False or (step.verdict is None and bool(step.parse_error))
+
+
+def align_calls(steps: Sequence[Any], calls: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Which step record (index into `steps`) and which attempt each call served.
+
+    Returns one dict per call: ``{"phase": "translate"|"plan"|"validate"|"goal"|"other", "attempt": int | None,
+    "step": int | None}``. The loop's order makes this a walk: a step-wise planner call opens a plan step,
+    a whole-plan planner call opens an attempt and each repetition of the first validator step after it
+    opens the next step; a planner answer ``(done)`` and a goal check belong to the attempt, not to a step;
+    a new attempt starts with the first planner call after a goal check or a step that ended its pass.
+    The records' own `attempt` numbers win where they are known.
+    """
+    out: list[dict[str, Any]] = []
+    j = -1  # the step record the current calls serve
+    attempt = 0
+    new_attempt = True
+    whole = False
+    first_validator: str | None = None
+
+    def take_next() -> int | None:
+        nonlocal j, attempt, new_attempt
+        j += 1
+        if j >= len(steps):
+            return None
+        attempt = steps[j].attempt or attempt
+        if _ends_attempt(steps[j]):
+            new_attempt = True
+        return j
+
+    for call in calls:
+        name = str((call.get("tags") or {}).get("step", ""))
+        if name == "translate":
+            out.append({"phase": "translate", "attempt": None, "step": None})
+        elif name in PLANNER_STEPS:
+            whole = name in WHOLE_PLANNERS
+            if new_attempt or whole:
+                attempt += 1
+                new_attempt = False
+            first_validator = None
+            action = str((_answer(call) or {}).get("action", "")).strip().lower()
+            if whole or action == "(done)":
+                out.append({"phase": "plan", "attempt": attempt, "step": None})
+            else:
+                out.append({"phase": "plan", "attempt": attempt, "step": take_next()})
+                out[-1]["attempt"] = attempt
+        elif name == "check_goal":
+            out.append({"phase": "goal", "attempt": attempt or None, "step": None})
+            new_attempt = True
+        elif not name:
+            out.append({"phase": "other", "attempt": None, "step": None})
+        else:  # a validator step
+            index: int | None = j if 0 <= j < len(steps) else None
+            if whole and (first_validator is None or name == first_validator):
+                first_validator = first_validator or name
+                index = take_next()
+            out.append({"phase": "validate", "attempt": attempt or None, "step": index})
+    return out

@@ -1,0 +1,348 @@
+"""Writing the run viewer: one static page plus per-episode data files beside it.
+
+    <out>/view.html          the page: styles, script, the overview tables, the attempts plot and the
+                             episode index inline (opens from disk: no server, no network, no CDN)
+    <out>/view_files/e/N.js  episode N in detail (loaded by a <script> tag when it is opened: file://
+    <out>/view_files/c/N.js  pages may not fetch) and its LM calls, requests and answers in full
+
+So the page loads in time independent of the number of LM calls: a sweep of the paper's size (480
+episodes, ~50k calls) keeps ~100 kB inline and everything else on disk until asked for.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+from functools import lru_cache
+from html import escape
+from pathlib import Path
+from typing import Any, Sequence
+
+from ip_runtime.errors import InputError
+from ip_runtime.report import METHOD_LABELS, Report, build_report
+from ip_runtime.report_render import fmt_rate
+from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, collect
+
+__all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
+
+log = logging.getLogger(__name__)
+
+PAGE = "view.html"
+FILES_DIR = "view_files"
+ASSETS = Path(__file__).resolve().parent / "assets"
+DASH = "—"
+
+
+# ------------------------------------------------------------------------------------------- overview
+
+
+def _label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def _scenario(sc: Any) -> str:
+    return "Average" if sc is None else f"{sc[0]} N={sc[1]}"
+
+
+def _rate_cell(rate: Any, digits: int = 0, counts: bool = False) -> dict[str, Any]:
+    return {"t": fmt_rate(rate, digits, counts), "v": None if rate is None or not rate.n else rate.value}
+
+
+def _num_cell(x: float | None, digits: int = 1) -> dict[str, Any]:
+    return {"t": DASH if x is None else f"{x:,.{digits}f}", "v": x}
+
+
+def _text_cell(text: str) -> dict[str, Any]:
+    return {"t": text, "v": text}
+
+
+def overview_tables(rep: Report) -> list[dict[str, Any]]:
+    """The Markdown report's tables as data: title, header, rows of cells {t: text, v: sort value}."""
+    tables: list[dict[str, Any]] = []
+    for model in rep.models:
+        methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
+        rows_sc = [*scenarios, None]
+        cell = {(c.scenario, c.method): c.success for c in rep.success if c.model == model}
+        tables.append({"id": "table1", "title": f"Table I: success rate — {model}",
+                       "header": ["scenario", *map(_label, methods)],
+                       "rows": [[_text_cell(_scenario(sc)), *(_rate_cell(cell.get((sc, m))) for m in methods)]
+                                for sc in rows_sc],
+                       "note": "Percent with the 95 % Wilson interval and the number of episodes M."})
+        acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
+        tables.append({"id": "table2", "title": f"Table II: self-correction accuracy (TP+TN)/M — {model}",
+                       "header": ["scenario", *map(_label, methods)],
+                       "rows": [[_text_cell(_scenario(sc)),
+                                 *(_rate_cell(acc[(sc, m)].accuracy) if (sc, m) in acc else _rate_cell(None)
+                                   for m in methods)] for sc in rows_sc],
+                       "note": f"TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
+                               f"{DASH}: the method has no validator."})
+        rows = [[_text_cell(_label(s.method)), _text_cell(s.domain or "all"), _num_cell(s.steps, 0),
+                 _num_cell(s.truly_bad, 0), _rate_cell(s.false_accept_rate, 1, True),
+                 _rate_cell(s.inapplicable_accept_rate, 1, True), _num_cell(s.truly_ok, 0),
+                 _rate_cell(s.false_reject_rate, 1, True), _rate_cell(s.accuracy, 1, True)]
+                for s in rep.steps if s.model == model and s.steps]
+        tables.append({"id": "steps", "title": f"Validator per step against the simulator — {model}",
+                       "header": ["method", "domain", "steps judged", "truly infeasible", "false accepts",
+                                  "inapplicable accepted", "truly feasible", "false rejects", "step accuracy"],
+                       "rows": rows, "note": "A step is truly feasible when its action is applicable and the "
+                                             "claimed state is right."})
+        tables.append({"id": "cost", "title": f"Cost — {model}",
+                       "header": ["method", "episodes", "solved", "errors", "LM calls", "calls / solved", "tokens",
+                                  "tokens / solved", "mean wall s", "mean attempts"],
+                       "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.solved, 0),
+                                 _num_cell(c.errors, 0), _num_cell(c.lm_calls, 0), _num_cell(c.calls_per_solved),
+                                 _num_cell(c.tokens, 0), _num_cell(c.tokens_per_solved, 0),
+                                 _num_cell(c.mean_wall_s, 2), _num_cell(c.mean_attempts, 2)]
+                                for c in rep.cost if c.model == model],
+                       "note": "Per solved task: everything spent (failed episodes included) over the tasks solved."})
+    return tables
+
+
+PALETTE = ("#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f")
+
+
+def attempts_svg(rep: Report) -> str:
+    """Fig. 4 as inline SVG: per model, scenarios on x, one bar per method (mean ± sd)."""
+    parts: list[str] = []
+    for model in rep.models:
+        methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
+        att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
+        top = max([c.mean + c.sd for c in att.values()] + [1.0])
+        group_w, bar_w = 40 + 22 * len(methods), 18
+        width, height, left, bottom = max(420, 80 + group_w * len(scenarios) + 180), 260, 50, 60
+        plot_h = height - bottom - 20
+        y = lambda v: 20 + plot_h * (1 - v / top)  # noqa: E731
+        svg = [f'<svg class="plot" xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+               f'role="img" aria-label="planning attempts, {escape(model)}">',
+               f'<text x="{left}" y="14" class="plot-title">{escape(model)}: planning attempts (mean ± sd)</text>',
+               f'<line x1="{left}" y1="{20 + plot_h}" x2="{left + group_w * len(scenarios)}" y2="{20 + plot_h}" '
+               'stroke="#888"/>', f'<line x1="{left}" y1="20" x2="{left}" y2="{20 + plot_h}" stroke="#888"/>']
+        for k in range(0, int(top) + 1, max(1, int(top) // 5 or 1)):
+            svg.append(f'<text x="{left - 6}" y="{y(k) + 4:.1f}" text-anchor="end" class="tick">{k}</text>')
+        for i, sc in enumerate(scenarios):
+            x0 = left + i * group_w + 20
+            for jm, m in enumerate(methods):
+                c = att.get((sc, m))
+                if c is None:
+                    continue
+                x = x0 + jm * 22
+                colour = PALETTE[jm % len(PALETTE)]
+                svg.append(f'<rect x="{x}" y="{y(c.mean):.1f}" width="{bar_w}" height="{y(0) - y(c.mean):.1f}" '
+                           f'fill="{colour}"><title>{escape(_label(m))}, {escape(_scenario(sc))}: '
+                           f'{c.mean:.2f} ± {c.sd:.2f} ({c.episodes} episodes)</title></rect>')
+                if c.sd:
+                    cx = x + bar_w / 2
+                    svg.append(f'<line x1="{cx}" x2="{cx}" y1="{y(c.mean + c.sd):.1f}" '
+                               f'y2="{y(max(0.0, c.mean - c.sd)):.1f}" stroke="#333"/>')
+            svg.append(f'<text x="{x0 + 11 * len(methods)}" y="{20 + plot_h + 16}" text-anchor="middle" '
+                       f'class="tick">{escape(_scenario(sc))}</text>')
+        lx = left + group_w * len(scenarios) + 20
+        for jm, m in enumerate(methods):
+            svg.append(f'<rect x="{lx}" y="{24 + 18 * jm}" width="12" height="12" fill="{PALETTE[jm % len(PALETTE)]}"/>'
+                       f'<text x="{lx + 18}" y="{34 + 18 * jm}" class="tick">{escape(_label(m))}</text>')
+        svg.append("</svg>")
+        parts.append("".join(svg))
+    return "\n".join(parts)
+
+
+# -------------------------------------------------------------------------------------------- episodes
+
+
+def _verdict(accepted: bool | None) -> str:
+    return "none" if accepted is None else "accepted" if accepted else "rejected"
+
+
+def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
+    r = ep.record
+    false_accepts = sum(1 for s in r.steps if s.verdict is True and not (s.applicable and s.claimed_state_correct))
+    return {"i": ep.index, "key": ep.key, "run": run, "domain": r.domain, "n": r.n, "problem": r.problem_id,
+            "method": r.method, "model": r.model, "seed": r.seed, "success": r.success,
+            "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),
+            "false_accepts": false_accepts, "calls": r.lm_calls, "tokens": r.prompt_tokens + r.completion_tokens,
+            "wall": round(r.wall_s, 2), "translation_ok": r.translation_ok,
+            "error": (r.error or "")[:ERROR_CHARS]}
+
+
+@lru_cache(maxsize=64)
+def _domain_model(path: str) -> Any:
+    from ip_runtime.sim.model import DomainModel
+
+    return DomainModel.load(path)
+
+
+def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
+    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
+    from ip_runtime.sim.model import ProblemModel, Task
+
+    r = ep.record
+    if not r.domain_file or not r.problem_file:
+        return None, "the record names no problem files"
+    try:
+        return Task(_domain_model(str(ep.run_dir / r.domain_file)), ProblemModel.load(ep.run_dir / r.problem_file)), None
+    except InputError as exc:
+        return None, str(exc)
+    except OSError as exc:
+        return None, f"{exc.filename}: {exc.strerror}"
+
+
+def _goal_atoms(pos: Sequence[str], neg: Sequence[str]) -> list[str]:
+    return list(pos) + [f"(not {a})" for a in neg]
+
+
+def _diff(claimed: Sequence[str], true: Sequence[str]) -> dict[str, list[str]]:
+    c, t = set(claimed), set(true)
+    return {"missing": sorted(t - c), "extra": sorted(c - t)}
+
+
+def _final_on_simulator(task: Any, plan: Sequence[str]) -> dict[str, Any]:
+    steps, state = [], task.init
+    for text in plan:
+        try:
+            ga = task.parse_action(text)
+        except InputError as exc:
+            steps.append({"action": text, "applicable": None, "error": str(exc)})
+            break
+        bad = ga.unsatisfied(state)
+        if bad:
+            steps.append({"action": text, "applicable": False, "unsatisfied": bad})
+            break
+        state = ga.apply(state)
+        steps.append({"action": text, "applicable": True, "state": sorted(state)})
+    return {"steps": steps, "goal_reached": len(steps) == len(plan) and task.is_goal(state),
+            "unsatisfied_goals": task.unsatisfied_goals(state) if len(steps) == len(plan) else None}
+
+
+def _call_head(k: int, call: dict[str, Any], where: dict[str, Any]) -> dict[str, Any]:
+    err = call.get("error")
+    return {"c": k, "step": (call.get("tags") or {}).get("step", ""), "phase": where["phase"],
+            "attempt": where["attempt"], "rec": where["step"], "ts": call.get("ts"),
+            "latency": call.get("latency_s"), "pt": call.get("prompt_tokens"), "ct": call.get("completion_tokens"),
+            "cached": call.get("cached_prompt_tokens"), "hit": call.get("cache_hit"),
+            "finish": call.get("finish_reason"), "temperature": call.get("temperature"),
+            "error": (f"{err.get('type')}: {err.get('message')}" if isinstance(err, dict) else err) or None,
+            "answer": (call.get("response") or "")[:160] if isinstance(call.get("response"), str) else None}
+
+
+def _call_body(call: dict[str, Any]) -> dict[str, Any]:
+    return {"messages": call.get("messages"), "response": call.get("response"), "outputs": call.get("outputs"),
+            "config": call.get("config"), "model": call.get("model"), "lm": call.get("lm"),
+            "request_key": call.get("request_key"), "tags": call.get("tags")}
+
+
+def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The episode page's data and its calls in full."""
+    r = ep.record
+    task, why = _truth(ep)
+    text_path = (ep.run_dir / r.problem_file).with_suffix(".txt") if r.problem_file else None
+    try:
+        task_text = text_path.read_text(encoding="utf-8") if text_path else None
+    except OSError:
+        task_text = None
+    truth = None
+    translation = None
+    final = None
+    if task is not None:
+        truth = {"init": sorted(task.init), "goal": _goal_atoms(task.problem.goal_pos, task.problem.goal_neg)}
+        final = _final_on_simulator(task, r.plan)
+        if r.translation:
+            translation = {"init": _diff(r.translation.get("init") or [], truth["init"]),
+                           "goal": _diff(r.translation.get("goal") or [], truth["goal"])}
+    where = align_calls(r.steps, ep.calls)
+    heads = [_call_head(k, c, w) for k, (c, w) in enumerate(zip(ep.calls, where))]
+    detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
+              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads}
+    return detail, [_call_body(c) for c in ep.calls]
+
+
+# ---------------------------------------------------------------------------------------------- writing
+
+
+def _js(value: Any) -> str:
+    """JSON safe inside a <script> element (no `</script>`, no `<!--`, no U+2028)."""
+    text = json.dumps(value, ensure_ascii=False, separators=(",", ":"), default=str)
+    return text.replace("<", "\\u003c").replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+def _run_label(run_dir: Path, out: Path) -> str:
+    try:
+        return os.path.relpath(run_dir, out)
+    except ValueError:  # another drive
+        return str(run_dir)
+
+
+def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Path:
+    """Write the page and its data files into `out` (created); returns the page's path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = out / FILES_DIR
+    staging = out / f".{FILES_DIR}.{os.getpid()}.tmp"
+    if staging.exists():
+        shutil.rmtree(staging)
+    (staging / "e").mkdir(parents=True)
+    (staging / "c").mkdir()
+    runs = sorted({ep.run_dir for ep in data.episodes}, key=str)
+    run_of = {d: k for k, d in enumerate(runs)}
+    rows = []
+    for ep in data.episodes:
+        run = run_of[ep.run_dir]
+        rows.append(index_row(ep, run))
+        detail, bodies = episode_detail(ep, run)
+        (staging / "e" / f"{ep.index}.js").write_text(f"IPV.episodeLoaded({ep.index},{_js(detail)});\n", encoding="utf-8")
+        (staging / "c" / f"{ep.index}.js").write_text(f"IPV.callsLoaded({ep.index},{_js(bodies)});\n", encoding="utf-8")
+    records = [ep.record for ep in data.episodes]
+    rep = build_report(records, sources=data.sources)
+    payload = {
+        "title": title or "InversePrompt runs",
+        "files": FILES_DIR,
+        "runs": [_run_label(d, out) for d in runs],
+        "sources": data.sources,
+        "models": rep.models,
+        "tables": overview_tables(rep),
+        "episodes": rows,
+        "invalid": data.invalid,
+        "duplicates": data.duplicates,
+    }
+    html = _page(payload, attempts_svg(rep))
+    if files.exists():  # replace the data files whole: a page never points into a half-written folder
+        old = out / f".{FILES_DIR}.{os.getpid()}.old"
+        files.replace(old)
+        staging.replace(files)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        staging.replace(files)
+    page = out / PAGE
+    _write_atomic(page, html)
+    return page
+
+
+def _page(payload: dict[str, Any], svg: str) -> str:
+    css = (ASSETS / "viewer.css").read_text(encoding="utf-8")
+    script = (ASSETS / "viewer.js").read_text(encoding="utf-8")
+    title = escape(payload["title"])
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+        # nothing leaves the machine: no network at all, scripts only from this page and its folder
+        "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'self' "
+        "'unsafe-inline' file:; style-src 'unsafe-inline'; img-src 'self' data: file:\">"
+        f"<title>{title}</title><style>{css}</style></head>\n<body>\n"
+        f"<header><h1>{title}</h1><nav id=\"tabs\"></nav></header>\n<main id=\"app\"><noscript>This page needs "
+        "JavaScript (it runs from disk, no network).</noscript></main>\n"
+        f"<template id=\"attempts-plot\">{svg}</template>\n"
+        f"<script>window.IPV_DATA={_js(payload)};</script>\n<script>{script}</script>\n</body></html>\n"
+    )
+
+
+def build_view(run_dirs: Sequence[str | Path], out: str | Path | None = None, title: str | None = None) -> Path:
+    """Collect the runs and write their page; `out` defaults to the single run directory (else ./view)."""
+    data = collect(run_dirs)
+    target = Path(out) if out else Path(run_dirs[0]) if len(run_dirs) == 1 else Path("view")
+    return write_view(data, target, title)

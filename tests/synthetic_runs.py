@@ -1,0 +1,125 @@
+"""Real runs made with the scripted engine (tests/fakes.py), with deterministic mistakes, for the viewer.
+
+`Flawed` wraps the simulator-backed `Oracle` and, per episode (seeded by the task text), makes the kinds
+of mistakes a real model makes: a wrong claimed state in the first planning pass (the validator catches
+it, the planner gets feedback and re-plans), a validator that accepts a wrong step (a false accept), a
+translation with a missing and an extra atom. The runs go through `ip_runtime.runner.run`, so their
+records and transcripts are exactly what `ip-run` writes.
+"""
+
+from __future__ import annotations
+
+import random
+import zlib
+from pathlib import Path
+from typing import Any, Sequence
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from fakes import Oracle, scripted_lm
+from ip_runtime.cli.run import CONF_DIR
+from ip_runtime.domains import load_domain
+from ip_runtime.generators import generate
+from ip_runtime.runner import run
+
+PAPER_DOMAINS = ("blocksworld", "ballmoving", "cooking")
+PAPER_METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
+
+
+def composed(overrides: list[str]):
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            return compose("config", overrides=overrides)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+MODES = ("ok", "wrong_state", "false_accept", "bad_translation")
+
+
+class Flawed:
+    """The Oracle with deterministic mistakes, chosen per episode (at its translation call):
+
+    - ``wrong_state``: the second planning step of the first pass claims a state with an atom missing; the
+      validator catches it, the planner gets feedback and re-plans;
+    - ``false_accept``: the same mistake, but the validator accepts it (a false accept);
+    - ``bad_translation``: the translated goal misses an atom (so the plan may not reach the true goal);
+    - ``ok``: none.
+
+    `modes` cycles through the given modes episode by episode; without it each episode draws its mode from
+    `rates` (mode -> probability, the rest ``ok``), seeded by the task text.
+    """
+
+    def __init__(self, oracle: Oracle, modes: Sequence[str] | None = None, rates: dict[str, float] | None = None) -> None:
+        self.oracle = oracle
+        self.modes = list(modes) if modes else None
+        self.rates = rates or {"wrong_state": 0.4, "false_accept": 0.15, "bad_translation": 0.1}
+        self.count = 0
+        self.mode = "ok"
+        self.plans = 0
+
+    def _draw(self, text: str) -> str:
+        if self.modes:
+            return self.modes[(self.count - 1) % len(self.modes)]
+        u = random.Random(zlib.crc32(text.encode())).random()
+        for mode, p in self.rates.items():
+            if u < p:
+                return mode
+            u -= p
+        return "ok"
+
+    def __call__(self, step: str, x: dict[str, Any]) -> dict[str, Any] | str:
+        try:
+            out = self.oracle(step, x)
+        except Exception:  # planning from a state a mistake made impossible: give up, as a model would
+            if step not in ("plan_next", "replan_next"):
+                raise
+            return {"action": "(done)", "next_state": x["current_state"]}
+        if step == "translate":
+            self.count += 1
+            self.mode, self.plans = self._draw(x["task"]), 0
+            if self.mode == "bad_translation" and len(out["goal"]) > 1:
+                out = {**out, "goal": out["goal"][:-1]}
+            return out
+        if step in ("plan_next", "replan_next"):
+            self.plans += 1
+            if (self.mode in ("wrong_state", "false_accept") and step == "plan_next" and self.plans == 2
+                    and out["next_state"]):
+                out = {**out, "next_state": out["next_state"][:-1]}
+            return out
+        if self.mode == "false_accept" and isinstance(out, dict):
+            if "state_correct" in out:
+                out = {**out, "state_correct": True}
+            if "difference" in out:
+                out = {**out, "difference": []}
+            if "feasible" in out:
+                out = {**out, "feasible": True, "reason": "ok"}
+        return out
+
+
+def make_run(run_dir: Path, domain: str = "blocksworld", n: int = 3, count: int = 3, method: str = "inverse_prompt",
+             extra: Sequence[str] = (), modes: Sequence[str] | None = None, rates: dict[str, float] | None = None):
+    """One real run into `run_dir` with the flawed oracle; returns the runner's summary."""
+    dom = load_domain(domain)
+    oracle = Oracle(dom, {p.text: p.task(dom) for p in generate(dom, n, count, 0)})
+    flawed = Flawed(oracle, modes, rates)
+    cfg = composed([f"domain={domain}", f"n={n}", f"count={count}", f"method={method}", f"run_dir={run_dir}",
+                    "progress=false", *extra])
+    return run(cfg, lm_factory=lambda writer: scripted_lm(flawed, writer)[0])
+
+
+def make_sweep(root: Path, domains: Sequence[str] = PAPER_DOMAINS, ns: Sequence[int] = (3, 4), count: int = 20,
+               methods: Sequence[str] = PAPER_METHODS, rates: dict[str, float] | None = None) -> list[Path]:
+    """A Hydra-sweep-shaped folder (one numbered job directory per combination) of real runs."""
+    dirs = []
+    k = 0
+    for domain in domains:
+        for n in ns:
+            for method in methods:
+                d = root / str(k)
+                make_run(d, domain, n, count, method, rates=rates)
+                dirs.append(d)
+                k += 1
+    return dirs
