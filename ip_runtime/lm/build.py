@@ -55,6 +55,7 @@ class LMSettings(pydantic.BaseModel):
     n_ctx: int = pydantic.Field(8192, gt=0)
     n_threads: int | None = None
     n_batch: int = pydantic.Field(512, gt=0)
+    prompt_cache_slots: int = pydantic.Field(16, ge=0)
     seed: int = 0
     max_string_length: int | None = 400
     max_array_items: int | None = 64
@@ -144,6 +145,7 @@ def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
         settings.model_path, n_ctx=settings.n_ctx, n_threads=settings.n_threads, n_batch=settings.n_batch,
         seed=settings.seed, temperature=settings.temperature or 0.0, max_tokens=settings.max_tokens or 512,
         max_string_length=settings.max_string_length, max_array_items=settings.max_array_items,
+        prompt_cache_slots=settings.prompt_cache_slots,
     )
     return TranscribedLM(settings.model, engine=engine, async_engine=AsyncLlamaCppEngine(engine),
                          temperature=settings.temperature, max_tokens=settings.max_tokens, **common)

@@ -1,0 +1,117 @@
+"""The embedded engine on a busy machine and across steps: thread counts, and contexts kept per step.
+
+The thread tests are pure. The context tests run the real SmolLM2 (1 thread): calls of two steps
+alternate, as in the loop, and a call must reuse the prompt of the last call of its own step.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+
+from ip_runtime.cli.run import CONF_DIR
+from ip_runtime.lm import LMConfigError, build_lm, transcript_context
+from ip_runtime.lm.engine import JOBS_ENV, available_cores, choose_threads, concurrent_jobs
+
+
+# ------------------------------------------------------------------------------------------- threads
+
+
+@pytest.mark.parametrize("requested, cores, jobs, want", [
+    (None, 2, 1, 2), (None, 2, 2, 1), (None, 2, 4, 1), (None, 8, 3, 2), (None, 16, 4, 4),
+    (1, 2, 1, 1), (4, 2, 1, 2),  # an explicit value, never above the cores
+])
+def test_threads_are_a_share_of_the_cores(requested, cores, jobs, want) -> None:
+    assert choose_threads(requested, cores=cores, jobs=jobs) == want
+
+
+def test_threads_never_exceed_this_process_affinity() -> None:
+    assert choose_threads(None) <= available_cores() == len(os.sched_getaffinity(0))
+    assert choose_threads(10_000) == available_cores()
+
+
+def test_jobs_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(JOBS_ENV, "3")
+    assert concurrent_jobs(cores=6) == 3 and choose_threads(None, cores=6) == 2
+    for bad in ("two", "0"):
+        monkeypatch.setenv(JOBS_ENV, bad)
+        with pytest.raises(LMConfigError, match=JOBS_ENV):
+            concurrent_jobs()
+
+
+@pytest.fixture
+def hydra_job():
+    """Make this process look like a job of a sweep launched with the given overrides."""
+    def set_(overrides: list[str]) -> None:
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            cfg = compose("config", overrides=overrides, return_hydra_config=True)
+        HydraConfig.instance().set_config(cfg)
+
+    yield set_
+    HydraConfig.instance().cfg = None
+    GlobalHydra.instance().clear()
+
+
+def test_jobs_from_the_joblib_launcher(hydra_job, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(JOBS_ENV, raising=False)
+    hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=4"])
+    assert concurrent_jobs(cores=8) == 4 and choose_threads(None, cores=8) == 2
+    hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=-1"])  # joblib's default: one job per core
+    assert concurrent_jobs(cores=2) == 2 and choose_threads(None, cores=2) == 1
+    hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=-2"])
+    assert concurrent_jobs(cores=8) == 7
+    hydra_job([])  # the basic launcher runs one job at a time
+    assert concurrent_jobs(cores=8) == 1 and choose_threads(None, cores=8) == 8
+
+
+def test_conf_leaves_threads_to_the_engine() -> None:
+    import yaml
+
+    conf = yaml.safe_load((CONF_DIR / "lm" / "embedded.yaml").read_text())
+    assert conf["n_threads"] is None and conf["prompt_cache_slots"] > 0
+
+
+# ------------------------------------------------------------------------------------------ contexts
+
+SYSTEM_A = ("You answer questions about a blocks world. " * 12) + "Answer with one word."
+SYSTEM_B = ("You check a robot's plan step against the rules of the domain. " * 10) + "Answer yes or no."
+
+
+def _calls(slots: int) -> list[dict]:
+    """A, B, A, B with the same two system prompts and different questions; usage of each call."""
+    lm = build_lm("embedded", cache=False, n_threads=1, prompt_cache_slots=slots)
+    out = []
+    for k, (step, system) in enumerate([("a", SYSTEM_A), ("b", SYSTEM_B), ("a", SYSTEM_A), ("b", SYSTEM_B)]):
+        with transcript_context(step=step):
+            text = lm(messages=[{"role": "system", "content": system},
+                                {"role": "user", "content": f"Question {k}: is b{k + 1} clear?"}],
+                      max_tokens=4, temperature=0.0)[0]
+        usage = lm.history[-1]["usage"]
+        out.append({"text": text, "prompt": usage["prompt_tokens"],
+                    "reused": (usage.get("prompt_tokens_details") or {}).get("cached_tokens") or 0})
+    return out
+
+
+@pytest.fixture(scope="module")
+def with_states() -> list[dict]:
+    return _calls(16)
+
+
+def test_a_call_reuses_the_last_context_of_its_own_step(with_states: list[dict]) -> None:
+    third, fourth = with_states[2], with_states[3]
+    assert third["reused"] >= 0.7 * third["prompt"] and fourth["reused"] >= 0.7 * fourth["prompt"]
+
+
+def test_without_slots_only_the_template_prefix_is_reused(with_states: list[dict]) -> None:
+    plain = _calls(0)
+    assert [c["prompt"] for c in plain] == [c["prompt"] for c in with_states]
+    assert plain[2]["reused"] < 0.2 * plain[2]["prompt"]
+    # a restored context answers as the same prompt evaluated from scratch does
+    assert [c["text"] for c in plain] == [c["text"] for c in with_states]
