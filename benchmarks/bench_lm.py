@@ -6,6 +6,16 @@ Prints: model load time; prompt and generated tokens/s through `build_lm("embedd
 llama.cpp's own rate for the same model and settings (raw `Llama.eval`/`sample`, the physical limit);
 the speed-up of a call that shares a few-shot prefix with the previous one over a cold call (KV cache
 reset); and the share of typed answers (40-value Literal inside a nested model) that parse.
+
+    .venv/bin/python benchmarks/bench_lm.py --loop [--refinements 2] [--slots 16] [--threads 1]
+    .venv/bin/python benchmarks/bench_lm.py --run RUN_DIR
+
+`--loop` runs one episode of the default job (InversePrompt, blocksworld N=3, through
+`ip_runtime.runner.run`, DSPy cache off) and prints the share of prompt tokens reused from the
+per-step contexts and where each call's time went: prompt evaluation, generation (decoding), sampling
+(the grammar-constrained sampler chain and the rest of llama-cpp-python's call), the per-step context
+restore/save, and what lies outside the engine (DSPy's adapter, transcripts). `--run` prints the reuse
+share, per step, of any finished run from its transcripts.jsonl.
 """
 
 from __future__ import annotations
@@ -137,14 +147,117 @@ def typed_parse_share(lm, n: int) -> dict[str, float]:
             "lm_calls": usage.lm_calls}
 
 
+def reuse_share(transcript_lines: list[dict]) -> dict[str, object]:
+    """Prompt tokens reused (`cached_prompt_tokens`) over prompt tokens, in all and per step."""
+    per: dict[str, list[int]] = {}
+    for line in transcript_lines:
+        if line.get("cache_hit") or not line.get("prompt_tokens"):
+            continue
+        step = str((line.get("tags") or {}).get("step", "?"))
+        acc = per.setdefault(step, [0, 0, 0])
+        acc[0] += int(line.get("cached_prompt_tokens") or 0)
+        acc[1] += int(line["prompt_tokens"])
+        acc[2] += 1
+    reused, total = sum(a[0] for a in per.values()), sum(a[1] for a in per.values())
+    return {"share": reused / total if total else None, "reused": reused, "prompt_tokens": total,
+            "calls": sum(a[2] for a in per.values()),
+            "steps": {k: {"share": a[0] / a[1], "calls": a[2], "mean_prompt": a[1] / a[2]} for k, a in sorted(per.items())}}
+
+
+def print_reuse(figures: dict) -> None:
+    print(f"  prompt tokens reused         {figures['reused']:,}/{figures['prompt_tokens']:,} = {figures['share']:.1%}"
+          f" over {figures['calls']} calls")
+    for step, f in figures["steps"].items():
+        print(f"    {step:<16} {f['share']:6.1%}  ({f['calls']} calls, mean prompt {f['mean_prompt']:.0f} tokens)")
+
+
+def loop_figures(refinements: int, slots: int, threads: int | None) -> dict:
+    """One default-job episode through the runner; per-call engine timings and the reuse share."""
+    import tempfile
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ip_runtime.lm import current_tags, read_transcript
+    from ip_runtime.runner import run
+
+    repo = Path(__file__).resolve().parent.parent
+    out = Path(tempfile.mkdtemp(prefix="bench-lm-loop-"))
+    overrides = ["count=1", f"max_refinements={refinements}", "cache=false", f"run_dir={out}", "progress=false",
+                 f"lm.prompt_cache_slots={slots}"] + ([f"lm.n_threads={threads}"] if threads else [])
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(repo / "conf"), version_base=None):
+        cfg = compose("config", overrides=overrides)
+    GlobalHydra.instance().clear()
+    timings: list[dict] = []
+
+    def factory(writer):
+        lm = build_lm(cfg.lm, transcript=writer, cache=False)
+        engine, plain = lm.engine, lm.engine.complete
+
+        def complete(request):
+            start = time.perf_counter()
+            response = plain(request)
+            timings.append({"step": current_tags().get("step"), "engine": time.perf_counter() - start,
+                            **engine.last_timing})
+            return response
+
+        engine.complete = complete
+        return lm
+
+    start = time.perf_counter()
+    summary = run(cfg, lm_factory=factory)
+    wall = time.perf_counter() - start
+    lines = read_transcript(out / "transcripts.jsonl")
+    latency = sum(float(x.get("latency_s") or 0) for x in lines)
+    keys = ("prompt_eval", "generation", "sampling", "restore", "save")
+    totals = {k: sum(t.get(k, 0.0) for t in timings) for k in keys}
+    totals["outside the engine"] = max(0.0, latency - sum(t["engine"] for t in timings))
+    medians = {k: statistics.median(t.get(k, 0.0) for t in timings) for k in keys}
+    return {"wall_s": wall, "calls": len(timings), "episode_wall_s": summary.rows[0].wall_s if summary.rows else None,
+            "totals_s": totals, "median_s": medians, "reuse": reuse_share(lines), "slots": slots,
+            "threads": build_lm(cfg.lm, cache=False).engine.model().llama.n_threads, "run_dir": str(out),
+            "load_average": os.getloadavg()[0]}
+
+
+def print_loop(f: dict) -> None:
+    print(f"one default-job episode (InversePrompt, blocksworld N=3): {f['calls']} calls in {f['wall_s']:.0f} s, "
+          f"threads={f['threads']}, prompt_cache_slots={f['slots']}, load average {f['load_average']:.1f}")
+    print_reuse(f["reuse"])
+    total = sum(f["totals_s"].values())
+    print("  time per call (median) and in all:")
+    for k, v in f["totals_s"].items():
+        med = f["median_s"].get(k)
+        print(f"    {k:<20} {'' if med is None else f'{med:6.2f} s':>8}   {v:7.1f} s  {v / total:6.1%}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--loop", action="store_true", help="one default-job episode: reuse share and time split")
+    parser.add_argument("--refinements", type=int, default=2, help="--loop: max_refinements of the episode")
+    parser.add_argument("--slots", type=int, default=16, help="--loop: lm.prompt_cache_slots (0: one live context)")
+    parser.add_argument("--threads", type=int, default=None, help="--loop: lm.n_threads (default: the engine's)")
+    parser.add_argument("--run", type=Path, help="print the reuse share of a finished run's transcripts")
     parser.add_argument("--gen-tokens", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3, help="alternating raw/ours rate measurements")
     parser.add_argument("--rounds", type=int, default=3, help="cold/warm pairs for the prefix speed-up")
     parser.add_argument("--typed", type=int, default=10)
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = parser.parse_args()
+    if args.run:
+        from ip_runtime.lm import read_transcript
+
+        path = args.run / "transcripts.jsonl" if args.run.is_dir() else args.run
+        print(f"{path}:")
+        print_reuse(reuse_share(read_transcript(path)))
+        return
+    if args.loop:
+        figures = loop_figures(args.refinements, args.slots, args.threads)
+        if args.json:
+            print(json.dumps(figures, indent=2))
+        else:
+            print_loop(figures)
+        return
 
     engine = LlamaCppEngine()
     start = time.perf_counter()
