@@ -273,9 +273,10 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def _run_label(run_dir: Path, out: Path) -> str:
     try:
-        return os.path.relpath(run_dir, out)
+        rel = os.path.relpath(run_dir, out)
     except ValueError:  # another drive
         return str(run_dir)
+    return str(run_dir.resolve()) if rel == "." else rel
 
 
 def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Path:
