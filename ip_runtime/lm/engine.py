@@ -324,9 +324,9 @@ def request_messages(request: Request) -> list[dict[str, str]]:
 
 def _slot(messages: list[dict[str, str]]) -> str:
     """The slot of a call's context: the step it serves (its transcript tag), else its system prompt."""
-    step = current_tags().get("step")
-    if step:
-        return f"step:{step}"
+    tags = current_tags()
+    if tags.get("step"):  # an alias is a step of its own (its demos and instruction may differ)
+        return f"step:{tags['step']}/{tags.get('alias') or tags['step']}"
     system = messages[0]["content"] if messages and messages[0]["role"] == "system" else ""
     return "system:" + hashlib.sha1(system.encode("utf-8")).hexdigest()[:16]
 
