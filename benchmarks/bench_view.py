@@ -39,8 +39,9 @@ def chromium() -> str:
     return exe
 
 
-def sweep_exists(root: Path) -> bool:
-    return root.is_dir() and any(root.rglob("episodes.jsonl"))
+def sweep_complete(root: Path) -> bool:
+    """Every job of the sweep finished (each job writes summary.json last)."""
+    return len(list(root.glob("*/summary.json"))) == 24
 
 
 def timed_dump(exe: str, page: Path, hash_: str, profile: Path) -> tuple[float, float, str]:
@@ -75,7 +76,7 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-view-"))
     root = args.sweep or tmp / "sweep"
-    if not sweep_exists(root):
+    if not sweep_complete(root):
         start = time.perf_counter()
         make_sweep(root, count=args.count)
         print(f"synthetic sweep: made in {time.perf_counter() - start:.0f} s -> {root}")

@@ -119,7 +119,8 @@ def make_sweep(root: Path, domains: Sequence[str] = PAPER_DOMAINS, ns: Sequence[
         for n in ns:
             for method in methods:
                 d = root / str(k)
-                make_run(d, domain, n, count, method, rates=rates)
+                if not (d / "summary.json").is_file():  # a finished job is kept (the sweep is resumable)
+                    make_run(d, domain, n, count, method, rates=rates)
                 dirs.append(d)
                 k += 1
     return dirs
