@@ -79,19 +79,22 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     cores = len(os.sched_getaffinity(0))
+    plan = [(k, "share (default)", 0) for k in args.jobs]
+    if args.compare:  # one job with all cores is the default already
+        plan += [(k, "all cores each", cores) for k in args.jobs if cores // k != cores]
+    if not args.json:
+        print(f"{cores} cores (other processes share the machine: load average printed per row)")
+        print(f"{'jobs':>4} {'threads/job':>11} {'mode':<16} {'calls':>5} {'calls/min':>9} {'median call':>11} "
+              f"{'wall':>7} {'load':>5}", flush=True)
     rows = []
-    for k in args.jobs:
-        rows.append({"mode": "share (default)", **run_jobs(k, args.calls, 0)})
-        if args.compare:
-            rows.append({"mode": "all cores each", **run_jobs(k, args.calls, cores)})
+    for k, mode, threads in plan:
+        r = {"mode": mode, **run_jobs(k, args.calls, threads), "load_average": os.getloadavg()[0]}
+        rows.append(r)
+        if not args.json:
+            print(f"{r['jobs']:>4} {r['threads_per_job']:>11} {r['mode']:<16} {r['calls']:>5} {r['calls_per_min']:>9.1f} "
+                  f"{r['median_call_s']:>10.1f}s {r['wall_s']:>6.0f}s {r['load_average']:>5.1f}", flush=True)
     if args.json:
         print(json.dumps(rows, indent=2))
-        return
-    print(f"{cores} cores, load average before {os.getloadavg()[0]:.1f} (other processes share the machine)")
-    print(f"{'jobs':>4} {'threads/job':>11} {'mode':<16} {'calls':>5} {'calls/min':>9} {'median call':>11} {'wall':>7}")
-    for r in rows:
-        print(f"{r['jobs']:>4} {r['threads_per_job']:>11} {r['mode']:<16} {r['calls']:>5} {r['calls_per_min']:>9.1f} "
-              f"{r['median_call_s']:>10.1f}s {r['wall_s']:>6.0f}s")
 
 
 if __name__ == "__main__":

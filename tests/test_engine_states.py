@@ -28,7 +28,13 @@ from ip_runtime.lm.engine import JOBS_ENV, available_cores, choose_threads, conc
     (1, 2, 1, 1), (4, 2, 1, 2),  # an explicit value, never above the cores
 ])
 def test_threads_are_a_share_of_the_cores(requested, cores, jobs, want) -> None:
-    assert choose_threads(requested, cores=cores, jobs=jobs) == want
+    assert choose_threads(requested, cores=cores, jobs=jobs, load=0.0) == want
+
+
+@pytest.mark.parametrize("cores, load, want", [(2, 0.2, 2), (2, 1.0, 1), (2, 6.5, 1), (8, 3.4, 5), (8, 0.0, 8)])
+def test_threads_never_exceed_the_free_cores(cores: int, load: float, want: int) -> None:
+    assert choose_threads(None, cores=cores, jobs=1, load=load) == want
+    assert choose_threads(3, cores=cores, jobs=1, load=load) == min(3, cores)  # an explicit value is honoured
 
 
 def test_threads_never_exceed_this_process_affinity() -> None:
@@ -38,7 +44,7 @@ def test_threads_never_exceed_this_process_affinity() -> None:
 
 def test_jobs_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(JOBS_ENV, "3")
-    assert concurrent_jobs(cores=6) == 3 and choose_threads(None, cores=6) == 2
+    assert concurrent_jobs(cores=6) == 3 and choose_threads(None, cores=6, load=0.0) == 2
     for bad in ("two", "0"):
         monkeypatch.setenv(JOBS_ENV, bad)
         with pytest.raises(LMConfigError, match=JOBS_ENV):
@@ -62,13 +68,13 @@ def hydra_job():
 def test_jobs_from_the_joblib_launcher(hydra_job, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(JOBS_ENV, raising=False)
     hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=4"])
-    assert concurrent_jobs(cores=8) == 4 and choose_threads(None, cores=8) == 2
+    assert concurrent_jobs(cores=8) == 4 and choose_threads(None, cores=8, load=0.0) == 2
     hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=-1"])  # joblib's default: one job per core
-    assert concurrent_jobs(cores=2) == 2 and choose_threads(None, cores=2) == 1
+    assert concurrent_jobs(cores=2) == 2 and choose_threads(None, cores=2, load=0.0) == 1
     hydra_job(["hydra/launcher=joblib", "hydra.launcher.n_jobs=-2"])
     assert concurrent_jobs(cores=8) == 7
     hydra_job([])  # the basic launcher runs one job at a time
-    assert concurrent_jobs(cores=8) == 1 and choose_threads(None, cores=8) == 8
+    assert concurrent_jobs(cores=8) == 1 and choose_threads(None, cores=8, load=0.0) == 8
 
 
 def test_conf_leaves_threads_to_the_engine() -> None:

@@ -105,20 +105,32 @@ def _joblib_n_jobs() -> int | None:
         return None
 
 
-def choose_threads(requested: int | None, cores: int | None = None, jobs: int | None = None) -> int:
+def free_cores(cores: int, load: float | None = None) -> int:
+    """Cores not kept busy by other processes: `cores` minus the 1-minute load average (at least 1)."""
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except (AttributeError, OSError):  # not available: assume a quiet machine
+            return cores
+    return max(1, min(cores, int(cores - load + 0.5)))
+
+
+def choose_threads(requested: int | None, cores: int | None = None, jobs: int | None = None,
+                   load: float | None = None) -> int:
     """llama.cpp threads for one process: what the config asks for, or the process's share of the cores
-    (cores / concurrent jobs), never more than the cores it may run on.
+    (cores / concurrent jobs) and never more than the cores other processes leave free; an explicit value
+    is capped at the cores the process may run on.
 
     llama.cpp's threads spin while they wait for each other: with more threads than free cores, every
     process slows down many times over (three processes x 2 threads on 2 cores: a median call of 90 s
-    instead of 3 s), so a share, not all cores, is the default.
+    instead of 3 s; one process x 2 threads beside a load of 6: 64 s instead of 14 s with 1 thread).
     """
     cores = cores or available_cores()
     if requested:
         if requested > cores:
             log.warning("lm.n_threads=%d exceeds the %d core(s) this process may use; using %d", requested, cores, cores)
         return max(1, min(requested, cores))
-    return max(1, cores // (jobs or concurrent_jobs(cores)))
+    return max(1, min(cores // (jobs or concurrent_jobs(cores)), free_cores(cores, load)))
 
 
 def smollm2_path() -> Path:
