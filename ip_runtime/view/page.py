@@ -197,21 +197,24 @@ def _diff(claimed: Sequence[str], true: Sequence[str]) -> dict[str, list[str]]:
 
 
 def _final_on_simulator(task: Any, plan: Sequence[str]) -> dict[str, Any]:
-    steps, state = [], task.init
+    """The final plan replayed by the simulator (`Task.simulate`): per step, applicable and the state after."""
+    actions, steps = [], []
     for text in plan:
         try:
-            ga = task.parse_action(text)
+            actions.append(task.parse_action(text))
         except InputError as exc:
-            steps.append({"action": text, "applicable": None, "error": str(exc)})
+            steps = [{"action": text, "applicable": None, "error": str(exc)}]
             break
-        bad = ga.unsatisfied(state)
-        if bad:
-            steps.append({"action": text, "applicable": False, "unsatisfied": bad})
-            break
-        state = ga.apply(state)
-        steps.append({"action": text, "applicable": True, "state": sorted(state)})
-    return {"steps": steps, "goal_reached": len(steps) == len(plan) and task.is_goal(state),
-            "unsatisfied_goals": task.unsatisfied_goals(state) if len(steps) == len(plan) else None}
+    trace = task.simulate(actions)
+    out = [{"action": str(a), "applicable": True, "state": sorted(trace.states[i + 1])}
+           for i, a in enumerate(actions[: len(trace.states) - 1])]
+    if trace.first_failure is not None:
+        out.append({"action": str(actions[trace.first_failure]), "applicable": False,
+                    "unsatisfied": list(trace.unsatisfied)})
+    out += steps  # the action that does not even parse, after the ones that do
+    complete = trace.ok and not steps and len(actions) == len(plan)
+    return {"steps": out, "goal_reached": complete and task.is_goal(trace.final),
+            "unsatisfied_goals": task.unsatisfied_goals(trace.final) if complete else None}
 
 
 def _call_head(k: int, call: dict[str, Any], where: dict[str, Any]) -> dict[str, Any]:
