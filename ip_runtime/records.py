@@ -108,7 +108,7 @@ def append_jsonl(path: str | Path, obj: BaseModel | dict) -> None:
     except OSError as exc:
         raise OutputError.of(exc, path) from None
     size = None
-    done = False
+    whole = False  # the whole line reached the file: a reader may already have seen it
     try:
         size = os.fstat(fd).st_size
         # a torn line from an earlier kill would glue onto ours: start on a fresh line if needed
@@ -120,12 +120,13 @@ def append_jsonl(path: str | Path, obj: BaseModel | dict) -> None:
             if written <= 0:
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
             view = view[written:]
-        os.fsync(fd)
-        done = True
+        whole = True
+        os.fsync(fd)  # a Ctrl-C here keeps the record: it is whole, and resuming skips its episode
     except OSError as exc:
+        whole = False  # the disk refused the data, at the write or at the fsync
         raise OutputError.of(exc, path) from None
     finally:
-        if not done and size is not None:  # an error or a Ctrl-C in the middle: take the part back
+        if not whole and size is not None:  # an error or a Ctrl-C in the middle: take the part back
             try:
                 os.ftruncate(fd, size)
             except OSError:

@@ -224,6 +224,23 @@ def test_short_write_is_undone_and_reported(tmp_path: Path, monkeypatch) -> None
     assert [r["problem_id"] for r in read_jsonl(path)] == ["p01"]
 
 
+def test_ctrl_c_after_a_whole_write_keeps_the_record(tmp_path: Path, monkeypatch) -> None:
+    """A Ctrl-C during the fsync: the line is whole and a reader may have seen it, so it stays (an earlier
+    version took it back, and test_resume.py's ctrl-c case saw its only record vanish)."""
+    import ip_runtime.records as records
+
+    class _InterruptedFsync(_FullDiskOS):
+        def fsync(self, fd):
+            raise KeyboardInterrupt
+
+    path = tmp_path / "episodes.jsonl"
+    monkeypatch.setattr(records, "os", _InterruptedFsync(room=5))
+    with pytest.raises(KeyboardInterrupt):
+        append_jsonl(path, record("p01"))
+    monkeypatch.undo()
+    assert [r["problem_id"] for r in read_jsonl(path)] == ["p01"]
+
+
 def _oracle_build(count: int):
     factory = oracle_factory(count=count)
     return lambda cfg, transcript=None, **kw: factory(transcript)
