@@ -50,7 +50,11 @@ def report_main(argv: list[str]) -> int:
     if args.html:
         from ip_runtime.view import build_view
 
-        print(f"ip-report: viewer -> {build_view(args.run_dirs, out)}", file=sys.stderr)
+        try:
+            page = build_view(args.run_dirs, out)
+        except OSError as exc:
+            raise OutputError.of(exc, exc.filename or out, "cannot write the viewer") from None
+        print(f"ip-report: viewer -> {page}", file=sys.stderr)
     return 0
 
 
