@@ -93,10 +93,6 @@ def describe_vocabulary(domain: Domain, vocab: Vocabulary) -> str:
     return f"Predicates: {preds}\nObjects: {objs}"
 
 
-def goal_list(task: Task) -> list[str]:
-    return list(task.problem.goal_pos) + [f"(not {a})" for a in task.problem.goal_neg]
-
-
 class MethodProgram(dspy.Module):
     """A method's whole reasoning program for one domain; ``program(task_text, ...)`` plays one episode.
 
@@ -218,7 +214,7 @@ class MethodProgram(dspy.Module):
         belief = self._translate(task_text, vocab, problem_id, given_task, res)
         if belief is None:
             return res
-        goal = goal_list(belief)
+        goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
                     "external_task": external, "domain_spec": self.domain}

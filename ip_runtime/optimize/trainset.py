@@ -149,19 +149,15 @@ def _validation_fields(step: str, case: Case, domain: Domain, ctx: dict[str, str
     return {f: truth[f] for f in spec.inputs + spec.outputs}
 
 
-def _goal_list(task: Task) -> list[str]:
-    return list(task.problem.goal_pos) + [f"(not {a})" for a in task.problem.goal_neg]
-
-
 def _problem_examples(step: str, domain: Domain, problem: Problem, k: int, rng: random.Random,
                       kinds: Iterator[str], ctx: dict[str, str]) -> list[dict[str, Any]]:
     task = problem.task(domain)
     if step == "translate":
-        return [dict(task=problem.text, domain=ctx["vocab"], feedback="", init=_s(task.init), goal=_goal_list(task))]
+        return [dict(task=problem.text, domain=ctx["vocab"], feedback="", init=_s(task.init), goal=task.goal_list())]
     if step in VALIDATION_STEPS:
         return [_validation_fields(step, c, domain, ctx) for c in step_cases(task, problem.plan, k, rng, kinds)]
     states, actions = path_states(task, problem.plan)
-    goal = _goal_list(task)
+    goal = task.goal_list()
     out = []
     for _ in range(k):
         kind = next(kinds)

@@ -92,7 +92,7 @@ def _wrong_action(domain, task: Task, state: State) -> GroundAction | None:
 def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str, Any]]]:
     """One demo per reasoning step (the demos.yaml form), computed by the simulator."""
     task, plan = demo_task(domain, problems)
-    goal = list(task.problem.goal_pos) + [f"(not {a})" for a in task.problem.goal_neg]
+    goal = task.goal_list()
     states = list(task.simulate(plan).states)
     s0, s1 = states[0], states[1]
     a0 = plan[0]

@@ -649,6 +649,10 @@ class Task:
         extra = [f"(not {a})" for a in self.problem.goal_neg if a in state]
         return missing + extra
 
+    def goal_list(self) -> list[str]:
+        """The goal as prompts write it: positive atoms, then ``(not atom)`` for the negative ones."""
+        return list(self.problem.goal_pos) + [f"(not {a})" for a in self.problem.goal_neg]
+
     def is_goal(self, state: State) -> bool:
         return self.goal_pos <= state and not (self.goal_neg & state)
 
