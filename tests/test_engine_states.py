@@ -17,7 +17,8 @@ from hydra.core.hydra_config import HydraConfig
 
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.lm import LMConfigError, build_lm, transcript_context
-from ip_runtime.lm.engine import JOBS_ENV, available_cores, choose_threads, concurrent_jobs
+from ip_runtime.lm.engine import (JOBS_ENV, _cpu_ticks, available_cores, busy_cores, choose_threads,
+                                  concurrent_jobs, free_cores, others_busy)
 
 
 # ------------------------------------------------------------------------------------------- threads
@@ -35,6 +36,31 @@ def test_threads_are_a_share_of_the_cores(requested, cores, jobs, want) -> None:
 def test_threads_never_exceed_the_free_cores(cores: int, load: float, want: int) -> None:
     assert choose_threads(None, cores=cores, jobs=1, load=load) == want
     assert choose_threads(3, cores=cores, jobs=1, load=load) == min(3, cores)  # an explicit value is honoured
+
+
+STAT = """cpu  900 0 100 1000 0 0 0 0 0 0
+cpu0 400 0 50 500 0 0 0 0 0 0
+cpu1 500 0 50 500 0 0 0 0 0 0
+intr 1 2 3
+"""
+STAT_LATER = """cpu  1000 0 100 1100 0 0 0 0 0 0
+cpu0 450 0 50 550 0 0 0 0 0 0
+cpu1 550 0 50 550 0 0 0 0 0 0
+"""
+
+
+def test_busy_cores_counts_other_processes_not_this_one() -> None:
+    """The free cores are measured now (not by the 1-minute load average): the CPU time of the cores this
+    process may use, over the interval, minus this process's own."""
+    assert _cpu_ticks(None, STAT) == (1000, 2000)
+    assert _cpu_ticks({1}, STAT) == (550, 1050)  # only the CPUs of this process's affinity
+    t0, t1 = _cpu_ticks(None, STAT), _cpu_ticks(None, STAT_LATER)
+    # 2 CPUs, 100 of 200 ticks busy = 1 core; this process used 0.5 s of CPU in 1 s: others use 0.5
+    assert others_busy(t0, t1, own_cpu_s=0.5, wall_s=1.0, n_cpus=2) == pytest.approx(0.5)
+    assert others_busy(t0, t1, own_cpu_s=1.0, wall_s=1.0, n_cpus=2) == 0.0
+    assert free_cores(2, load=0.5) == 2 and free_cores(2, load=0.6) == 1 and free_cores(2, load=9.0) == 1
+    live = busy_cores(0.2)  # the real /proc/stat of this machine
+    assert live is not None and 0.0 <= live <= available_cores()
 
 
 def test_threads_never_exceed_this_process_affinity() -> None:

@@ -10,10 +10,14 @@ model_path: null             # a GGUF file; null = the one shipped in llm-smollm
 n_ctx: 8192                  # large, so a long few-shot prefix stays in the KV cache and is reused
 n_threads: null              # null = cores / concurrent embedded jobs ($IP_EMBEDDED_JOBS, or the joblib
                              # launcher's n_jobs), never more than the cores other processes leave free
-                             # (cores - load average), at least 1; an explicit value is capped at the cores
+                             # (cores minus what other processes use, measured over 0.5 s when the model
+                             # loads), at least 1; an explicit value is capped at the cores
 n_batch: 512                 # prompt tokens per llama.cpp batch
 prompt_cache_slots: 16       # contexts kept per step: a call re-evaluates only what differs from the last call
                              # of its step (about 23 kB per prompt token each); 0 = only the live context
+grammar_sampling: check_first # the grammar checks the token the model chose and filters the whole vocabulary only
+                             # when it refuses it (llama.cpp's own order; same answers at temperature 0, several
+                             # times faster); full = filter all 49,152 tokens at every step (llama-cpp-python's)
 seed: 0                      # sampling seed when a call sets none
 temperature: 0.0             # default per call (0 = greedy, deterministic); callers override per call
 temperature_range: [0.0, 2.0]

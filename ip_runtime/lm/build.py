@@ -65,6 +65,7 @@ class LMSettings(pydantic.BaseModel):
     n_threads: int | None = None
     n_batch: int = pydantic.Field(512, gt=0)
     prompt_cache_slots: int = pydantic.Field(16, ge=0)
+    grammar_sampling: Literal["check_first", "full"] = "check_first"
     # replay
     path: str | None = None
 
@@ -157,7 +158,7 @@ def _embedded(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
         settings.model_path, n_ctx=settings.n_ctx, n_threads=settings.n_threads, n_batch=settings.n_batch,
         seed=settings.seed or 0, temperature=settings.temperature or 0.0, max_tokens=settings.max_tokens or 512,
         max_string_length=settings.max_string_length, max_array_items=settings.max_array_items,
-        prompt_cache_slots=settings.prompt_cache_slots,
+        prompt_cache_slots=settings.prompt_cache_slots, grammar_sampling=settings.grammar_sampling,
     )
     return TranscribedLM(settings.model, engine=engine, async_engine=AsyncLlamaCppEngine(engine),
                          temperature=settings.temperature, max_tokens=settings.max_tokens, **common)

@@ -105,8 +105,67 @@ def _joblib_n_jobs() -> int | None:
         return None
 
 
+def _cpu_ticks(cpus: set[int] | None, text: str | None = None) -> tuple[int, int] | None:
+    """(busy, total) clock ticks of the given CPUs since boot, from /proc/stat (or its `text`); None where
+    it cannot be read."""
+    if text is None:
+        try:
+            with open("/proc/stat", encoding="ascii") as handle:
+                text = handle.read()
+        except OSError:
+            return None
+    busy = total = 0
+    for line in text.splitlines():
+        name, _, rest = line.partition(" ")
+        if not name.startswith("cpu") or name == "cpu" or not name[3:].isdigit():
+            continue
+        if cpus is not None and int(name[3:]) not in cpus:
+            continue
+        fields = [int(x) for x in rest.split()]
+        idle = fields[3] + (fields[4] if len(fields) > 4 else 0)  # idle + iowait
+        total += sum(fields[:8])  # guest time is already counted in user time
+        busy += sum(fields[:8]) - idle
+    return (busy, total) if total else None
+
+
+def busy_cores(interval: float = 0.5) -> float | None:
+    """How many of this process's cores other processes keep busy right now: the CPU time spent on them
+    over `interval` seconds (from /proc/stat), minus this process's own; None where it cannot be measured.
+
+    Not the load average: the 1-minute average still counts, for a minute, the jobs that have just
+    ended (right after `scripts/setup.sh` it is near 1 on an idle machine), and counts waiting tasks
+    that use no CPU.
+    """
+    try:
+        cpus: set[int] | None = set(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = None
+    ticks0, own0, wall0 = _cpu_ticks(cpus), os.times(), time.monotonic()
+    if ticks0 is None:
+        return None
+    time.sleep(interval)
+    ticks1, own1, wall1 = _cpu_ticks(cpus), os.times(), time.monotonic()
+    if ticks1 is None or ticks1[1] <= ticks0[1]:
+        return None
+    n_cpus = len(cpus) if cpus else (os.cpu_count() or 1)
+    own = own1.user - own0.user + own1.system - own0.system
+    return others_busy(ticks0, ticks1, own, wall1 - wall0, n_cpus)
+
+
+def others_busy(ticks0: tuple[int, int], ticks1: tuple[int, int], own_cpu_s: float, wall_s: float,
+                n_cpus: int) -> float:
+    """Cores kept busy by other processes between two (busy, total) tick samples of `n_cpus` CPUs, during
+    which this process used `own_cpu_s` of CPU time in `wall_s` seconds."""
+    busy_share = (ticks1[0] - ticks0[0]) / (ticks1[1] - ticks0[1])  # of all the CPUs' time
+    return max(0.0, busy_share * n_cpus - own_cpu_s / max(wall_s, 1e-6))
+
+
 def free_cores(cores: int, load: float | None = None) -> int:
-    """Cores not kept busy by other processes: `cores` minus the 1-minute load average (at least 1)."""
+    """Cores not kept busy by other processes: `cores` minus `load`, the cores other processes use
+    (measured now by `busy_cores` when None; the 1-minute load average where that cannot be read),
+    rounded to the nearest core, at least 1."""
+    if load is None:
+        load = busy_cores()
     if load is None:
         try:
             load = os.getloadavg()[0]
@@ -118,8 +177,9 @@ def free_cores(cores: int, load: float | None = None) -> int:
 def choose_threads(requested: int | None, cores: int | None = None, jobs: int | None = None,
                    load: float | None = None) -> int:
     """llama.cpp threads for one process: what the config asks for, or the process's share of the cores
-    (cores / concurrent jobs) and never more than the cores other processes leave free; an explicit value
-    is capped at the cores the process may run on.
+    (cores / concurrent jobs) and never more than the cores other processes leave free (measured over
+    half a second when the model loads, see `busy_cores`); an explicit value is capped at the cores the
+    process may run on.
 
     llama.cpp's threads spin while they wait for each other: with more threads than free cores, every
     process slows down many times over (three processes x 2 threads on 2 cores: a median call of 90 s
@@ -256,7 +316,9 @@ def load_llama(settings: LlamaSettings) -> _LoadedModel:
 
             threads = choose_threads(settings.n_threads)
             start = time.perf_counter()
-            llama = llama_cpp.Llama(
+            from ip_runtime.lm.sampling import checked_llama_class
+
+            llama = checked_llama_class()(
                 model_path=settings.model_path,
                 n_ctx=settings.n_ctx,
                 n_batch=settings.n_batch,
@@ -389,6 +451,9 @@ class LlamaCppEngine:
         max_string_length / max_array_items: caps added to free strings / arrays of a JSON schema
             (see `bound_schema`); None leaves the schema as given.
         prompt_cache_slots: contexts kept per step (`PromptStates`); 0 keeps only the live one.
+        grammar_sampling: "check_first" (llama.cpp's own order: the grammar checks the chosen token and
+            is applied to the whole vocabulary only when it refuses it; the same answers at temperature 0,
+            see `ip_runtime.lm.sampling`) or "full" (llama-cpp-python's: the whole vocabulary every token).
         llama: an object with llama_cpp.Llama's `create_chat_completion`, used instead of loading a model
             (tests). It gets its own lock.
 
@@ -416,8 +481,15 @@ class LlamaCppEngine:
         max_string_length: int | None = 400,
         max_array_items: int | None = 64,
         prompt_cache_slots: int = 16,
+        grammar_sampling: str = "check_first",
         llama: Any = None,
     ) -> None:
+        from ip_runtime.lm.sampling import GRAMMAR_SAMPLING
+
+        if grammar_sampling not in GRAMMAR_SAMPLING:
+            raise LMConfigError(f"lm.grammar_sampling must be one of {', '.join(GRAMMAR_SAMPLING)}, "
+                                f"got {grammar_sampling!r}")
+        self.grammar_sampling = grammar_sampling
         self.model_path = model_path
         self.n_ctx = n_ctx
         self.n_threads = n_threads
@@ -465,14 +537,20 @@ class LlamaCppEngine:
             t1 = time.perf_counter()
             before = self._kv_tokens(llama)
             perf0 = _perf(llama)
+            if hasattr(llama, "grammar_sampling"):
+                llama.grammar_sampling = self.grammar_sampling
             out = llama.create_chat_completion(messages=messages, **kwargs)
             t2 = time.perf_counter()
             perf1 = _perf(llama)
+            checked = getattr(llama, "last_grammar", None) if "grammar" in kwargs else None
             after = self._kv_tokens(llama)
             if states is not None:
                 states.save(llama, slot)
             t3 = time.perf_counter()
         self.last_timing = _timing(t0, t1, t2, t3, perf0, perf1)
+        if checked is not None:
+            self.last_timing["grammar_tokens"] = checked.tokens
+            self.last_timing["grammar_refusals"] = checked.refusals
         return self._response(request, out, before, after)
 
     def stream(self, request: Request):
@@ -488,7 +566,8 @@ class LlamaCppEngine:
         return {"model_path": self.model_path, "n_ctx": self.n_ctx, "n_threads": self.n_threads,
                 "n_batch": self.n_batch, "seed": self.seed, "temperature": self.temperature,
                 "max_tokens": self.max_tokens, "max_string_length": self.max_string_length,
-                "max_array_items": self.max_array_items, "prompt_cache_slots": self.prompt_cache_slots}
+                "max_array_items": self.max_array_items, "prompt_cache_slots": self.prompt_cache_slots,
+                "grammar_sampling": self.grammar_sampling}
 
     @classmethod
     def load_state(cls, state: dict[str, Any]) -> LlamaCppEngine:
