@@ -7,14 +7,16 @@ llama.cpp's own rate for the same model and settings (raw `Llama.eval`/`sample`,
 the speed-up of a call that shares a few-shot prefix with the previous one over a cold call (KV cache
 reset); and the share of typed answers (40-value Literal inside a nested model) that parse.
 
-    .venv/bin/python benchmarks/bench_lm.py --loop [--refinements 2] [--slots 16] [--threads 1]
+    .venv/bin/python benchmarks/bench_lm.py --loop [--refinements 2] [--slots 16] [--threads 1] [--grammar full]
     .venv/bin/python benchmarks/bench_lm.py --run RUN_DIR
 
 `--loop` runs one episode of the default job (InversePrompt, blocksworld N=3, through
 `ip_runtime.runner.run`, DSPy cache off) and prints the share of prompt tokens reused from the
 per-step contexts and where each call's time went: prompt evaluation, generation (decoding), sampling
 (the grammar-constrained sampler chain and the rest of llama-cpp-python's call), the per-step context
-restore/save, and what lies outside the engine (DSPy's adapter, transcripts). `--run` prints the reuse
+restore/save, and what lies outside the engine (DSPy's adapter, transcripts), with the tokens evaluated
+and how often the grammar refused the model's own token (`--grammar full`: llama-cpp-python's order, the
+grammar over the whole vocabulary at every token, for a before/after). `--run` prints the reuse
 share, per step, of any finished run from its transcripts.jsonl.
 """
 
@@ -171,7 +173,7 @@ def print_reuse(figures: dict) -> None:
         print(f"    {step:<16} {f['share']:6.1%}  ({f['calls']} calls, mean prompt {f['mean_prompt']:.0f} tokens)")
 
 
-def loop_figures(refinements: int, slots: int, threads: int | None) -> dict:
+def loop_figures(refinements: int, slots: int, threads: int | None, grammar: str = "check_first") -> dict:
     """One default-job episode through the runner; per-call engine timings and the reuse share."""
     import tempfile
 
@@ -184,7 +186,7 @@ def loop_figures(refinements: int, slots: int, threads: int | None) -> dict:
     repo = Path(__file__).resolve().parent.parent
     out = Path(tempfile.mkdtemp(prefix="bench-lm-loop-"))
     overrides = ["count=1", f"max_refinements={refinements}", "cache=false", f"run_dir={out}", "progress=false",
-                 f"lm.prompt_cache_slots={slots}"] + ([f"lm.n_threads={threads}"] if threads else [])
+                 f"lm.prompt_cache_slots={slots}", f"lm.grammar_sampling={grammar}"] + ([f"lm.n_threads={threads}"] if threads else [])
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(repo / "conf"), version_base=None):
         cfg = compose("config", overrides=overrides)
@@ -214,7 +216,13 @@ def loop_figures(refinements: int, slots: int, threads: int | None) -> dict:
     totals = {k: sum(t.get(k, 0.0) for t in timings) for k in keys}
     totals["outside the engine"] = max(0.0, latency - sum(t["engine"] for t in timings))
     medians = {k: statistics.median(t.get(k, 0.0) for t in timings) for k in keys}
-    return {"wall_s": wall, "calls": len(timings), "episode_wall_s": summary.rows[0].wall_s if summary.rows else None,
+    grammar_tokens = sum(t.get("grammar_tokens", 0) for t in timings)
+    refusals = sum(t.get("grammar_refusals", 0) for t in timings)
+    return {"grammar_sampling": grammar, "grammar_tokens": grammar_tokens, "grammar_refusals": refusals,
+            "new_prompt_tokens": sum(int(x.get("prompt_tokens") or 0) - int(x.get("cached_prompt_tokens") or 0)
+                                     for x in lines),
+            "completion_tokens": sum(int(x.get("completion_tokens") or 0) for x in lines),
+            "wall_s": wall, "calls": len(timings), "episode_wall_s": summary.rows[0].wall_s if summary.rows else None,
             "totals_s": totals, "median_s": medians, "reuse": reuse_share(lines), "slots": slots,
             "threads": build_lm(cfg.lm, cache=False).engine.model().llama.n_threads, "run_dir": str(out),
             "load_average": os.getloadavg()[0]}
@@ -222,8 +230,14 @@ def loop_figures(refinements: int, slots: int, threads: int | None) -> dict:
 
 def print_loop(f: dict) -> None:
     print(f"one default-job episode (InversePrompt, blocksworld N=3): {f['calls']} calls in {f['wall_s']:.0f} s, "
-          f"threads={f['threads']}, prompt_cache_slots={f['slots']}, load average {f['load_average']:.1f}")
+          f"threads={f['threads']}, prompt_cache_slots={f['slots']}, grammar_sampling={f['grammar_sampling']}, "
+          f"load average {f['load_average']:.1f}")
     print_reuse(f["reuse"])
+    print(f"  tokens evaluated: {f['new_prompt_tokens']:,} prompt (not reused), {f['completion_tokens']:,} generated")
+    if f["grammar_tokens"]:
+        print(f"  grammar: refused the model's own token at {f['grammar_refusals']:,} of {f['grammar_tokens']:,} "
+              f"generated tokens ({f['grammar_refusals'] / f['grammar_tokens']:.1%}); only those filtered the "
+              "whole vocabulary")
     total = sum(f["totals_s"].values())
     print("  time per call (median) and in all:")
     for k, v in f["totals_s"].items():
@@ -237,6 +251,8 @@ def main() -> None:
     parser.add_argument("--refinements", type=int, default=2, help="--loop: max_refinements of the episode")
     parser.add_argument("--slots", type=int, default=16, help="--loop: lm.prompt_cache_slots (0: one live context)")
     parser.add_argument("--threads", type=int, default=None, help="--loop: lm.n_threads (default: the engine's)")
+    parser.add_argument("--grammar", choices=("check_first", "full"), default="check_first",
+                        help="--loop: lm.grammar_sampling (full: the whole vocabulary at every token)")
     parser.add_argument("--run", type=Path, help="print the reuse share of a finished run's transcripts")
     parser.add_argument("--gen-tokens", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3, help="alternating raw/ours rate measurements")
@@ -252,7 +268,7 @@ def main() -> None:
         print_reuse(reuse_share(read_transcript(path)))
         return
     if args.loop:
-        figures = loop_figures(args.refinements, args.slots, args.threads)
+        figures = loop_figures(args.refinements, args.slots, args.threads, args.grammar)
         if args.json:
             print(json.dumps(figures, indent=2))
         else:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -28,6 +27,7 @@ import dspy
 from omegaconf import DictConfig
 from pydantic import BaseModel, Field
 
+from ip_runtime.atomic import write_text_atomic
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
@@ -155,9 +155,7 @@ def _problems(domain: Domain, s: RunConfig) -> list[Problem]:
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def build_program(s: EpisodeConfig, domain: Domain, vocab: Any, demos: Any) -> MethodProgram:
