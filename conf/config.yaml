@@ -35,6 +35,9 @@ run_dir: null             # null: Hydra's run directory
 progress: true
 
 hydra:
+  callbacks:
+    sweep_outcome:        # `ip-run -m` exits 3 when a job's every episode hit an infrastructure error
+      _target_: ip_runtime.cli.run.SweepOutcome
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:

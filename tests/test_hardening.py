@@ -532,3 +532,38 @@ def test_an_atomic_write_that_fails_leaves_the_old_file_and_no_temporary(tmp_pat
     monkeypatch.undo()
     atomic.write_text_atomic(target, "new\n")
     assert target.read_text(encoding="utf-8") == "new\n" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_a_sweep_exits_3_for_jobs_that_ran_in_other_processes(tmp_path: Path, monkeypatch) -> None:
+    """The joblib launcher runs jobs in worker processes: the sweep's own process reads their summaries
+    when the sweep ends (main: `ip-run -m hydra/launcher=joblib ...` with a server that is down exited 0)."""
+    import time
+
+    from omegaconf import OmegaConf
+
+    import ip_runtime.cli.run as cli_run
+
+    monkeypatch.setattr(cli_run, "_broken_jobs", [])
+    sweep = tmp_path / "sweep"
+    old = sweep / "9"
+    old.mkdir(parents=True)
+    (old / "summary.json").write_text(json.dumps({"done": 1, "infrastructure_errors": 1, "run_dir": str(old)}))
+    os.utime(old / "summary.json", (time.time() - 3600, time.time() - 3600))  # an earlier sweep's job
+    callback = cli_run.SweepOutcome()
+    config = OmegaConf.create({"hydra": {"sweep": {"dir": str(sweep)}}})
+    callback.on_multirun_start(config)
+    for job, (done, infra) in enumerate([(2, 2), (2, 1), (0, 0)]):
+        (sweep / str(job)).mkdir()
+        (sweep / str(job) / "summary.json").write_text(
+            json.dumps({"done": done, "infrastructure_errors": infra, "run_dir": str(sweep / str(job))}))
+    (sweep / "3").mkdir()
+    (sweep / "3" / "summary.json").write_text("{torn")
+    callback.on_multirun_end(config)
+    assert cli_run._broken_jobs == [str(sweep / "0")]
+
+
+def test_the_sweep_callback_is_configured() -> None:
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        full = compose("config", return_hydra_config=True)
+    assert full.hydra.callbacks.sweep_outcome._target_ == "ip_runtime.cli.run.SweepOutcome"

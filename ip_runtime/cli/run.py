@@ -112,7 +112,44 @@ def _job(cfg) -> None:
               f"{summary.run_dir}/episodes.jsonl)", file=sys.stderr)
         if not _in_sweep():
             raise SystemExit(EXIT_INFRASTRUCTURE)
-        _broken_jobs.append(summary.run_dir)
+        # a sweep's jobs may run in other processes (the joblib launcher): `SweepOutcome` reads their
+        # summaries in this one when the sweep ends
+
+
+class SweepOutcome:
+    """A Hydra callback (conf/config.yaml `hydra.callbacks`) that runs in the process that launched a sweep:
+    when the sweep ends it reads the summary.json of every job it ran and notes those whose every episode
+    ended in an infrastructure error, so that `ip-run -m` exits 3 for them whatever the launcher (the
+    joblib launcher runs jobs in worker processes, where a note in memory would be lost)."""
+
+    def __init__(self) -> None:
+        self.started = 0.0
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        import time
+
+        self.started = time.time() - 1.0  # file times have a coarse clock on some file systems
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        import json
+
+        sweep = Path(str(config.hydra.sweep.dir))
+        for path in sorted(sweep.glob("*/summary.json")):
+            try:
+                if path.stat().st_mtime < self.started:
+                    continue  # a job of an earlier sweep into the same folder
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            done = data.get("done") or 0
+            if done and data.get("infrastructure_errors") == done:
+                _broken_jobs.append(str(data.get("run_dir") or path.parent))
+
+    # Hydra calls these on every callback; nothing to do
+    def on_run_start(self, config, **kwargs) -> None: ...
+    def on_run_end(self, config, **kwargs) -> None: ...
+    def on_job_start(self, config, **kwargs) -> None: ...
+    def on_job_end(self, config, job_return, **kwargs) -> None: ...
 
 
 def _output_dir() -> str | None:
