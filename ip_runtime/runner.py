@@ -272,10 +272,21 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             for p in todo:
                 one(p)
         else:
-            with ThreadPoolExecutor(max_workers=s.workers) as pool:
+            pool, futures = ThreadPoolExecutor(max_workers=s.workers), []
+            try:
                 futures = [pool.submit(one, p) for p in todo]
                 for f in as_completed(futures):
                     f.result()
+            except BaseException:
+                # Ctrl-C or a failed episode: the queued episodes are cancelled (a rerun resumes them); the
+                # running ones finish and write their records, which a thread cannot be stopped without tearing
+                running = sum(1 for f in futures if f.running())
+                if running:
+                    log.warning("stopping: %d running episode(s) finish and write their records; queued ones "
+                                "are cancelled", running)
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     finally:
         progress.close()
         writer.close()

@@ -567,3 +567,40 @@ def test_the_sweep_callback_is_configured() -> None:
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         full = compose("config", return_hydra_config=True)
     assert full.hydra.callbacks.sweep_outcome._target_ == "ip_runtime.cli.run.SweepOutcome"
+
+
+def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None:
+    """workers=2, 10 episodes, Ctrl-C after the first record: the running episodes finish their records,
+    the queued ones are not started (main ran the whole queue before it stopped), and a rerun completes
+    exactly the rest."""
+    import _thread
+    import threading
+    import time
+
+    from ip_runtime.runner import run
+
+    domain = load_domain("blocksworld")
+    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, 3, 10, 0)})
+
+    def slow(step, inputs):
+        time.sleep(0.05)
+        return oracle(step, inputs)
+
+    run_dir = tmp_path / "run"
+    cfg = composed(["method=no_validator", "count=10", "translate=false", "cache=false", "progress=false",
+                    "workers=2", f"run_dir={run_dir}"])
+
+    def interrupt_after_first_record() -> None:
+        path = run_dir / "episodes.jsonl"
+        while not (path.exists() and path.read_bytes().count(b"\n") >= 1):
+            time.sleep(0.01)
+        _thread.interrupt_main()
+
+    threading.Thread(target=interrupt_after_first_record, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        run(cfg, lm_factory=lambda writer: scripted_lm(slow, writer)[0])
+    first = keys(run_dir / "episodes.jsonl")
+    assert 1 <= len(first) <= 4, len(first)  # the first, the running ones; never the queue
+    summary = run(cfg, lm_factory=lambda writer: scripted_lm(slow, writer)[0])
+    after = keys(run_dir / "episodes.jsonl")
+    assert summary.done == 10 - len(first) and len(after) == len(set(after)) == 10
