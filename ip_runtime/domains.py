@@ -24,9 +24,7 @@ from ip_runtime.sim.model import (
     GroundAction,
     ProblemModel,
     Schema,
-    State,
     Task,
-    atom,
     canonical,
     parse_atom,
 )

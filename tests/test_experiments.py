@@ -15,7 +15,7 @@ from netutil import NO_LOOPBACK, loopback_ok
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
 from ip_runtime.records import read_jsonl
 from ip_runtime.runner import settings_from

@@ -312,8 +312,6 @@ def load_llama(settings: LlamaSettings) -> _LoadedModel:
     with _MODELS_LOCK:
         loaded = _MODELS.get(settings)
         if loaded is None:
-            import llama_cpp
-
             threads = choose_threads(settings.n_threads)
             start = time.perf_counter()
             from ip_runtime.lm.sampling import checked_llama_class
