@@ -20,7 +20,7 @@ from pydantic_core import PydanticSerializationError
 
 from ip_runtime.errors import InputError, OutputError, clip
 
-__all__ = ["INFRASTRUCTURE", "StepRecord", "EpisodeRecord", "append_jsonl", "read_jsonl", "read_records", "episode_key", "RECORD_VERSION"]
+__all__ = ["INFRASTRUCTURE", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "append_jsonl", "read_jsonl", "read_records", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
 # `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
@@ -56,6 +56,42 @@ class StepRecord(BaseModel):
     reason: str | None = None  # the validator's one-line reason
 
 
+class ExecutedStep(BaseModel):
+    """One action sent to the runtime (`execute=true`): what it observed beside what the plan claimed.
+
+    The runtime's observation is a report of the world, not a verdict: success is still the simulator's
+    judgement of the final plan (`EpisodeRecord.success`, `ip_runtime.scoring`)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    attempt: int  # the planning attempt whose accepted plan was being executed
+    index: int  # 0-based position in the plan (the number of actions executed before it)
+    action: str
+    executed: bool  # False: the runtime refused it (a precondition does not hold in the observed state)
+    fault: str = ""  # an injected or physical fault, as the runtime describes it
+    ok: bool  # executed, no fault, and the observed state equals the planned one
+    planned_state: list[str]  # the state the accepted plan claims after the action
+    observed_state: list[str]  # the state the runtime observed after it
+    missing: list[str] = Field(default_factory=list)  # planned but not observed
+    extra: list[str] = Field(default_factory=list)  # observed but not planned
+    unsatisfied: list[str] = Field(default_factory=list)  # a refused action's violated preconditions
+    replan: int | None = None  # the attempt that re-planned from the observed state after this step
+    feedback: str = ""  # the discrepancy as the re-planner was told it
+    frames: list[str] = Field(default_factory=list)  # PNGs the runtime saved, relative to the run directory
+    info: dict = Field(default_factory=dict)  # the runtime's measurements (PyBullet: sim_time, ee_error_mm)
+
+
+class Execution(BaseModel):
+    """What executing the accepted plans did in one episode (`execute=true`)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    runtime: str  # the runtime's name: symbolic, pybullet
+    initial_state: list[str]  # the state the runtime observed after reset (the true problem laid out)
+    initial_frame: str | None = None  # relative to the run directory
+    steps: list[ExecutedStep] = Field(default_factory=list)
+
+
 class EpisodeRecord(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -75,6 +111,7 @@ class EpisodeRecord(BaseModel):
     goal_check: bool | None = None  # the validator's goal verdict on the final plan, where it has one
     translation_ok: bool | None = None  # translated (s0, goal) equal the problem's (None: not translated)
     execution_replans: int = 0
+    execution: Execution | None = None  # execute=true: every executed step (None: not executed, or an old record)
     lm_calls: int = 0  # calls the steps made: answered, failed or from the cache (a repair re-ask is one)
     lm_requests: int = 0  # requests sent to the model, every retry included (cache hits send none)
     lm_failed_requests: int = 0  # requests that got no answer (timeout, HTTP error, refused connection)

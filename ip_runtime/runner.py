@@ -30,6 +30,7 @@ from pydantic import BaseModel, Field
 from ip_runtime.atomic import write_text_atomic
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.errors import InputError
+from ip_runtime.execution import direct_frames, execution_record
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.progress import Progress
@@ -224,9 +225,11 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
                 UsageMeter() as usage:
             progress.watch(usage)
             runtime = build_runtime(s.runtime, seed=s.seed)
+            direct_frames(runtime, run_dir)  # frames (runtime=pybullet, frames: true) go into the run directory
+            start = None
             try:
                 if s.execute:
-                    runtime.reset(task)  # the world the plan executes in is the true problem
+                    start = runtime.reset(task)  # the world the plan executes in is the true problem
                 result = program()(
                     problem.text, max_steps=s.max_steps_for(problem.steps_hint), problem_id=problem.problem_id,
                     vocab=vocab, given_task=None if s.translate else task,
@@ -253,6 +256,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             goal_check=result.goal_check if result else None,
             translation_ok=score.translation_ok if score else None,
             execution_replans=result.execution_replans if result else 0,
+            execution=execution_record(runtime, start, result.execution, run_dir) if s.execute and result else None,
             lm_calls=u["lm_calls"], lm_requests=u["lm_requests"], lm_failed_requests=u["lm_failed_requests"],
             prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
             wall_s=round(time.perf_counter() - t0, 3),
@@ -308,6 +312,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
 
 # Settings that do not change what an episode does: a resumed run may differ in these.
 _NOT_HASHED = {"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems"}
+_RUNTIME_NOT_HASHED = {"frames", "snapshot_dir", "snapshot_size"}  # what is saved, not what happens
 
 
 def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
@@ -320,6 +325,7 @@ def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
     if s.program:
         data["program"] = _file_digest(str(resolve_program(s.program)))
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
+    data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in _RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

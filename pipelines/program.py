@@ -22,7 +22,8 @@ import dspy
 
 from ip_runtime.domains import Domain
 from ip_runtime.errors import InputError
-from ip_runtime.records import StepRecord
+from ip_runtime.execution import executed_step
+from ip_runtime.records import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
@@ -58,6 +59,7 @@ class LoopResult:
     goal_check: bool | None = None
     translation: dict[str, Any] | None = None
     execution_replans: int = 0
+    execution: list[ExecutedStep] = field(default_factory=list)  # every action sent to the runtime, in order
     error: str | None = None
 
 
@@ -245,10 +247,12 @@ class MethodProgram(dspy.Module):
             discrepancy = ""
             for k, (action, claimed) in enumerate(to_run):
                 obs = runtime.execute(action)
+                res.execution.append(executed_step(res.attempts, len(executed), action, claimed, obs))
                 if obs.executed and not obs.fault:
                     executed.append(action)
                 if not obs.executed or obs.fault or obs.state != claimed:
                     discrepancy = self._execution_feedback(action, claimed, obs)
+                    res.execution[-1].feedback = discrepancy
                     observed = obs.state
                     plan = executed + [a for a, _ in to_run[k + 1:]]
                     break
@@ -258,6 +262,7 @@ class MethodProgram(dspy.Module):
             res.execution_replans += 1
             if not self.method.replan_on_execution or res.attempts >= max_attempts:
                 break
+            res.execution[-1].replan = res.attempts + 1
             feedback = discrepancy
         res.plan = [str(a) for a in plan]
         return res

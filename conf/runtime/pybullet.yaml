@@ -4,8 +4,10 @@
 name: pybullet
 _target_: ip_runtime.runtime.pybullet_runtime.PyBulletRuntime
 grasp_fault_rate: 0.0    # probability that a grasp slips and the object is dropped during the lift
-snapshot_dir: null       # a folder: one PNG per step (tiny renderer), e.g. ${hydra:runtime.output_dir}/frames
-snapshot_size: [320, 240]
+frames: true             # with execute=true: one PNG per executed step (and one of the laid-out scene) into
+                         # <run_dir>/frames/<problem>/, referenced by the episode record and shown by the viewer
+snapshot_dir: null       # another folder for the frames (outside the run: the record keeps absolute paths)
+snapshot_size: [160, 120]  # frame width and height (about 20 kB a PNG at this size; 320x240: 69 kB)
 gui: false               # true opens the PyBullet GUI (needs a display)
 time_step: 0.004166666666666667  # 1/240 s
 speed: 0.5               # end-effector speed along straight moves, m/s

@@ -43,8 +43,9 @@ class PyBulletRuntime:
         self,
         seed: int = 0,
         grasp_fault_rate: float = 0.0,
+        frames: bool = False,
         snapshot_dir: str | None = None,
-        snapshot_size: tuple[int, int] | list[int] = (320, 240),
+        snapshot_size: tuple[int, int] | list[int] = (160, 120),
         gui: bool = False,
         time_step: float = 1.0 / 240.0,
         speed: float = 0.5,
@@ -68,7 +69,9 @@ class PyBulletRuntime:
             raise InputError(f"runtime.snapshot_size: expected [width, height] within 16..2048, got {snapshot_size}")
         self.seed = int(seed)
         self.grasp_fault_rate = float(grasp_fault_rate)
+        self.frames = bool(frames)  # the runner then points snapshot_dir at <run_dir>/frames
         self.snapshot_dir = Path(snapshot_dir) if snapshot_dir else None
+        self.reset_frame: Path | None = None  # the frame of the laid-out scene, when frames are saved
         self.snapshot_size = size
         self.gui = bool(gui)
         self.time_step = float(time_step)
@@ -101,7 +104,7 @@ class PyBulletRuntime:
         if state != task.init:
             log.warning("%s: the laid-out scene is perceived as %s, not the initial state", task.problem.name,
                         sorted(state ^ task.init))
-        self._snapshot("init")
+        self.reset_frame = self._snapshot("init")
         return state
 
     def execute(self, action: GroundAction) -> Observation:
@@ -120,11 +123,13 @@ class PyBulletRuntime:
         scene.finish()
         state = scene.perceive()
         self.steps_done += 1
-        self._snapshot(str(action))
+        frame = self._snapshot(str(action))
         info: dict[str, Any] = {
             "sim_time": round(w.sim_time - t0, 4),
             "ee_error_mm": [round(e * 1000, 3) for e in scene.ee_errors[n_err:]],
         }
+        if frame is not None:
+            info["frame"] = str(frame)
         if fault:
             log.info("%s: %s", action, fault)
         return Observation(state, executed=True, fault=fault, info=info)
@@ -150,9 +155,11 @@ class PyBulletRuntime:
         """End-effector placement errors (m) at every grasp and release pose since the last reset."""
         return list(self.scene.ee_errors) if self.scene is not None else []
 
-    def _snapshot(self, label: str) -> None:
+    def _snapshot(self, label: str) -> Path | None:
+        """One PNG of the scene (tiny renderer) into snapshot_dir, if set; its path."""
         if self.snapshot_dir is None or self.world is None or self.task is None:
-            return
+            return None
         slug = re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_")
         path = self.snapshot_dir / self.task.problem.name / f"{self.steps_done:03d}_{slug}.png"
         self.world.snapshot(path, *self.snapshot_size)
+        return path
