@@ -23,6 +23,7 @@ import dspy
 from ip_runtime.domains import Domain
 from ip_runtime.errors import InputError
 from ip_runtime.execution import executed_step
+from ip_runtime.lm import transcript_context
 from ip_runtime.records import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
@@ -232,7 +233,8 @@ class MethodProgram(dspy.Module):
             res.attempts += 1
             start = prefix[-1][1] if prefix else observed
             base = executed + [a for a, _ in prefix]
-            out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
+            with transcript_context(attempt=res.attempts):  # every call of the pass names it (the viewer's tie)
+                out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
             plan = base + out.proposed
             if not out.accepted:
                 res.validator_accepted = False if self.method.has_validator else None
@@ -308,8 +310,10 @@ class MethodProgram(dspy.Module):
                 action_text, claimed_atoms = str(item.action), list(item.state)
             else:
                 try:
-                    p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
-                                current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
+                    with transcript_context(step_index=index):
+                        p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text,
+                                    goal=base_ctx["goal"], current_state=sorted(state),
+                                    previous_actions=[str(a) for a in actions], **extra)
                 except StepFailure as exc:
                     self._record_failure(res, index, exc.reason, actions)
                     return _Outcome(False, accepted, [a for a, _ in accepted],
@@ -323,8 +327,9 @@ class MethodProgram(dspy.Module):
             except InputError as exc:
                 self._record_failure(res, index, str(exc), actions, action_text)
                 return _Outcome(False, accepted, [a for a, _ in accepted], f"Step {index + 1} is not valid: {exc}.")
-            verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed, actions,
-                                                                refinement)
+            with transcript_context(step_index=index):
+                verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed,
+                                                                    actions, refinement)
             res.steps.append(StepRecord(
                 attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
                 feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
