@@ -22,6 +22,7 @@ from ip_runtime.errors import InputError
 from ip_runtime.lm.transcripts import _secret_values, scrub
 from ip_runtime.records import EpisodeRecord, episode_key, read_jsonl
 from ip_runtime.report import find_episode_files
+from ip_runtime.view.episode import align_by_tags, tagged
 
 __all__ = ["EpisodeData", "ViewData", "collect", "align_calls", "PLANNER_STEPS"]
 
@@ -134,8 +135,11 @@ def align_calls(steps: Sequence[Any], calls: Sequence[dict[str, Any]]) -> list[d
     a whole-plan planner call opens an attempt and each repetition of the first validator step after it
     opens the next step; a planner answer ``(done)`` and a goal check belong to the attempt, not to a step;
     a new attempt starts with the first planner call after a goal check or a step that ended its pass.
-    The records' own `attempt` numbers win where they are known.
+    The records' own `attempt` numbers win where they are known. Calls tagged with their attempt and step
+    index (the program tags them) are looked up instead (`ip_runtime.view.episode.align_by_tags`).
     """
+    if tagged(calls):
+        return align_by_tags(steps, calls)
     out: list[dict[str, Any]] = []
     j = -1  # the step record the current calls serve
     attempt = 0

@@ -24,6 +24,7 @@ from ip_runtime.errors import InputError
 from ip_runtime.report import METHOD_LABELS, Report, build_report
 from ip_runtime.report_render import fmt_rate
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, collect
+from ip_runtime.view.episode import run_href
 
 __all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
 
@@ -219,8 +220,10 @@ def _final_on_simulator(task: Any, plan: Sequence[str]) -> dict[str, Any]:
 
 def _call_head(k: int, call: dict[str, Any], where: dict[str, Any]) -> dict[str, Any]:
     err = call.get("error")
-    return {"c": k, "step": (call.get("tags") or {}).get("step", ""), "phase": where["phase"],
-            "attempt": where["attempt"], "rec": where["step"], "ts": call.get("ts"),
+    tags = call.get("tags") or {}
+    return {"c": k, "step": tags.get("step", ""), "phase": where["phase"],
+            "attempt": where["attempt"], "rec": where["step"], "si": tags.get("step_index"),
+            "exact": bool(where.get("exact")), "ts": call.get("ts"),
             "latency": call.get("latency_s"), "pt": call.get("prompt_tokens"), "ct": call.get("completion_tokens"),
             "cached": call.get("cached_prompt_tokens"), "hit": call.get("cache_hit"),
             "finish": call.get("finish_reason"), "temperature": call.get("temperature"),
@@ -307,6 +310,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
         "title": title or "InversePrompt runs",
         "files": FILES_DIR,
         "runs": [_run_label(d, out) for d in runs],
+        "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
         "models": rep.models,
         "tables": overview_tables(rep),

@@ -300,6 +300,9 @@
       sec.appendChild(box);
     }
 
+    if (r.execution) sec.appendChild(executionTimeline(d, r.execution));
+    else if (r.execution_replans) sec.appendChild(h("p", null, "Executed on the runtime with " + r.execution_replans + " re-plan(s) after a discrepancy (this record predates the execution timeline)."));
+
     sec.appendChild(h("h3", null, "Final plan on the simulator"));
     if (!d.final) sec.appendChild(h("p", { cls: "err" }, "The true problem cannot be read: " + (d.truth_error || "?")));
     else if (!d.final.steps.length) sec.appendChild(h("p", null, "The final plan is empty."));
@@ -312,8 +315,42 @@
       sec.appendChild(h("p", { cls: d.final.goal_reached ? "ok" : "bad" }, d.final.goal_reached ? "The goal holds after the plan." :
         "The goal does not hold" + (d.final.unsatisfied_goals ? ": " + d.final.unsatisfied_goals.join(" ") : " (the plan stops at a failing step)") + "."));
     }
-    if (r.execution_replans) sec.appendChild(h("p", null, "Executed on the runtime with " + r.execution_replans + " re-plan(s) after a discrepancy; the feedback of each names what was planned and what was observed."));
     app.appendChild(sec);
+  }
+
+  /* the accepted plans as the runtime executed them: action, ok?, observed beside planned, frames */
+  function frameSrc(d, f) {
+    if (/^\//.test(f)) return "file://" + encodeURI(f);  // an explicit snapshot_dir outside the run
+    return (D.run_hrefs ? D.run_hrefs[d.run] : "") + f.split("/").map(encodeURIComponent).join("/");
+  }
+  function frameImg(d, f, label) {
+    var src = frameSrc(d, f);
+    return h("a", { href: src, title: label }, h("img", { cls: "frame", src: src, alt: label, loading: "lazy" }));
+  }
+  function executionTimeline(d, ex) {
+    var box = h("div", { id: "execution-box" });
+    box.appendChild(h("h3", null, "Execution on the runtime (" + ex.runtime + ")"));
+    var bad = ex.steps.filter(function (s) { return !s.ok; }).length;
+    box.appendChild(h("p", { cls: "note" }, ex.steps.length + " action(s) sent to the runtime, " + bad + " with a discrepancy" +
+      ". Observed state: atoms not planned are struck through in red, planned atoms not observed are listed in orange. The runtime only reports what it observed; success is the simulator's verdict on the final plan."));
+    var head = ["#", "attempt", "plan step", "action", "ok?", "executed / fault", "observed state (against the planned one)", "frame", "re-plan"];
+    var rows = [h("tr", { cls: "exec-init" }, h("td", null, "0"), h("td", null, "—"), h("td", null, "—"), h("td", null, "(reset: the true problem laid out)"),
+      h("td", { cls: "na" }, "—"), h("td", null, "—"), h("td", null, atoms(ex.initial_state)),
+      h("td", null, ex.initial_frame ? frameImg(d, ex.initial_frame, "the laid-out scene") : "—"), h("td", null, "—"))];
+    ex.steps.forEach(function (s, k) {
+      var status = !s.executed ? "refused" + (s.unsatisfied && s.unsatisfied.length ? ": " + s.unsatisfied.join(" ") : "") : s.fault ? s.fault : "executed";
+      rows.push(h("tr", { cls: "exec-step " + (s.ok ? "ok" : "bad"), "data-k": k, "data-action": s.action, "data-ok": s.ok ? "true" : "false",
+          "data-missing": s.missing.length, "data-extra": s.extra.length, "data-replan": s.replan || null },
+        h("td", null, String(k + 1)), h("td", null, String(s.attempt)), h("td", null, String(s.index + 1)), h("td", null, h("code", { cls: "action" }, s.action)),
+        h("td", { cls: s.ok ? "ok" : "bad" }, s.ok ? "yes" : "no"), h("td", { cls: s.executed && !s.fault ? null : "bad" }, status),
+        h("td", null, atoms(s.observed_state, s.planned_state), s.missing.length ? h("div", { cls: "missing" }, "planned, not observed: ", s.missing.map(function (a) { return h("code", { cls: "miss" }, a); })) : null,
+          s.ok ? null : h("details", { cls: "planned" }, h("summary", null, "planned state"), atoms(s.planned_state))),
+        h("td", null, s.frames && s.frames.length ? s.frames.map(function (f, m) { return frameImg(d, f, "after " + s.action + (s.frames.length > 1 ? " (" + (m + 1) + ")" : "")); }) : "—"),
+        h("td", null, s.replan ? [h("a", { href: "#episode/" + d.i + "/calls?attempt=" + s.replan }, "attempt " + s.replan), h("div", { cls: "step-feedback" }, s.feedback)] :
+          s.feedback ? h("div", { cls: "step-feedback" }, s.feedback + " (no re-plan left)") : "—")));
+    });
+    box.appendChild(h("table", { cls: "grid", id: "execution", "data-count": ex.steps.length }, h("thead", null, h("tr", null, head.map(function (x) { return h("th", null, x); }))), h("tbody", null, rows)));
+    return box;
   }
 
   function stepCard(i, d, s, j) {
@@ -357,7 +394,39 @@
     sec.appendChild(h("p", null, h("span", { id: "call-count", "data-count": list.length }, String(list.length)), " of " + d.calls.length + " calls" +
       (p.step !== undefined && d.record.steps[p.step] ? " for step " + (d.record.steps[p.step].index + 1) + " of attempt " + d.record.steps[p.step].attempt : "") + (p.attempt !== undefined ? " of attempt " + p.attempt : "") +
       ". Requests and answers as recorded in transcripts.jsonl (keys are never recorded). ", (p.step !== undefined || p.attempt !== undefined || open !== null) ? h("a", { href: "#episode/" + i + "/calls" }, "show all") : null));
+    // grouped: the translation, then per attempt its steps (a call's step from its tags, or from the loop's
+    // order for transcripts written before the tags), then the pass's own calls (whole plan, done, goal check)
+    var groups = [], byAttempt = {}, other = [];
+    var translate = list.filter(function (c) { return c.phase === "translate"; });
     list.forEach(function (c) {
+      if (c.phase === "translate") return;
+      if (c.attempt === null || c.attempt === undefined) { other.push(c); return; }
+      var g = byAttempt[c.attempt];
+      if (!g) { g = byAttempt[c.attempt] = { attempt: c.attempt, steps: {}, order: [], level: [] }; groups.push(g); }
+      var rec = c.rec !== null && c.rec !== undefined ? d.record.steps[c.rec] : null;
+      if (rec) {
+        if (!g.steps[rec.index]) { g.steps[rec.index] = { rec: c.rec, calls: [] }; g.order.push(rec.index); }
+        g.steps[rec.index].calls.push(c);
+      } else g.level.push(c);
+    });
+    groups.sort(function (a, b) { return a.attempt - b.attempt; });
+    var exact = list.length && list.every(function (c) { return c.exact; });
+    sec.appendChild(h("p", { cls: "note", id: "call-tie", "data-exact": exact ? "true" : "false" }, exact ? "Each call names its attempt and plan step (transcript tags)." :
+      "Calls are tied to steps by the order of the loop (this transcript predates the attempt and step tags)."));
+    if (translate.length) sec.appendChild(h("section", { cls: "call-group call-translate" }, h("h3", null, "Translation"), translate.map(callBox)));
+    groups.forEach(function (g) {
+      var box = h("section", { cls: "call-group call-attempt", "data-attempt": g.attempt }, h("h3", null, "Attempt " + g.attempt));
+      g.order.sort(function (a, b) { return a - b; }).forEach(function (idx) {
+        var st = g.steps[idx], rec = d.record.steps[st.rec];
+        box.appendChild(h("div", { cls: "call-step", "data-attempt": g.attempt, "data-index": idx },
+          h("h4", null, "step " + (idx + 1) + " ", h("code", null, rec.action || "(unreadable)"), " · " + st.calls.length + " call(s)"), st.calls.map(callBox)));
+      });
+      if (g.level.length) box.appendChild(h("div", { cls: "call-level", "data-attempt": g.attempt },
+        h("h4", null, "the pass itself (whole plan, (done), goal check)"), g.level.map(callBox)));
+      sec.appendChild(box);
+    });
+    if (other.length) sec.appendChild(h("section", { cls: "call-group call-other" }, h("h3", null, "Other calls"), other.map(callBox)));
+    function callBox(c) {
       var body = bodies[c.c] || {};
       var det = h("details", { cls: "call" + (c.error ? " failed" : ""), id: "call-" + c.c, open: open === c.c },
         h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
@@ -371,8 +440,8 @@
         }),
         h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
         body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null);
-      sec.appendChild(det);
-    });
+      return det;
+    }
     app.appendChild(sec);
     if (open !== null && !isNaN(open)) { var el = document.getElementById("call-" + open); if (el) el.scrollIntoView(); }
   }
