@@ -135,6 +135,8 @@ def test_browser_shows_the_execution_timeline(symbolic_run: Path) -> None:
         assert int(row["data-missing"]) == len(st["missing"]) and int(row["data-extra"]) == len(st["extra"])
         assert ("bad" in row["class"].split()) == (not st["ok"])
         assert row.get("data-replan", "") == (str(st["replan"]) if st["replan"] else "")
+    # and the attempt that was executed says which feedback its execution sent to the next one
+    assert len(dom.by_class("from-execution", "div")) == sum(1 for st in steps if st["replan"]) >= 1
     # calls grouped by attempt and step: one group per attempt, each step's calls under its own heading
     dom = dump(page, "episode/0/calls")
     groups = dom.by_class("call-attempt", "section")

@@ -293,7 +293,10 @@
         box.appendChild(h("div", { cls: "goal" }, "Goal check: ", h("code", null, c.answer || c.error || "—"), " ", h("a", { href: "#episode/" + i + "/call/" + c.c }, "call " + c.c)));
       });
       var last = steps.length ? steps[steps.length - 1][0] : null;
-      if (a < r.attempts) {
+      var executedFb = r.execution ? r.execution.steps.filter(function (s) { return s.replan === a + 1; })[0] : null;
+      if (executedFb) box.appendChild(h("div", { cls: "feedback from-execution" }, h("strong", null, "Executed; feedback to attempt " + (a + 1) + " (execution, step " +
+        (executedFb.index + 1) + "): "), executedFb.feedback, " ", h("a", { href: "#episode/" + i, onclick: function (ev) { ev.preventDefault(); document.getElementById("execution-box").scrollIntoView(); } }, "see the timeline")));
+      else if (a < r.attempts) {
         var fb = last && last.feedback ? last.feedback : goal.length ? "the goal check's reason (above)" : "—";
         box.appendChild(h("div", { cls: "feedback" }, h("strong", null, "Feedback to attempt " + (a + 1) + ": "), fb));
       }
