@@ -224,3 +224,22 @@ def test_saving_frames_or_not_is_the_same_config() -> None:
 
     assert h("runtime.frames=false") == h() == h("runtime.snapshot_size=[64,48]")  # a resumed run may toggle them
     assert h("runtime.grasp_fault_rate=0.5") != h()  # what happens on the arm is part of the config
+
+
+def test_a_refused_action_is_recorded_with_its_unsatisfied_preconditions() -> None:
+    from ip_runtime.domains import load_domain
+    from ip_runtime.execution import executed_step
+    from ip_runtime.generators import generate
+    from ip_runtime.runtime import SymbolicRuntime
+
+    domain = load_domain("blocksworld")
+    task = generate(domain, 3, 1, 0)[0].task(domain)
+    rt = SymbolicRuntime()
+    state = rt.reset(task)
+    bad = next(a for a in task.ground_actions if not a.applicable(state))
+    assert not bad.applicable(state)
+    planned = bad.add | (state - bad.delete)
+    st = executed_step(1, 0, bad, frozenset(planned), rt.execute(bad))
+    assert not st.executed and not st.ok and st.fault == "" and st.frames == []
+    assert st.unsatisfied == bad.unsatisfied(state) and st.unsatisfied
+    assert st.observed_state == sorted(state) and set(st.missing) == set(planned) - state
