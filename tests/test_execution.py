@@ -24,7 +24,7 @@ from ip_runtime.lm import read_transcript
 from ip_runtime.records import read_jsonl, read_records
 from ip_runtime.runner import run
 from ip_runtime.sim.model import Task
-from ip_runtime.view import PAGE, align_calls, build_view, collect
+from ip_runtime.view import align_calls, build_view, collect
 
 SLIPPY = ["runtime.fault_rate=0.5", "runtime.fault_actions=[pickup,unstack]"]
 
