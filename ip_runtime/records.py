@@ -12,15 +12,17 @@ import errno
 import json
 import logging
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic_core import PydanticSerializationError
 
 from ip_runtime.errors import InputError, OutputError, clip
 
-__all__ = ["INFRASTRUCTURE", "StepRecord", "EpisodeRecord", "append_jsonl", "read_jsonl", "read_records", "episode_key", "RECORD_VERSION"]
+__all__ = ["INFRASTRUCTURE", "StepRecord", "EpisodeRecord", "RecordSet", "append_jsonl", "read_jsonl", "read_records",
+           "read_episode_records", "record_identity", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
 # `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
@@ -152,6 +154,12 @@ def read_jsonl(path: str | Path) -> Iterator[dict]:
     object (invalid UTF-8, broken JSON, a bare value) is skipped with a warning naming the file and the
     line. A path that is a directory or cannot be read is an `InputError`.
     """
+    for _, obj in _numbered_jsonl(path):
+        yield obj
+
+
+def _numbered_jsonl(path: str | Path) -> Iterator[tuple[int, dict]]:
+    """`read_jsonl` with the line number of each object."""
     p = Path(path)
     try:
         fh = p.open("rb")
@@ -194,19 +202,78 @@ def read_jsonl(path: str | Path) -> Iterator[dict]:
                 if not isinstance(obj, dict):
                     skip("not a JSON object")
                     continue
-                yield obj
+                yield lineno, obj
         finally:
             if skipped > _MAX_WARNINGS:
                 log.warning("%s: %d more unreadable line(s) skipped", p, skipped - _MAX_WARNINGS)
 
 
-def read_records(path: str | Path) -> Iterator[EpisodeRecord]:
-    """The valid episode records of an episodes.jsonl; anything else is skipped with a warning."""
-    for obj in read_jsonl(path):
-        try:
-            yield EpisodeRecord.model_validate(obj)
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            where = ".".join(str(x) for x in err.get("loc", ()))
-            log.warning("%s: skipping a line that is not a valid episode record (%s: %s)", path, where,
-                        clip(err.get("msg", ""), 80))
+@dataclass
+class RecordSet:
+    """The episode records read from one or more episodes.jsonl files, one per episode, and what was skipped.
+
+    Iterating it gives the records; `files[k]` is the file `records[k]` was read from.
+    """
+
+    records: list[EpisodeRecord] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+    invalid: int = 0  # lines that are JSON objects but not valid episode records
+    duplicates: int = 0  # records of an episode already read (the first one read wins)
+
+    def __iter__(self) -> Iterator[EpisodeRecord]:
+        return iter(self.records)
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+
+def record_identity(rec: EpisodeRecord) -> str:
+    """What makes two records the same episode: its key computed from the fields (not the stored `key`)."""
+    return episode_key(rec.domain, rec.n, rec.problem_id, rec.method, rec.model, rec.seed)
+
+
+def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> RecordSet:
+    """The valid episode records of episodes.jsonl files, in file order, one per episode.
+
+    The one reader of episode records (the runner's summary, `ip-report`, the run viewer). Lines that are
+    not JSON objects are skipped by `read_jsonl`; a JSON object that is not a valid record is skipped with a
+    warning naming the file, the line and the field (at most five per file, then a count); a record of an
+    episode already read (same domain, n, problem, method, model and seed) is skipped, the first one read
+    wins, and the duplicates are counted in one warning (`dedupe=False`: every valid record is kept).
+    """
+    out = RecordSet()
+    seen: set[str] = set()
+    for path in paths:
+        p = Path(path)
+        invalid = 0
+        for lineno, obj in _numbered_jsonl(p):
+            try:
+                rec = EpisodeRecord.model_validate(obj)
+            except ValidationError as exc:
+                invalid += 1
+                if invalid <= _MAX_WARNINGS:
+                    err = exc.errors()[0]
+                    where = ".".join(str(x) for x in err.get("loc", ())) or "record"
+                    log.warning("%s:%d: skipping a line that is not a valid episode record (%s: %s)", p, lineno,
+                                where, clip(err.get("msg", ""), 80))
+                continue
+            if dedupe:
+                ident = record_identity(rec)
+                if ident in seen:
+                    out.duplicates += 1
+                    continue
+                seen.add(ident)
+            out.records.append(rec)
+            out.files.append(p)
+        if invalid > _MAX_WARNINGS:
+            log.warning("%s: %d more invalid episode record(s) skipped", p, invalid - _MAX_WARNINGS)
+        out.invalid += invalid
+    if out.duplicates:
+        log.warning("skipped %d duplicate episode record(s)", out.duplicates)
+    return out
+
+
+def read_records(path: str | Path) -> RecordSet:
+    """Every valid episode record of one episodes.jsonl, in order (`read_episode_records`, not deduplicated:
+    a run's own file never holds an episode twice, and a reader of the file sees what it holds)."""
+    return read_episode_records([path], dedupe=False)

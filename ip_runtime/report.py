@@ -24,10 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from pydantic import ValidationError
-
 from ip_runtime.errors import InputError
-from ip_runtime.records import EpisodeRecord, episode_key, read_jsonl
+from ip_runtime.records import EpisodeRecord, RecordSet, read_episode_records
 
 __all__ = [
     "METHOD_ORDER",
@@ -36,6 +34,7 @@ __all__ = [
     "wilson",
     "find_episode_files",
     "load_records",
+    "load_record_set",
     "order_methods",
     "Report",
     "build_report",
@@ -130,36 +129,19 @@ def find_episode_files(run_dirs: Sequence[str | Path]) -> list[Path]:
     return unique
 
 
-def load_records(run_dirs: Sequence[str | Path]) -> list[EpisodeRecord]:
-    """The episode records of the run or sweep directories, one per episode key.
-
-    Torn lines are skipped by `read_jsonl`; a line that is JSON but not a valid record is skipped with a
-    warning. No record at all is an `InputError`.
-    """
-    records: list[EpisodeRecord] = []
-    keys: set[str] = set()
-    duplicates = invalid = 0
-    for path in find_episode_files(run_dirs):
-        for lineno, obj in enumerate(read_jsonl(path), start=1):
-            try:
-                rec = EpisodeRecord.model_validate(obj)
-            except ValidationError as exc:
-                invalid += 1
-                log.warning("%s: record %d is not a valid episode record: %s", path, lineno,
-                            exc.errors()[0].get("msg", exc))
-                continue
-            key = episode_key(rec.domain, rec.n, rec.problem_id, rec.method, rec.model, rec.seed)
-            if key in keys:
-                duplicates += 1
-                continue
-            keys.add(key)
-            records.append(rec)
-    if duplicates:
-        log.warning("skipped %d duplicate episode record(s)", duplicates)
-    if not records:
-        what = f" ({invalid} invalid)" if invalid else ""
+def load_record_set(run_dirs: Sequence[str | Path]) -> RecordSet:
+    """The episode records of the run or sweep directories, one per episode key, with what was skipped
+    (`records.read_episode_records` over `find_episode_files`). No record at all is an `InputError`."""
+    found = read_episode_records(find_episode_files(run_dirs))
+    if not found.records:
+        what = f" ({found.invalid} invalid)" if found.invalid else ""
         raise InputError(f"no episode records{what} in {', '.join(map(str, run_dirs))}")
-    return records
+    return found
+
+
+def load_records(run_dirs: Sequence[str | Path]) -> list[EpisodeRecord]:
+    """The episode records of the run or sweep directories, one per episode key (see `load_record_set`)."""
+    return load_record_set(run_dirs).records
 
 
 def order_methods(methods: Iterable[str]) -> list[str]:

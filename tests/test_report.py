@@ -10,7 +10,7 @@ import pytest
 
 from ip_runtime.cli.report import main as report_cli
 from ip_runtime.errors import InputError
-from ip_runtime.records import EpisodeRecord, StepRecord, append_jsonl
+from ip_runtime.records import EpisodeRecord, StepRecord, append_jsonl, read_records
 from ip_runtime.report import CostRow, Rate, build_report, load_records, order_methods, wilson
 from ip_runtime.report_render import fmt_rate, render_markdown
 
@@ -109,6 +109,30 @@ def test_load_dedupes_and_skips_bad_lines(run_dir: Path) -> None:
     assert len(recs) == len(fixture_records())
     keys = {(r.domain, r.n, r.problem_id, r.method, r.model, r.seed) for r in recs}
     assert len(keys) == len(recs)
+
+
+def test_one_reader_counts_what_it_skips_for_the_report_and_the_viewer(run_dir: Path, caplog) -> None:
+    """`read_episode_records` is what `ip-report`, the viewer and the runner read records with: the same
+    records, the same counts, warnings naming the file and line, bounded per file."""
+    from ip_runtime.report import load_record_set
+    from ip_runtime.view import collect
+
+    bad = run_dir / "1" / "episodes.jsonl"
+    for k in range(7):  # JSON objects that are not records: more than the per-file warning bound
+        append_jsonl(bad, {"domain": "blocksworld", "n": k})
+    with caplog.at_level("WARNING", logger="ip_runtime.records"):
+        found = load_record_set([run_dir])
+    assert len(found) == len(fixture_records()) and (found.invalid, found.duplicates) == (8, 1)
+    assert found.files[0] == run_dir / "0" / "episodes.jsonl" and found.files[-1] == bad
+    lines = [r.getMessage() for r in caplog.records]
+    per_line = [m for m in lines if "not a valid episode record" in m]
+    assert len(per_line) == 5 and all(m.startswith(f"{bad}:") for m in per_line)
+    assert f"{bad}: 3 more invalid episode record(s) skipped" in lines
+    assert "skipped 1 duplicate episode record(s)" in lines
+    view = collect([run_dir])
+    assert [e.record for e in view.episodes] == found.records
+    assert (view.invalid, view.duplicates) == (found.invalid, found.duplicates)
+    assert len(list(read_records(bad))) == len(fixture_records()) - len(fixture_records()) // 2 + 1  # the duplicate too
 
 
 def test_figures_equal_hand_computed(run_dir: Path) -> None:
