@@ -112,7 +112,7 @@ def test_page_files_and_no_secret_anywhere(sweep: Path, tmp_path: Path, monkeypa
     assert page == run / PAGE
     files = [page, *sorted((run / "view_files").rglob("*.js"))]
     n = len(records(run))
-    assert len(list((run / "view_files" / "e").glob("*.js"))) == n == len(list((run / "view_files" / "c").glob("*.js")))
+    assert len(list((run / "view_files" / "e").glob("*.js"))) == n == len(list((run / "view_files" / "c").glob("*.0.js")))
     for f in files:
         assert SECRET not in f.read_text(encoding="utf-8"), f
     html = page.read_text(encoding="utf-8")
@@ -158,6 +158,11 @@ class _Dom(HTMLParser):
     def __init__(self) -> None:
         super().__init__()
         self.elements: list[tuple[str, dict[str, str]]] = []
+        self.html = ""
+
+    def feed(self, data: str) -> None:
+        self.html += data
+        super().feed(data)
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
         self.elements.append((tag, {k: v or "" for k, v in attrs}))
@@ -258,6 +263,7 @@ def test_browser_calls_of_an_episode_and_of_a_step(page: Path, sweep: Path) -> N
     ep = next(e for e in collect([sweep]).episodes if e.record.steps)
     dom = dump(page, f"episode/{ep.index}/calls")
     assert int(dom.by_id("call-count")["data-count"]) == len(ep.calls) == len(dom.by_class("call", "details"))
+    assert not dom.by_class("msg"), "requests and answers are built when a call is opened, not for the whole list"
     where = align_calls(ep.record.steps, ep.calls)
     want = sum(1 for w in where if w["step"] == 0)
     dom = dump(page, f"episode/{ep.index}/calls?step=0")
@@ -265,6 +271,54 @@ def test_browser_calls_of_an_episode_and_of_a_step(page: Path, sweep: Path) -> N
     dom = dump(page, f"episode/{ep.index}/call/1")
     opened = dom.by_id("call-1")
     assert opened is not None and "open" in opened
+    assert len(dom.by_class("role-answer")) == 1  # the opened call's body, loaded from its file
+    assert len(dom.by_class("msg")) == len(ep.calls[1]["messages"]) + 1 + bool(ep.calls[1].get("config"))
+
+
+def test_browser_pages_show_every_matching_episode_once_in_sort_order(page: Path, sweep: Path) -> None:
+    """With fewer rows a page than episodes, the pages together hold each episode once, sorted over all of
+    them (not page by page), and a filter pages its own selection."""
+    recs = records(sweep)
+    calls = {r["key"]: r["lm_calls"] for r in recs}
+    per = 4
+    assert len(recs) > per
+    pages = -(-len(recs) // per)
+    keys: list[str] = []
+    for k in range(pages):
+        dom = dump(page, f"episodes?sort=calls&dir=desc&per={per}&page={k}")
+        pager = dom.by_id("pager")
+        assert (int(pager["data-pages"]), int(pager["data-page"])) == (pages, k)
+        assert int(dom.by_id("ep-count")["data-count"]) == len(recs)
+        rows = dom.by_class("ep-row", "tr")
+        assert len(rows) == min(per, len(recs) - k * per)
+        keys += [r["data-key"] for r in rows]
+    assert sorted(keys) == sorted(calls)
+    assert [calls[k] for k in keys] == sorted(calls.values(), reverse=True)
+    ip = [r["key"] for r in recs if r["method"] == "inverse_prompt"]
+    dom = dump(page, f"episodes?method=inverse_prompt&per={len(ip) - 1}&page=1")
+    assert int(dom.by_id("ep-count")["data-count"]) == len(ip)
+    assert [r["data-key"] for r in dom.by_class("ep-row", "tr")] == ip[-1:]  # index order, second page
+
+
+def test_browser_a_call_opens_from_its_own_file(sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Requests and answers are split into files of CALLS_CHUNK calls; opening a call loads its file only,
+    and shows that call's answer (here with 4 calls a file, so an episode spans several)."""
+    import html as html_lib
+
+    import ip_runtime.view.page as view_page
+
+    monkeypatch.setattr(view_page, "CALLS_CHUNK", 4)
+    out = build_view([sweep], tmp_path / "v")
+    ep = max(collect([sweep]).episodes, key=lambda e: len(e.calls))
+    files = sorted((tmp_path / "v" / "view_files" / "c").glob(f"{ep.index}.*.js"))
+    assert len(files) == -(-len(ep.calls) // 4) > 2
+    last = len(ep.calls) - 1
+    dom = dump(out, f"episode/{ep.index}/call/{last}")
+    assert dom.by_id(f"call-{last}") is not None and dom.by_id("load-error") is None
+    shown = re.findall(r'class="msg role-answer"><div class="role">answer</div><pre>(.*?)</pre>', dom.html, re.S)
+    assert [html_lib.unescape(x) for x in shown] == [ep.calls[last]["response"]]
+    loaded = re.findall(r'<script src="view_files/c/([\d.]+)\.js"', dom.html)
+    assert loaded == [f"{ep.index}.{last // 4}"]
 
 
 def test_browser_unknown_episode_is_a_message_not_a_blank_page(page: Path) -> None:

@@ -16,14 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from pydantic import ValidationError
-
-from ip_runtime.errors import InputError
 from ip_runtime.lm.transcripts import _secret_values, scrub
 from ip_runtime.records import EpisodeRecord, episode_key, read_jsonl
-from ip_runtime.report import find_episode_files
+from ip_runtime.report import load_record_set
 
-__all__ = ["EpisodeData", "ViewData", "collect", "align_calls", "PLANNER_STEPS"]
+__all__ = ["EpisodeData", "ViewData", "collect", "attach_calls", "by_run", "align_calls", "PLANNER_STEPS"]
 
 log = logging.getLogger(__name__)
 
@@ -55,43 +52,41 @@ class ViewData:
     sources: list[str]
     invalid: int = 0
     duplicates: int = 0
+    calls_loaded: bool = True  # False: `attach_calls` reads them run by run (what `write_view` does)
 
 
-def collect(run_dirs: Sequence[str | Path]) -> ViewData:
-    """Every episode under the run or sweep directories, with its calls. Bad input is an `InputError`."""
-    files = find_episode_files(run_dirs)
-    episodes: list[EpisodeData] = []
-    seen: set[str] = set()
-    invalid = duplicates = 0
-    dirs: list[Path] = []
-    for path in files:
-        run_dir = path.parent
-        dirs.append(run_dir)
-        for lineno, obj in enumerate(read_jsonl(path), start=1):
-            try:
-                rec = EpisodeRecord.model_validate(obj)
-            except ValidationError as exc:
-                invalid += 1
-                log.warning("%s: record %d is not a valid episode record: %s", path, lineno,
-                            exc.errors()[0].get("msg", exc))
-                continue
-            ep = EpisodeData(len(episodes), rec, run_dir)
-            if ep.key in seen:
-                duplicates += 1
-                continue
-            seen.add(ep.key)
-            episodes.append(ep)
-    if not episodes:
-        raise InputError(f"no episode records in {', '.join(map(str, run_dirs))}")
-    by_dir: dict[Path, dict[str, EpisodeData]] = defaultdict(dict)
+def collect(run_dirs: Sequence[str | Path], calls: bool = True) -> ViewData:
+    """Every episode under the run or sweep directories, with its calls (`calls=False`: without them, for
+    `attach_calls` to read one run at a time: a sweep's transcripts can be far bigger than memory should
+    hold). Bad input is an `InputError`."""
+    found = load_record_set(run_dirs)  # the report's records: the same episodes, deduplicated the same way
+    episodes = [EpisodeData(k, rec, path.parent) for k, (rec, path) in enumerate(zip(found.records, found.files))]
+    dirs = list(dict.fromkeys(path.parent for path in found.files))
+    if calls:
+        for eps in by_run(episodes).values():
+            attach_calls(eps)
+    return ViewData(episodes, dirs, [str(d) for d in run_dirs], found.invalid, found.duplicates, calls_loaded=calls)
+
+
+def by_run(episodes: Sequence[EpisodeData]) -> dict[Path, list[EpisodeData]]:
+    """The episodes grouped by run directory, in order."""
+    out: dict[Path, list[EpisodeData]] = defaultdict(list)
     for ep in episodes:
-        by_dir[ep.run_dir][ep.key] = ep
-    for run_dir, eps in by_dir.items():
-        for line in _transcript_lines(run_dir / TRANSCRIPTS_FILE):
-            ep = eps.get(str((line.get("tags") or {}).get("episode", "")))
-            if ep is not None:
-                ep.calls.append(line)
-    return ViewData(episodes, dirs, [str(d) for d in run_dirs], invalid, duplicates)
+        out[ep.run_dir].append(ep)
+    return out
+
+
+def attach_calls(episodes: Sequence[EpisodeData]) -> None:
+    """Read the calls of these episodes (of one run directory) from its transcripts.jsonl, in order."""
+    if not episodes:
+        return
+    eps = {ep.key: ep for ep in episodes}
+    for ep in episodes:
+        ep.calls = []
+    for line in _transcript_lines(episodes[0].run_dir / TRANSCRIPTS_FILE):
+        ep = eps.get(str((line.get("tags") or {}).get("episode", "")))
+        if ep is not None:
+            ep.calls.append(line)
 
 
 def _transcript_lines(path: Path) -> Iterator[dict[str, Any]]:

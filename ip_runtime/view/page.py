@@ -3,10 +3,12 @@
     <out>/view.html          the page: styles, script, the overview tables, the attempts plot and the
                              episode index inline (opens from disk: no server, no network, no CDN)
     <out>/view_files/e/N.js  episode N in detail (loaded by a <script> tag when it is opened: file://
-    <out>/view_files/c/N.js  pages may not fetch) and its LM calls, requests and answers in full
+    <out>/view_files/c/N.K.js  pages may not fetch) and its LM calls, requests and answers in full, 100
+                             calls a file (K: calls 100K..100K+99), loaded when one of them is opened
 
 So the page loads in time independent of the number of LM calls: a sweep of the paper's size (480
-episodes, ~50k calls) keeps ~100 kB inline and everything else on disk until asked for.
+episodes, ~50k calls) keeps ~100 kB inline and everything else on disk until asked for; building it reads
+one run's transcript at a time.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any, Sequence
 from ip_runtime.errors import InputError
 from ip_runtime.report import METHOD_LABELS, Report, build_report
 from ip_runtime.report_render import fmt_rate
-from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, collect
+from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 
 __all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
 
@@ -31,6 +33,7 @@ log = logging.getLogger(__name__)
 
 PAGE = "view.html"
 FILES_DIR = "view_files"
+CALLS_CHUNK = 100  # calls per file of requests and answers (c/N.K.js: calls 100K .. 100K+99 of episode N)
 ASSETS = Path(__file__).resolve().parent / "assets"
 DASH = "—"
 
@@ -294,13 +297,21 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
     (staging / "c").mkdir()
     runs = sorted({ep.run_dir for ep in data.episodes}, key=str)
     run_of = {d: k for k, d in enumerate(runs)}
-    rows = []
-    for ep in data.episodes:
-        run = run_of[ep.run_dir]
-        rows.append(index_row(ep, run))
-        detail, bodies = episode_detail(ep, run)
-        (staging / "e" / f"{ep.index}.js").write_text(f"IPV.episodeLoaded({ep.index},{_js(detail)});\n", encoding="utf-8")
-        (staging / "c" / f"{ep.index}.js").write_text(f"IPV.callsLoaded({ep.index},{_js(bodies)});\n", encoding="utf-8")
+    rows: dict[int, dict[str, Any]] = {}
+    for run_dir, eps in by_run(data.episodes).items():  # one run's transcript in memory at a time
+        if not data.calls_loaded:
+            attach_calls(eps)
+        for ep in eps:
+            run = run_of[run_dir]
+            rows[ep.index] = index_row(ep, run)
+            detail, bodies = episode_detail(ep, run)
+            (staging / "e" / f"{ep.index}.js").write_text(f"IPV.episodeLoaded({ep.index},{_js(detail)});\n",
+                                                          encoding="utf-8")
+            for k in range(0, max(1, len(bodies)), CALLS_CHUNK):  # a call opens by loading its chunk only
+                (staging / "c" / f"{ep.index}.{k // CALLS_CHUNK}.js").write_text(
+                    f"IPV.callsLoaded({ep.index},{k},{_js(bodies[k:k + CALLS_CHUNK])});\n", encoding="utf-8")
+            if not data.calls_loaded:
+                ep.calls = []
     records = [ep.record for ep in data.episodes]
     rep = build_report(records, sources=data.sources)
     payload = {
@@ -310,7 +321,8 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
         "sources": data.sources,
         "models": rep.models,
         "tables": overview_tables(rep),
-        "episodes": rows,
+        "episodes": [rows[ep.index] for ep in data.episodes],
+        "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
         "duplicates": data.duplicates,
     }
@@ -347,6 +359,6 @@ def _page(payload: dict[str, Any], svg: str) -> str:
 
 def build_view(run_dirs: Sequence[str | Path], out: str | Path | None = None, title: str | None = None) -> Path:
     """Collect the runs and write their page; `out` defaults to the single run directory (else ./view)."""
-    data = collect(run_dirs)
+    data = collect(run_dirs, calls=False)  # the calls are read run by run as the files are written
     target = Path(out) if out else Path(run_dirs[0]) if len(run_dirs) == 1 else Path("view")
     return write_view(data, target, title)

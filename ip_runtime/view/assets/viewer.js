@@ -2,13 +2,14 @@
    the episode index; an episode's detail and its calls are loaded from view_files/ by <script> tags
    (file:// pages may not fetch). State lives in the URL hash, so every view can be linked and tested:
      #overview | #episodes?domain=..&n=..&method=..&model=..&success=true|false&verdict=accepted|rejected|none
+       [&sort=COLUMN&dir=asc|desc&page=K&per=ROWS]  (sorted over every matching row, then paged: PER rows a page)
      #episode/I | #episode/I/calls[?step=J|attempt=K] | #episode/I/call/C
    Data is only ever inserted as text (textContent), never as HTML. */
 (function () {
   "use strict";
   var D = window.IPV_DATA;
   var t0 = performance.now();
-  var PAGE = 500;
+  var PAGE = 500;  // episode rows per page unless the address says `per=`
   var episodes = {}, calls = {}, waiting = {};
   var app = document.getElementById("app");
 
@@ -39,22 +40,26 @@
   function cls(x) { return x === true ? "ok" : x === false ? "bad" : "na"; }
 
   /* ------------------------------------------------------------------------- loading data files */
-  function load(kind, i) {
-    var store = kind === "e" ? episodes : calls;
-    if (store[i]) return Promise.resolve(store[i]);
-    var key = kind + i;
-    if (!waiting[key]) waiting[key] = new Promise(function (resolve, reject) {
+  // e/I.js: episode I's detail; c/I.K.js: the requests and answers of its calls K*chunk .. K*chunk+chunk-1
+  function load(kind, i, chunk) {
+    var name = kind === "e" ? String(i) : i + "." + chunk, store = kind === "e" ? episodes : calls;
+    if (store[name]) return Promise.resolve(store[name]);
+    if (!waiting[kind + name]) waiting[kind + name] = new Promise(function (resolve, reject) {
       var s = document.createElement("script");
-      s.src = D.files + "/" + kind + "/" + i + ".js";
-      s.onload = function () { store[i] ? resolve(store[i]) : reject(new Error("empty " + s.src)); };
-      s.onerror = function () { delete waiting[key]; reject(new Error("cannot load " + s.src)); };
+      s.src = D.files + "/" + kind + "/" + name + ".js";
+      s.onload = function () { store[name] ? resolve(store[name]) : reject(new Error("empty " + s.src)); };
+      s.onerror = function () { delete waiting[kind + name]; reject(new Error("cannot load " + s.src)); };
       document.head.appendChild(s);
     });
-    return waiting[key];
+    return waiting[kind + name];
+  }
+  function callBodyOf(i, c) {  // the request and answer of call c of episode i (loads its file once)
+    var k = Math.floor(c / D.calls_chunk);
+    return load("c", i, k).then(function (bodies) { return bodies[c - k * D.calls_chunk] || {}; });
   }
   window.IPV = {
-    episodeLoaded: function (i, d) { episodes[i] = d; },
-    callsLoaded: function (i, d) { calls[i] = d; }
+    episodeLoaded: function (i, d) { episodes[String(i)] = d; },
+    callsLoaded: function (i, first, d) { calls[i + "." + Math.floor(first / D.calls_chunk)] = d; }
   };
 
   /* ------------------------------------------------------------------------------------ routing */
@@ -106,9 +111,10 @@
       if (!(i >= 0 && i < D.episodes.length)) { tabs("episodes"); fail("no episode " + r.parts[1]); return; }
       if (r.parts[2] === "calls" || r.parts[2] === "call") {
         view = "calls"; tabs("episode/" + i + "/calls", i);
-        Promise.all([load("e", i), load("c", i)]).then(function (x) {
-          renderCalls(i, x[0], x[1], r.parts[2] === "call" ? parseInt(r.parts[3], 10) : null, r.params); done();
-        }, fail);
+        var one = r.parts[2] === "call" ? parseInt(r.parts[3], 10) : null;
+        // the list needs only the episode's call headlines; the requests and answers load with the first call
+        // opened (at once for #episode/I/call/C, which is rendered when that call's body is in)
+        load("e", i).then(function (d) { return renderCalls(i, d, one, r.params); }).then(done, fail);
       } else {
         tabs("episode/" + i, i);
         load("e", i).then(function (d) { renderEpisode(i, d); done(); }, fail);
@@ -165,6 +171,13 @@
 
   /* -------------------------------------------------------------------------------- episodes */
   var FILTERS = ["domain", "n", "method", "model", "success", "verdict"];
+  // the Episodes table's columns: header (also the `sort=` name) and sort value
+  var EP_COLUMNS = [["#", function (e) { return e.i; }], ["domain", function (e) { return e.domain; }], ["n", function (e) { return e.n; }],
+    ["problem", function (e) { return e.problem; }], ["method", function (e) { return e.method; }], ["model", function (e) { return e.model; }],
+    ["solved", function (e) { return e.success ? 1 : 0; }], ["validator", function (e) { return e.verdict; }],
+    ["attempts", function (e) { return e.attempts; }], ["steps", function (e) { return e.steps; }],
+    ["false accepts", function (e) { return e.false_accepts; }], ["calls", function (e) { return e.calls; }],
+    ["tokens", function (e) { return e.tokens; }], ["wall s", function (e) { return e.wall; }], ["error", function (e) { return e.error || ""; }]];
   function matches(e, p) {
     return (!p.domain || e.domain === p.domain) && (!p.n || String(e.n) === p.n) && (!p.method || e.method === p.method) &&
       (!p.model || e.model === p.model) && (!p.success || String(e.success) === p.success) && (!p.verdict || e.verdict === p.verdict) &&
@@ -177,46 +190,71 @@
   }
   function renderEpisodes(p) {
     var sec = h("section", { id: "episodes" });
+    var per = Math.max(1, parseInt(p.per || "", 10) || PAGE);
+    sec.setAttribute("data-per", per);
     var bar = h("form", { cls: "filters", id: "filters", onsubmit: function (ev) { ev.preventDefault(); } });
     FILTERS.forEach(function (name) {
       var opts = name === "success" ? ["true", "false"] : name === "verdict" ? ["accepted", "rejected", "none"] : values(name);
       var sel = h("select", { name: name, id: "f-" + name, onchange: function () {
-        var np = {}; FILTERS.forEach(function (f) { np[f] = p[f] || ""; }); np[name] = sel.value; np.q = p.q || "";
+        var np = Object.assign({}, p, { page: "" }); np[name] = sel.value;  // a new selection starts at its first page
         go("episodes" + query(np));
       } }, h("option", { value: "" }, "any " + name), opts.map(function (o) {
         return h("option", { value: o, selected: p[name] === o }, name === "success" ? (o === "true" ? "solved" : "failed") : o);
       }));
       bar.appendChild(h("label", null, sel));
     });
+    var perSel = h("select", { name: "per", id: "f-per", onchange: function () {
+      go("episodes" + query(Object.assign({}, p, { per: perSel.value === String(PAGE) ? "" : perSel.value, page: "" })));
+    } }, [50, 100, PAGE, 2000].concat(p.per && [50, 100, PAGE, 2000].indexOf(+p.per) < 0 ? [+p.per] : []).map(function (n) {
+      return h("option", { value: String(n), selected: String(n) === String(p.per || PAGE) }, n + " rows a page");
+    }));
+    bar.appendChild(h("label", null, perSel));
     bar.appendChild(h("a", { href: "#episodes", cls: "reset" }, "clear"));
     sec.appendChild(bar);
     var rows = D.episodes.filter(function (e) { return matches(e, p); });
-    var page = Math.max(0, parseInt(p.page || "0", 10) || 0);
-    var shown = rows.slice(page * PAGE, (page + 1) * PAGE);
+    var col = EP_COLUMNS.map(function (c) { return c[0]; }).indexOf(p.sort), desc = p.dir === "desc";
+    if (col >= 0) {
+      var key = EP_COLUMNS[col][1];
+      rows.sort(function (a, b) {  // stable: ties keep the index order
+        var x = key(a), y = key(b);
+        if (x === null || x === undefined) return y === null || y === undefined ? a.i - b.i : 1;
+        if (y === null || y === undefined) return -1;
+        return (x < y ? -1 : x > y ? 1 : a.i - b.i) * (desc && x !== y ? -1 : 1);
+      });
+    }
+    var pages = Math.max(1, Math.ceil(rows.length / per));
+    var page = Math.min(pages - 1, Math.max(0, parseInt(p.page || "0", 10) || 0));
+    var shown = rows.slice(page * per, (page + 1) * per);
     var solved = rows.filter(function (e) { return e.success; }).length;
     sec.appendChild(h("p", { id: "ep-summary" }, h("span", { id: "ep-count", "data-count": rows.length }, String(rows.length)),
       " of " + D.episodes.length + " episodes; ", h("span", { id: "ep-solved", "data-count": solved }, String(solved)), " solved" +
-      (rows.length > PAGE ? "; rows " + (page * PAGE + 1) + "–" + (page * PAGE + shown.length) : "") + "."));
-    if (rows.length > PAGE) {
-      var pager = h("p", { cls: "pager" });
-      for (var k = 0; k * PAGE < rows.length; k++) {
-        var np = Object.assign({}, p, { page: String(k) });
-        pager.appendChild(h("a", { href: "#episodes" + query(np), cls: k === page ? "active" : "" }, String(k + 1)));
+      (pages > 1 ? "; rows " + (shown.length ? page * per + 1 : 0) + "–" + (page * per + shown.length) : "") + "."));
+    if (pages > 1) {
+      var pager = h("p", { cls: "pager", id: "pager", "data-pages": pages, "data-page": page });
+      for (var k = 0; k < pages; k++) {
+        pager.appendChild(h("a", { href: "#episodes" + query(Object.assign({}, p, { page: String(k) })), cls: k === page ? "active" : "" }, String(k + 1)));
       }
       sec.appendChild(pager);
     }
-    var header = ["#", "domain", "n", "problem", "method", "model", "solved", "validator", "attempts", "steps", "false accepts", "calls", "tokens", "wall s", "error"];
-    sec.appendChild(sortable(header, shown.map(function (e) {
-      var link = h("a", { href: "#episode/" + e.i }, String(e.i));
-      return {
-        attrs: { cls: "ep-row " + (e.success ? "solved" : "failed"), "data-i": e.i, "data-key": e.key, onclick: function (ev) { if (ev.target.tagName !== "A") go("episode/" + e.i); } },
-        cells: [{ node: link, v: e.i }, { t: e.domain, v: e.domain }, { t: String(e.n), v: e.n }, { t: e.problem, v: e.problem },
-          { t: e.method, v: e.method }, { t: e.model, v: e.model }, { t: yesno(e.success), v: e.success ? 1 : 0, cls: cls(e.success) },
-          { t: e.verdict, v: e.verdict, cls: "v-" + e.verdict }, { t: String(e.attempts), v: e.attempts }, { t: String(e.steps), v: e.steps },
-          { t: String(e.false_accepts), v: e.false_accepts, cls: e.false_accepts ? "bad" : null }, { t: fmt(e.calls), v: e.calls },
-          { t: fmt(e.tokens), v: e.tokens }, { t: fmt(e.wall, 1), v: e.wall }, { t: e.error || "", v: e.error || "", cls: e.error ? "err" : null }]
-      };
-    }), { id: "episode-table" }));
+    var table = h("table", { cls: "grid sortable", id: "episode-table" });
+    table.appendChild(h("thead", null, h("tr", null, EP_COLUMNS.map(function (c) {
+      var on = c[0] === p.sort;
+      return h("th", { title: "sort all matching rows", cls: on ? (desc ? "desc" : "asc") : null, onclick: function () {
+        go("episodes" + query(Object.assign({}, p, { sort: c[0], dir: on && !desc ? "desc" : "asc", page: "" })));
+      } }, c[0]);
+    }))));
+    var tbody = h("tbody");
+    shown.forEach(function (e) {
+      tbody.appendChild(h("tr", { cls: "ep-row " + (e.success ? "solved" : "failed"), "data-i": e.i, "data-key": e.key,
+        onclick: function (ev) { if (ev.target.tagName !== "A") go("episode/" + e.i); } },
+        h("td", null, h("a", { href: "#episode/" + e.i }, String(e.i))), h("td", null, e.domain), h("td", null, String(e.n)),
+        h("td", null, e.problem), h("td", null, e.method), h("td", null, e.model), h("td", { cls: cls(e.success) }, yesno(e.success)),
+        h("td", { cls: "v-" + e.verdict }, e.verdict), h("td", null, String(e.attempts)), h("td", null, String(e.steps)),
+        h("td", { cls: e.false_accepts ? "bad" : null }, String(e.false_accepts)), h("td", null, fmt(e.calls)),
+        h("td", null, fmt(e.tokens)), h("td", null, fmt(e.wall, 1)), h("td", { cls: e.error ? "err" : null }, e.error || "")));
+    });
+    table.appendChild(tbody);
+    sec.appendChild(table);
     app.appendChild(sec);
   }
 
@@ -346,7 +384,7 @@
   }
 
   /* ----------------------------------------------------------------------------------- calls */
-  function renderCalls(i, d, bodies, open, p) {
+  function renderCalls(i, d, open, p) {
     var row = D.episodes[i];
     var sec = h("section", { id: "calls", "data-i": i });
     var list = d.calls.filter(function (c) {
@@ -357,24 +395,36 @@
     sec.appendChild(h("p", null, h("span", { id: "call-count", "data-count": list.length }, String(list.length)), " of " + d.calls.length + " calls" +
       (p.step !== undefined && d.record.steps[p.step] ? " for step " + (d.record.steps[p.step].index + 1) + " of attempt " + d.record.steps[p.step].attempt : "") + (p.attempt !== undefined ? " of attempt " + p.attempt : "") +
       ". Requests and answers as recorded in transcripts.jsonl (keys are never recorded). ", (p.step !== undefined || p.attempt !== undefined || open !== null) ? h("a", { href: "#episode/" + i + "/calls" }, "show all") : null));
+    var opened = null;
     list.forEach(function (c) {
-      var body = bodies[c.c] || {};
       var det = h("details", { cls: "call" + (c.error ? " failed" : ""), id: "call-" + c.c, open: open === c.c },
         h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
           c.attempt ? " · attempt " + c.attempt : "", c.rec !== null && c.rec !== undefined && d.record.steps[c.rec] ? " · step " + (d.record.steps[c.rec].index + 1) + " " + d.record.steps[c.rec].action : "",
           " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out · " +
           (c.latency === null || c.latency === undefined ? "—" : c.latency.toFixed(2) + " s") + (c.hit ? " · cache hit" : "") +
           (c.temperature !== null && c.temperature !== undefined ? " · T=" + c.temperature : "") + (c.finish ? " · " + c.finish : ""),
-          c.error ? h("span", { cls: "err" }, " " + c.error) : null),
-        (body.messages || []).map(function (m) {
-          return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
-        }),
-        h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
-        body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null);
+          c.error ? h("span", { cls: "err" }, " " + c.error) : null));
+      var filled = null;
+      var fill = function () {  // the request and the answer, built when the call is first opened
+        if (!filled) filled = callBodyOf(i, c.c).then(function (body) { callBody(det, c, body); },
+          function (e) { det.appendChild(h("p", { cls: "error", id: "load-error" }, String(e && e.message || e))); });
+        return filled;
+      };
+      det.addEventListener("toggle", function () { if (det.open) fill(); });
+      if (open === c.c) opened = fill();
       sec.appendChild(det);
     });
     app.appendChild(sec);
-    if (open !== null && !isNaN(open)) { var el = document.getElementById("call-" + open); if (el) el.scrollIntoView(); }
+    return opened && opened.then(function () {
+      var el = document.getElementById("call-" + open); if (el) el.scrollIntoView();
+    });
+  }
+  function callBody(det, c, body) {
+    add(det, [(body.messages || []).map(function (m) {
+      return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
+    }),
+    h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
+    body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null]);
   }
 
   window.addEventListener("hashchange", route);
