@@ -20,6 +20,7 @@ itself owns caching, retries, history and callbacks. Rules this engine keeps:
 from __future__ import annotations
 
 import asyncio
+import atexit
 import ctypes
 import hashlib
 import importlib.util
@@ -307,6 +308,23 @@ _MODELS: dict[LlamaSettings, _LoadedModel] = {}
 _MODELS_LOCK = threading.Lock()
 
 
+def close_models() -> None:
+    """Free every model this process loaded, while llama_cpp is still importable (registered with atexit).
+
+    Left to the garbage collector at interpreter exit, `Llama.__del__` runs after llama_cpp's module
+    globals are gone and prints "Exception ignored in Llama.__del__ ... 'NoneType' object is not
+    callable" (seen three times at the end of the test suite)."""
+    with _MODELS_LOCK:
+        for loaded in _MODELS.values():
+            close = getattr(loaded.llama, "close", None)
+            if close is not None:
+                try:
+                    close()
+                except Exception:  # noqa: BLE001 - exiting: nothing left to report to
+                    pass
+        _MODELS.clear()
+
+
 def load_llama(settings: LlamaSettings) -> _LoadedModel:
     """The process-wide model for these settings, loaded on first use."""
     with _MODELS_LOCK:
@@ -325,6 +343,8 @@ def load_llama(settings: LlamaSettings) -> _LoadedModel:
                 seed=settings.seed,
                 verbose=False,
             )
+            if not _MODELS:
+                atexit.register(close_models)
             loaded = _LoadedModel(llama, time.perf_counter() - start, settings.prompt_cache_slots)
             log.info("loaded %s in %.2f s (n_ctx=%d, %d thread(s))", settings.model_path, loaded.load_s,
                      settings.n_ctx, threads)
