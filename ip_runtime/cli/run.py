@@ -18,6 +18,8 @@ import os
 import sys
 from pathlib import Path
 
+from hydra.experimental.callback import Callback
+
 from ip_runtime.domains import REPO_ROOT
 from ip_runtime.errors import InputError, OutputError
 
@@ -116,7 +118,7 @@ def _job(cfg) -> None:
         # summaries in this one when the sweep ends
 
 
-class SweepOutcome:
+class SweepOutcome(Callback):
     """A Hydra callback (conf/config.yaml `hydra.callbacks`) that runs in the process that launched a sweep:
     when the sweep ends it reads the summary.json of every job it ran and notes those whose every episode
     ended in an infrastructure error, so that `ip-run -m` exits 3 for them whatever the launcher (the
@@ -144,12 +146,6 @@ class SweepOutcome:
             done = data.get("done") or 0
             if done and data.get("infrastructure_errors") == done:
                 _broken_jobs.append(str(data.get("run_dir") or path.parent))
-
-    # Hydra calls these on every callback; nothing to do
-    def on_run_start(self, config, **kwargs) -> None: ...
-    def on_run_end(self, config, **kwargs) -> None: ...
-    def on_job_start(self, config, **kwargs) -> None: ...
-    def on_job_end(self, config, job_return, **kwargs) -> None: ...
 
 
 def _output_dir() -> str | None:

@@ -40,6 +40,7 @@ class GrammarCheckedSampler:
         import numpy as np
 
         self._llama_cpp = llama_cpp
+        self._np = np  # the per-token path below looks nothing up by import
         self.chain = chain
         self.grammar = llama_cpp.llama_sampler_init_grammar(
             model.vocab, grammar._grammar.encode("utf-8"), grammar._root.encode("utf-8"))
@@ -55,12 +56,10 @@ class GrammarCheckedSampler:
         self.refusals = 0  # tokens the grammar refused, resampled over the whole vocabulary
 
     def _candidates(self, ctx: Any, idx: int) -> Any:
-        import numpy as np
-
         llama_cpp = self._llama_cpp
         logits = llama_cpp.llama_get_logits_ith(ctx, idx)
         self._view["id"] = self._ids
-        self._view["logit"] = np.ctypeslib.as_array(logits, shape=(self.n_vocab,))
+        self._view["logit"] = self._np.ctypeslib.as_array(logits, shape=(self.n_vocab,))
         self._view["p"] = 0.0
         return llama_cpp.llama_token_data_array(
             ctypes.cast(self._data, llama_cpp.llama_token_data_p), self.n_vocab, -1, False)
