@@ -8,7 +8,9 @@ generator, in the order the requests arrive:
 - ``"500"``: HTTP 500 (a server error);
 - ``"stall"``: holds the request for ``stall_s`` seconds before answering (past the client's timeout);
 - ``"reset"``: closes the connection with a TCP reset, no response;
-- ``"truncate"``: sends the headers of a whole answer and half of its body, then closes the connection.
+- ``"truncate"``: sends the headers of a whole answer and half of its body, then closes the connection;
+- ``"garbage"``: answers HTTP 200 with text that is no JSON at all: the model's answer is bad, the endpoint
+  is fine (a result, not an infrastructure error).
 
 ``rates`` gives each fault's probability (the rest is answered, HTTP 200); ``script`` (a list of faults or
 None) is consumed first, for a test that needs an exact sequence. Every request that reaches a handler is
@@ -16,8 +18,8 @@ counted in ``requests`` (and per fault in ``by_fault``), whatever happens to it,
 requests its records count with those the server saw.
 
 For tests that decide by events, not by time: ``hold()`` makes every following request wait inside the
-server until ``release()``; ``wait_held(k)`` returns once k requests are waiting (the client is then in the
-middle of an episode).
+server, ``allow(n)`` lets n more of them through, ``release()`` lets all through from then on;
+``wait_held(k)`` returns once k requests are waiting (the client is then in the middle of an episode).
 
 Safety as `loopback_llm.LoopbackLLM`: 127.0.0.1 only, a free port (or the one given), and it stops itself
 after ``lifetime_s`` seconds.
@@ -41,7 +43,7 @@ from loopback_llm import _reply, answer_for
 
 __all__ = ["FAULTS", "ISSUE_18_RATES", "FlakyLLM", "refused_api_base"]
 
-FAULTS = ("429", "500", "stall", "reset", "truncate")
+FAULTS = ("429", "500", "stall", "reset", "truncate", "garbage")
 # the endpoint of issue 18: 25 % rate limits, 10 % server errors, 8 % stalls, 5 % resets, 5 % truncated bodies
 ISSUE_18_RATES = {"429": 0.25, "500": 0.10, "stall": 0.08, "reset": 0.05, "truncate": 0.05}
 
@@ -65,7 +67,7 @@ class FlakyLLM:
         self._rng = random.Random(seed)
         self._lock = threading.Lock()
         self._held = threading.Condition(self._lock)
-        self._holding = False
+        self._allowance: int | None = None  # requests that may still pass; None: all
         self._waiting = 0
         self._stop = threading.Event()
         self._server: ThreadingHTTPServer | None = None
@@ -83,19 +85,27 @@ class FlakyLLM:
 
     # ------------------------------------------------------------------ events for tests
     def hold(self) -> None:
-        """Every request from now on waits in the server until `release()`."""
+        """Every request from now on waits in the server until `allow()` or `release()`."""
         with self._lock:
-            self._holding = True
+            self._allowance = 0
+
+    def allow(self, n: int = 1) -> None:
+        """Let n more held requests through."""
+        with self._lock:
+            self._allowance = (self._allowance or 0) + n
+            self._held.notify_all()
 
     def release(self) -> None:
         with self._lock:
-            self._holding = False
+            self._allowance = None
             self._held.notify_all()
 
-    def wait_held(self, k: int = 1, timeout: float = 120.0) -> bool:
-        """True once at least k requests are waiting in `hold()` (False after `timeout`: a broken test)."""
+    def wait_held(self, k: int = 1, arrived: int = 0, timeout: float = 120.0) -> bool:
+        """True once at least k requests are waiting in `hold()` and at least `arrived` requests have come in
+        in all (a client with one request at a time: the `arrived`-th is the one held); False after `timeout`
+        (a broken test, never a normal outcome)."""
         with self._lock:
-            return self._held.wait_for(lambda: self._waiting >= k, timeout)
+            return self._held.wait_for(lambda: self._waiting >= k and self.requests >= arrived, timeout)
 
     # ------------------------------------------------------------------ faults
     def _draw(self) -> str | None:
@@ -151,11 +161,13 @@ class FlakyLLM:
                     number = srv.requests
                     fault = srv._draw()
                     srv.by_fault[fault or "ok"] += 1
-                    if srv._holding:
+                    if srv._allowance == 0:
                         srv._waiting += 1
                         srv._held.notify_all()
-                        srv._held.wait_for(lambda: not srv._holding or srv._stop.is_set())
+                        srv._held.wait_for(lambda: srv._allowance != 0 or srv._stop.is_set())
                         srv._waiting -= 1
+                    if srv._allowance:
+                        srv._allowance -= 1
                 try:
                     body = json.loads(raw)
                 except json.JSONDecodeError:
@@ -172,7 +184,7 @@ class FlakyLLM:
                     else:
                         if fault == "stall":
                             srv._stop.wait(srv.stall_s)
-                        content = answer_for(body, srv.plan_length)
+                        content = "no JSON here, sorry" if fault == "garbage" else answer_for(body, srv.plan_length)
                         prompt_tokens = sum(len(str(m.get("content", ""))) for m in body.get("messages", [])) // 4
                         self._send(200, _reply("openai", number, body.get("model", "loopback"), content,
                                                prompt_tokens, max(1, len(content) // 4)), cut=fault == "truncate")

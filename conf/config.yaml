@@ -33,6 +33,8 @@ program: null            # a saved whole program (ip-optimize target=program): i
                           # every step of the method, loaded over the method's defaults
 run_dir: null             # null: Hydra's run directory
 progress: true
+retry_errors: true        # a rerun retries the episodes whose record ended in an infrastructure error (no result);
+                          # false: a rerun skips them like the others
 
 hydra:
   callbacks:

@@ -21,13 +21,19 @@ from pydantic_core import PydanticSerializationError
 
 from ip_runtime.errors import InputError, OutputError, clip
 
-__all__ = ["INFRASTRUCTURE", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
+__all__ = ["INFRASTRUCTURE", "not_run", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
            "read_jsonl", "read_records", "read_episode_records", "record_identity", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
 # `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
 # throughout, a key refused, a runtime crash), not because the model planned badly
 INFRASTRUCTURE = "infrastructure error: "
+
+
+def not_run(error: str | None) -> bool:
+    """An episode whose `error` is an infrastructure error did not run: it is no result (reports leave it out
+    of every rate, a rerun retries it; see `ip_runtime.lm.errors.is_infrastructure`)."""
+    return bool(error) and error.startswith(INFRASTRUCTURE)  # type: ignore[union-attr]
 
 log = logging.getLogger(__name__)
 _MAX_WARNINGS = 5  # per file: a binary file must not print a warning per line
@@ -127,6 +133,15 @@ class EpisodeRecord(BaseModel):
     config_hash: str = ""
     translation: dict | None = None  # the model's translation: init, goal, attempts
     key: str = ""  # episode_key(...) of this record
+    # 0: the episode's first record in its run directory; k: its k-th rerun after records that ended in an
+    # infrastructure error. A record supersedes the earlier records of its key in the same file (readers take
+    # the last one; nothing is deleted)
+    retry: int = Field(0, ge=0)
+
+    @property
+    def not_run(self) -> bool:
+        """Ended in an infrastructure error: no result (`not_run`)."""
+        return not_run(self.error)
 
 
 def episode_key(domain: str, n: int, problem_id: str, method: str, model: str, seed: int) -> str:
@@ -255,13 +270,19 @@ class RecordSet:
     records: list[EpisodeRecord] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
     invalid: int = 0  # lines that are JSON objects but not valid episode records
-    duplicates: int = 0  # records of an episode already read (the first one read wins)
+    duplicates: int = 0  # records of an episode already read from another file (see `read_episode_records`)
+    superseded: int = 0  # earlier records of an episode in the same file (a rerun retried it): not counted
 
     def __iter__(self) -> Iterator[EpisodeRecord]:
         return iter(self.records)
 
     def __len__(self) -> int:
         return len(self.records)
+
+    @property
+    def not_run(self) -> int:
+        """Records (the latest of their episode) that ended in an infrastructure error."""
+        return sum(1 for r in self.records if r.not_run)
 
 
 def record_identity(rec: EpisodeRecord) -> str:
@@ -274,15 +295,25 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
 
     The one reader of episode records (the runner's summary, `ip-report`, the run viewer). Lines that are
     not JSON objects are skipped by `read_jsonl`; a JSON object that is not a valid record is skipped with a
-    warning naming the file, the line and the field (at most five per file, then a count); a record of an
-    episode already read (same domain, n, problem, method, model and seed) is skipped, the first one read
-    wins, and the duplicates are counted in one warning (`dedupe=False`: every valid record is kept).
+    warning naming the file, the line and the field (at most five per file, then a count).
+
+    One record per episode (same domain, n, problem, method, model and seed; `dedupe=False`: every valid
+    record is kept, in file order):
+
+    - within one file the **last** record of an episode wins: a rerun appends a new record for an episode
+      whose record ended in an infrastructure error, and the earlier one is superseded (counted in
+      `superseded`, kept in the file, never counted in a figure). The winner takes the place of the
+      episode's first record, so the order of episodes does not change when one is retried;
+    - across files (overlapping run directories) the first file read wins, except that a record that ran
+      beats one that did not (an infrastructure error); the others are counted in `duplicates`, with one
+      warning.
     """
     out = RecordSet()
-    seen: set[str] = set()
+    where: dict[str, int] = {}  # identity -> index in out.records
     for path in paths:
         p = Path(path)
         invalid = 0
+        mine: set[str] = set()  # identities first read from this file
         for lineno, obj in _numbered_jsonl(p):
             try:
                 rec = EpisodeRecord.model_validate(obj)
@@ -290,16 +321,25 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
                 invalid += 1
                 if invalid <= _MAX_WARNINGS:
                     err = exc.errors()[0]
-                    where = ".".join(str(x) for x in err.get("loc", ())) or "record"
+                    loc = ".".join(str(x) for x in err.get("loc", ())) or "record"
                     log.warning("%s:%d: skipping a line that is not a valid episode record (%s: %s)", p, lineno,
-                                where, clip(err.get("msg", ""), 80))
+                                loc, clip(err.get("msg", ""), 80))
                 continue
             if dedupe:
                 ident = record_identity(rec)
-                if ident in seen:
-                    out.duplicates += 1
+                k = where.get(ident)
+                if k is not None:
+                    if ident in mine:  # a later record of the same file supersedes
+                        out.superseded += 1
+                        out.records[k], out.files[k] = rec, p
+                    else:
+                        out.duplicates += 1
+                        if out.records[k].not_run and not rec.not_run:  # another directory ran it
+                            out.records[k], out.files[k] = rec, p
+                            mine.add(ident)
                     continue
-                seen.add(ident)
+                where[ident] = len(out.records)
+                mine.add(ident)
             out.records.append(rec)
             out.files.append(p)
         if invalid > _MAX_WARNINGS:
@@ -312,5 +352,6 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
 
 def read_records(path: str | Path) -> RecordSet:
     """Every valid episode record of one episodes.jsonl, in order (`read_episode_records`, not deduplicated:
-    a run's own file never holds an episode twice, and a reader of the file sees what it holds)."""
+    a reader of the file sees what it holds, superseded records included; a run's own file holds an episode
+    twice only when a rerun retried it after an infrastructure error, the later record with a higher `retry`)."""
     return read_episode_records([path], dedupe=False)

@@ -3,9 +3,14 @@
 Everything here is a pure function of `EpisodeRecord`s; `report_render` turns the results into Markdown,
 CSV and PNG. Rules the figures keep:
 
-- The simulator's `success` is the truth; an episode that ended in an error counts as a failure.
-- Records are deduplicated by their episode key (domain, n, problem id, method, model, seed): the first
-  one read wins, in sorted file order, so overlapping run directories never count an episode twice.
+- The simulator's `success` is the truth; an episode that ended in an error counts as a failure, except
+  an infrastructure error (the endpoint timed out, refused, rate-limited or failed: `records.not_run`):
+  such an episode did not run, is left out of every rate (Tables I and II, the steps, Fig. 4) and is
+  counted per cell as "not run"; the cost table still counts what it spent.
+- Records are deduplicated by their episode key (domain, n, problem id, method, model, seed): within a
+  file the last record wins (a rerun's retry supersedes an infrastructure error); across files the first
+  one read wins, in sorted file order, unless it did not run and a later one did, so overlapping run
+  directories never count an episode twice.
 - Every rate carries a 95 % Wilson score interval: M = 20 cases per cell is small, and the normal
   approximation breaks down at 0 % and 100 %.
 - An "Average" row pools the counts of its scenarios (equal to the mean of the rates when every scenario
@@ -163,7 +168,8 @@ class SuccessCell:
     model: str
     scenario: Scenario | None
     method: str
-    success: Rate
+    success: Rate  # over the episodes that ran
+    not_run: int = 0  # episodes that ended in an infrastructure error: not in the rate
 
 
 @dataclass(frozen=True)
@@ -177,7 +183,8 @@ class AccuracyCell:
     tn: int  # failed and the validator rejected
     fp: int  # failed but the validator accepted
     fn: int  # succeeded but the validator rejected
-    m: int  # episodes (those without a final verdict count in M, and as neither TP nor TN)
+    m: int  # episodes that ran (those without a final verdict count in M, and as neither TP nor TN)
+    not_run: int = 0  # episodes that ended in an infrastructure error: not in M
 
     @property
     def accuracy(self) -> Rate | None:
@@ -239,14 +246,15 @@ class CostRow:
 
     model: str
     method: str
-    episodes: int
+    episodes: int  # every episode's latest record, those that did not run included (they spent calls too)
     solved: int
-    errors: int
+    errors: int  # of the episodes that ran, those with an error
     lm_calls: int
     prompt_tokens: int
     completion_tokens: int
     wall_s: float
     attempts: int
+    not_run: int = 0  # of `episodes`, those that ended in an infrastructure error
 
     @property
     def tokens(self) -> int:
@@ -294,8 +302,14 @@ class Report:
     steps: list[StepConfusion] = field(default_factory=list)
     cost: list[CostRow] = field(default_factory=list)
     attempts: list[AttemptsCell] = field(default_factory=list)
-    episodes: int = 0
+    episodes: int = 0  # every episode counted once, those that did not run included
     sources: list[str] = field(default_factory=list)
+    not_run: int = 0  # episodes whose latest record is an infrastructure error: in no rate
+    superseded: int = 0  # records superseded by a later record of their episode (read, never counted)
+
+    @property
+    def ran(self) -> int:
+        return self.episodes - self.not_run
 
     def methods_of(self, model: str) -> list[str]:
         return order_methods({c.method for c in self.success if c.model == model})
@@ -325,7 +339,8 @@ def _confusion(model: str, method: str, domain: str | None, recs: Iterable[Episo
     return StepConfusion(model, method, domain, ta, fa, tr, fr, bad_action, accepted_bad_action)
 
 
-def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[EpisodeRecord]) -> AccuracyCell:
+def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[EpisodeRecord],
+              not_run: int = 0) -> AccuracyCell:
     tp = tn = fp = fn = 0
     for r in recs:
         if r.validator_accepted is None:
@@ -334,11 +349,15 @@ def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[Epi
             tp, fn = tp + r.validator_accepted, fn + (not r.validator_accepted)
         else:
             fp, tn = fp + r.validator_accepted, tn + (not r.validator_accepted)
-    return AccuracyCell(model, scenario, method, tp, tn, fp, fn, len(recs))
+    return AccuracyCell(model, scenario, method, tp, tn, fp, fn, len(recs), not_run)
 
 
-def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path] = ()) -> Report:
-    """Compute every figure of the report from deduplicated records."""
+def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path] = (), superseded: int = 0) -> Report:
+    """Compute every figure of the report from deduplicated records (`superseded`: how many records the
+    reader left out because a later record of their episode replaced them, for the report to say so).
+
+    The rates are over the episodes that ran; an episode that ended in an infrastructure error is counted
+    in its cell's `not_run` and in the cost table only."""
     by_cell: dict[tuple[str, Scenario, str], list[EpisodeRecord]] = defaultdict(list)
     for r in records:
         by_cell[(r.model, (r.domain, r.n), r.method)].append(r)
@@ -349,39 +368,49 @@ def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path]
         methods=order_methods(k[2] for k in by_cell),
         episodes=len(records),
         sources=[str(s) for s in sources],
+        not_run=sum(1 for r in records if r.not_run),
+        superseded=superseded,
     )
     for model in models:
         cells = {k: v for k, v in by_cell.items() if k[0] == model}
         scenarios = sorted({k[1] for k in cells})
         methods = order_methods(k[2] for k in cells)
         for method in methods:
-            pooled: list[EpisodeRecord] = []
+            pooled: list[EpisodeRecord] = []  # every record of the method: the cost
+            pooled_ran: list[EpisodeRecord] = []  # those that ran: the rates
             for sc in scenarios:
-                recs = cells.get((model, sc, method), [])
-                if not recs:
+                every = cells.get((model, sc, method), [])
+                if not every:
                     continue
-                pooled.extend(recs)
-                rep.success.append(SuccessCell(model, sc, method, Rate(sum(r.success for r in recs), len(recs))))
-                rep.accuracy.append(_accuracy(model, sc, method, recs))
-                att = [float(r.attempts) for r in recs]
-                mean = sum(att) / len(att)
-                sd = math.sqrt(sum((a - mean) ** 2 for a in att) / (len(att) - 1)) if len(att) > 1 else 0.0
-                rep.attempts.append(AttemptsCell(model, sc, method, len(att), mean, sd))
-            rep.success.append(SuccessCell(model, None, method, Rate(sum(r.success for r in pooled), len(pooled))))
-            rep.accuracy.append(_accuracy(model, None, method, pooled))
-            rep.steps.append(_confusion(model, method, None, pooled))
-            for dom in sorted({r.domain for r in pooled}):
-                rep.steps.append(_confusion(model, method, dom, (r for r in pooled if r.domain == dom)))
+                recs = [r for r in every if not r.not_run]
+                skipped = len(every) - len(recs)
+                pooled.extend(every)
+                pooled_ran.extend(recs)
+                rep.success.append(SuccessCell(model, sc, method, Rate(sum(r.success for r in recs), len(recs)), skipped))
+                rep.accuracy.append(_accuracy(model, sc, method, recs, skipped))
+                if recs:
+                    att = [float(r.attempts) for r in recs]
+                    mean = sum(att) / len(att)
+                    sd = math.sqrt(sum((a - mean) ** 2 for a in att) / (len(att) - 1)) if len(att) > 1 else 0.0
+                    rep.attempts.append(AttemptsCell(model, sc, method, len(att), mean, sd))
+            skipped = len(pooled) - len(pooled_ran)
+            rep.success.append(SuccessCell(model, None, method, Rate(sum(r.success for r in pooled_ran),
+                                                                     len(pooled_ran)), skipped))
+            rep.accuracy.append(_accuracy(model, None, method, pooled_ran, skipped))
+            rep.steps.append(_confusion(model, method, None, pooled_ran))
+            for dom in sorted({r.domain for r in pooled_ran}):
+                rep.steps.append(_confusion(model, method, dom, (r for r in pooled_ran if r.domain == dom)))
             rep.cost.append(CostRow(
                 model=model,
                 method=method,
                 episodes=len(pooled),
-                solved=sum(r.success for r in pooled),
-                errors=sum(bool(r.error) for r in pooled),
+                solved=sum(r.success for r in pooled_ran),
+                errors=sum(bool(r.error) for r in pooled_ran),
                 lm_calls=sum(r.lm_calls for r in pooled),
                 prompt_tokens=sum(r.prompt_tokens for r in pooled),
                 completion_tokens=sum(r.completion_tokens for r in pooled),
                 wall_s=sum(r.wall_s for r in pooled),
                 attempts=sum(r.attempts for r in pooled),
+                not_run=skipped,
             ))
     return rep

@@ -12,7 +12,7 @@ from typing import Iterable, Sequence
 
 from ip_runtime.report import METHOD_LABELS, Rate, Report, Scenario
 
-__all__ = ["render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
+__all__ = ["not_run_note", "render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
 
 OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png")
 
@@ -40,6 +40,15 @@ def fmt_rate(r: Rate | None, digits: int = 0, counts: bool = False) -> str:
     return f"{r.k}/{r.n} = {body}" if counts else f"{body} ({r.n})"
 
 
+def not_run_note(n: int) -> str:
+    """What a cell says about its episodes that did not run: '2 episodes not run (infrastructure errors)'."""
+    return f"{n} episode{'' if n == 1 else 's'} not run (infrastructure errors)" if n else ""
+
+
+def _with_not_run(text: str, n: int) -> str:
+    return f"{text}; {not_run_note(n)}" if n else text
+
+
 def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
@@ -53,26 +62,35 @@ def _num(x: float | None, digits: int = 1) -> str:
 def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
     out: list[str] = ["# InversePrompt report", ""]
     out.append(f"{rep.episodes} episodes; models: {', '.join(rep.models)}.")
+    if rep.not_run:
+        out.append(f"{rep.ran} ran; {not_run_note(rep.not_run)}, left out of every rate (the cost table counts "
+                   "what they spent; rerun the same command to retry them).")
+    if rep.superseded:
+        out.append(f"{rep.superseded} earlier record(s) superseded by a rerun of their episode: kept in the files, "
+                   "not counted.")
     if rep.sources:
         out.append("Sources: " + ", ".join(f"`{s}`" for s in rep.sources) + ".")
     out += ["", "Rates are percentages with their 95 % Wilson interval in brackets and the number of episodes "
-            "M in parentheses. Averages pool the counts of the scenarios.", ""]
+            "M in parentheses, over the episodes that ran: an episode that ended in an infrastructure error "
+            "(the endpoint timed out, refused, rate-limited or failed) is no result and is counted apart as "
+            "not run. Averages pool the counts of the scenarios.", ""]
 
     for model in rep.models:
         methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
         rows_sc: list[Scenario | None] = [*scenarios, None]
 
         out += [f"## Table I: success rate — {model}", ""]
-        cell = {(c.scenario, c.method): c.success for c in rep.success if c.model == model}
+        cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
         out += _table(["scenario", *map(_label, methods)],
-                      ([_scenario(sc), *(fmt_rate(cell.get((sc, m))) for m in methods)] for sc in rows_sc))
+                      ([_scenario(sc), *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
+                                          if (sc, m) in cell else DASH for m in methods)] for sc in rows_sc))
         out.append("")
 
         out += [f"## Table II: self-correction accuracy (TP+TN)/M — {model}", ""]
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
         out += _table(["scenario", *map(_label, methods)],
-                      ([_scenario(sc), *(fmt_rate(acc[(sc, m)].accuracy) if (sc, m) in acc else DASH
-                                          for m in methods)] for sc in rows_sc))
+                      ([_scenario(sc), *(_with_not_run(fmt_rate(acc[(sc, m)].accuracy), acc[(sc, m)].not_run)
+                                          if (sc, m) in acc else DASH for m in methods)] for sc in rows_sc))
         out += ["", "TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
                 f"{DASH}: the method has no validator.", ""]
 
@@ -98,12 +116,13 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
 
         out += [f"## Cost — {model}", ""]
         out += _table(
-            ["method", "episodes", "solved", "errors", "LM calls", "calls / solved", "tokens",
+            ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved", "tokens",
              "tokens / solved", "mean wall s", "mean attempts"],
-            ([_label(c.method), str(c.episodes), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
+            ([_label(c.method), str(c.episodes), str(c.not_run), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
               _num(c.calls_per_solved), f"{c.tokens:,}", _num(c.tokens_per_solved, 0), _num(c.mean_wall_s, 2),
               _num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
-        out += ["", "Per solved task: everything spent (failed episodes included) over the tasks solved.", ""]
+        out += ["", "Per solved task: everything spent (failed episodes and those not run included) over the tasks "
+                "solved. Episodes: every episode once, those not run (infrastructure errors) included.", ""]
 
         out += [f"## Fig. 4: planning attempts — {model}", ""]
         att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
@@ -136,13 +155,14 @@ def _sc_cols(sc: Scenario | None) -> list[object]:
 
 def write_csvs(rep: Report, out: Path) -> list[Path]:
     paths = [out / n for n in ("table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv")]
-    _write_csv(paths[0], ["model", "scenario", "domain", "n", "method", "successes", "M", "rate", "ci_low", "ci_high"],
-               ([c.model, *_sc_cols(c.scenario), c.method, c.success.k, c.success.n, *_rate_cols(c.success)]
+    _write_csv(paths[0], ["model", "scenario", "domain", "n", "method", "successes", "M", "rate", "ci_low", "ci_high",
+                          "not_run"],
+               ([c.model, *_sc_cols(c.scenario), c.method, c.success.k, c.success.n, *_rate_cols(c.success), c.not_run]
                 for c in rep.success))
     _write_csv(paths[1], ["model", "scenario", "domain", "n", "method", "tp", "tn", "fp", "fn", "M",
-                          "accuracy", "ci_low", "ci_high"],
-               ([c.model, *_sc_cols(c.scenario), c.method, c.tp, c.tn, c.fp, c.fn, c.m, *_rate_cols(c.accuracy)]
-                for c in rep.accuracy))
+                          "accuracy", "ci_low", "ci_high", "not_run"],
+               ([c.model, *_sc_cols(c.scenario), c.method, c.tp, c.tn, c.fp, c.fn, c.m, *_rate_cols(c.accuracy),
+                 c.not_run] for c in rep.accuracy))
     _write_csv(paths[2], ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject",
                           "false_reject", "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate",
                           "fr_ci_low", "fr_ci_high", "accuracy", "acc_ci_low", "acc_ci_high", "inapplicable",
@@ -153,11 +173,11 @@ def write_csvs(rep: Report, out: Path) -> list[Path]:
                  *_rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
     _write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
                           "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
-                          "wall_s_mean", "attempts_mean"],
+                          "wall_s_mean", "attempts_mean", "not_run"],
                ([c.model, c.method, c.episodes, c.solved, c.errors, c.lm_calls, c.prompt_tokens,
                  c.completion_tokens, c.tokens, "" if c.calls_per_solved is None else round(c.calls_per_solved, 4),
                  "" if c.tokens_per_solved is None else round(c.tokens_per_solved, 2), round(c.wall_s, 4),
-                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4)] for c in rep.cost))
+                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run] for c in rep.cost))
     _write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
                ([a.model, *_sc_cols(a.scenario), a.method, a.episodes, round(a.mean, 4), round(a.sd, 4)]
                 for a in rep.attempts))

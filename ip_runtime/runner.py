@@ -5,7 +5,12 @@ stays thin. The runner is resumable and concurrent:
 
 - an episode whose key (`records.episode_key`) is already in the run directory's episodes.jsonl is
   skipped, so the same command with ``hydra.run.dir=<same dir>`` after a Ctrl-C or a kill finishes the
-  planned episodes, none twice;
+  planned episodes, none twice; an episode whose latest record ended in an infrastructure error (the
+  endpoint timed out, refused, rate-limited, failed: `ip_runtime.lm.errors.is_infrastructure`) did not run
+  and is run again (``retry_errors=false``: skipped like the others), its new record superseding the old
+  one, which stays in the file;
+- a circuit breaker (`Breaker`, ``lm.breaker``) stops the job from taking new episodes after that many
+  consecutive episodes ended in infrastructure errors (the endpoint is down): `Summary.stopped` says so;
 - a record is appended whole (one write, fsync) only when its episode has finished;
 - ``workers=k`` runs k episodes at once in threads (useful for hosted models; the embedded model is one
   llama.cpp instance behind a lock, so the default is 1);
@@ -19,7 +24,8 @@ import json
 import logging
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Callable, Literal
 
@@ -33,8 +39,12 @@ from ip_runtime.errors import InputError
 from ip_runtime.execution import direct_frames, execution_record
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
+from ip_runtime.lm.build import LMSettings, load_settings
+from ip_runtime.lm.errors import is_infrastructure
+from ip_runtime.lm.structured import dialect_of
 from ip_runtime.progress import Progress
-from ip_runtime.records import INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, read_jsonl, read_records
+from ip_runtime.records import (INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, not_run, read_episode_records,
+                                read_jsonl)
 from ip_runtime.runlock import hold_run_dir
 from ip_runtime.runtime import build_runtime
 from ip_runtime.scoring import score_episode
@@ -48,7 +58,8 @@ from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_whole_program, resolve_program
 from signatures import vocabulary
 
-__all__ = ["RunConfig", "Summary", "run", "settings_from", "summarize", "format_summary"]
+__all__ = ["RunConfig", "Summary", "Breaker", "run", "settings_from", "summarize", "format_summary", "config_hash",
+           "HASH_VERSION", "RUN_NOT_HASHED", "LM_HASHED", "LM_NOT_HASHED", "RUNTIME_NOT_HASHED"]
 
 log = logging.getLogger(__name__)
 
@@ -104,19 +115,24 @@ class RunConfig(EpisodeConfig):
     workers: int = Field(ge=1)
     run_dir: str | None  # None: Hydra's output dir (or the working directory)
     progress: bool
+    retry_errors: bool  # rerun the episodes whose record ended in an infrastructure error (false: skip them)
 
 
 class MethodRow(BaseModel):
+    """One method's figures over the latest record of each episode: the rates over the episodes that ran,
+    the costs over all (what the not-run ones spent included)."""
+
     method: str
     model: str
-    episodes: int
-    success_rate: float
+    episodes: int  # that ran (a result, failed or not)
+    not_run: int = 0  # ended in an infrastructure error: in no rate
+    success_rate: float | None  # None: no episode ran
     validator_accepted_rate: float | None
-    mean_attempts: float
+    mean_attempts: float | None
     lm_calls: int
     prompt_tokens: int
     completion_tokens: int
-    errors: int
+    errors: int  # of the episodes that ran, those with an error (a translation that never parsed ...)
     wall_s: float
 
 
@@ -126,8 +142,12 @@ class Summary(BaseModel):
     n: int
     planned: int
     done: int
-    skipped: int  # already in episodes.jsonl when the run started
+    skipped: int  # already in episodes.jsonl when the run started (and not to be retried)
+    retried: int = 0  # of the `done` episodes, those run again because their record was an infrastructure error
     infrastructure_errors: int = 0  # of the `done` episodes, those that ended in an infrastructure error
+    not_started: int = 0  # planned but not started: the breaker stopped the job (a rerun runs them)
+    stopped: str | None = None  # the breaker's one line, when it stopped the job
+    superseded: int = 0  # records in episodes.jsonl superseded by a later record of their episode
     rows: list[MethodRow]
     files: dict[str, str]
     wall_s: float
@@ -176,6 +196,46 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         return _run(cfg, lm_factory)
 
 
+class Breaker:
+    """The circuit breaker of one job: after `limit` consecutive episodes (in the order they finish) ended
+    in an infrastructure error, the job takes no new episode (`tripped`); 0 disables it.
+
+    While the last episode to finish failed so (or before any episode ran), at most `limit - streak`
+    episodes run at once (`room`), so a job against an endpoint that is down from the start stops after
+    exactly `limit` episodes, whatever `workers`; one episode that runs restores `workers`. Episodes already
+    running when it trips finish and write their records."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.streak = 0
+        self.last_error: str | None = None
+        self.healthy = False  # an episode ran since the last infrastructure error
+        self.tripped = False
+
+    def record(self, rec: EpisodeRecord) -> None:
+        """Count one finished episode (called in completion order, under the record lock)."""
+        if rec.not_run:
+            self.streak += 1
+            self.last_error = rec.error
+            self.healthy = False
+            self.tripped = self.tripped or (self.limit > 0 and self.streak >= self.limit)
+        else:
+            self.streak = 0
+            self.healthy = True
+
+    def room(self, workers: int) -> int:
+        """How many episodes may run at once now."""
+        if not self.limit or self.healthy:
+            return workers
+        return max(1, min(workers, self.limit - self.streak))
+
+    def message(self, not_started: int) -> str:
+        last = (self.last_error or "").removeprefix(INFRASTRUCTURE)
+        return (f"stopped: {self.streak} consecutive episodes ended in infrastructure errors (lm.breaker={self.limit}); "
+                f"last: {' '.join(last.split())[:200]}; {not_started} episode(s) not started: fix the endpoint and "
+                "rerun the same command to continue")
+
+
 def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> Summary:
     started = time.perf_counter()
     s = settings_from(cfg)
@@ -184,6 +244,8 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
     chash = config_hash(s, domain.spec.version)
+    accepted_hashes = {"", None, chash, _config_hash_v1(s, domain.spec.version)}  # v1: directories of older versions
+    breaker = Breaker(load_settings(s.lm).breaker)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     n = problems[0].n
     vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems))
@@ -197,31 +259,45 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
     episodes_path = run_dir / EPISODES
     existing = list(read_jsonl(episodes_path))
-    other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in ("", None, chash)})
+    other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in accepted_hashes})
     if other:
         session.close()
         raise InputError(
             f"{episodes_path}: holds episodes run with another config (hash {other[0]}, now {chash}); "
             "resume with the same settings or use a new hydra.run.dir"
         )
-    done_keys = {r.get("key") or _key_of(r) for r in existing}
-    todo = [p for p in problems if episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) not in done_keys]
+    latest: dict[str, dict] = {}  # the last record of each key: the one that counts
+    for r in existing:
+        latest[r.get("key") or _key_of(r)] = r
+
+    def key_of(problem: Problem) -> str:
+        return episode_key(domain.name, problem.n, problem.problem_id, s.method.name, model, s.seed)
+
+    todo: list[tuple[Problem, int]] = []  # (problem, retry): retry > 0 reruns an infrastructure error
+    for p in problems:
+        prev = latest.get(key_of(p))
+        if prev is None:
+            todo.append((p, 0))
+        elif s.retry_errors and not_run(prev.get("error")):
+            todo.append((p, _int(prev.get("retry")) + 1))
     skipped = len(problems) - len(todo)
     write_lock = threading.Lock()
     local = threading.local()
+    written: list[EpisodeRecord] = []  # this job's records, in completion order
 
     def program() -> MethodProgram:
         if getattr(local, "program", None) is None:  # one program per thread: predictors keep per-call history
             local.program = build_program(s, domain, vocab, demos)
         return local.program
 
-    def one(problem: Problem) -> EpisodeRecord:
-        key = episode_key(domain.name, problem.n, problem.problem_id, s.method.name, model, s.seed)
+    def one(problem: Problem, retry: int) -> EpisodeRecord:
+        key = key_of(problem)
         task = problem.task(domain)
         t0 = time.perf_counter()
         error = None
         result = None
-        with session.context(episode=key, problem_id=problem.problem_id, method=s.method.name), \
+        tags = {"retry": retry} if retry else {}  # a retry's calls are told from the superseded record's
+        with session.context(episode=key, problem_id=problem.problem_id, method=s.method.name, **tags), \
                 UsageMeter() as usage:
             progress.watch(usage)
             runtime = build_runtime(s.runtime, seed=s.seed)
@@ -239,7 +315,9 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
                 raise
             except Exception as exc:  # an LM or runtime failure ends this episode, not the run
                 log.warning("%s: %s: %s", key, type(exc).__name__, exc)
-                error = f"{INFRASTRUCTURE}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+                # the endpoint failed (no result: a rerun retries it) or something else did (a result)
+                prefix = INFRASTRUCTURE if is_infrastructure(exc) else "episode error: "
+                error = f"{prefix}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
             finally:
                 runtime.close()
         # the scorer labels the played episode with the simulator's truth; the program never saw it
@@ -263,45 +341,36 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
             reference_plan_length=problem.reference_length,
-            translation=result.translation if result else None, key=key, config_hash=chash,
+            translation=result.translation if result else None, key=key, config_hash=chash, retry=retry,
         )
         with write_lock:
             append_jsonl(episodes_path, rec)
+            written.append(rec)
+            breaker.record(rec)
         progress.episode_done(rec, usage)
         return rec
 
     progress = Progress(len(problems), skipped, f"{s.method.name} {domain.name} n={n}", enabled=s.progress)
+    queue = deque(todo)
     try:
         if s.workers == 1:
-            for p in todo:
-                one(p)
+            while queue and not breaker.tripped:
+                one(*queue.popleft())
         else:
-            pool, futures = ThreadPoolExecutor(max_workers=s.workers), []
-            try:
-                futures = [pool.submit(one, p) for p in todo]
-                for f in as_completed(futures):
-                    f.result()
-            except BaseException:
-                # Ctrl-C or a failed episode: the queued episodes are cancelled (a rerun resumes them); the
-                # running ones finish and write their records, which a thread cannot be stopped without tearing
-                running = sum(1 for f in futures if f.running())
-                if running:
-                    log.warning("stopping: %d running episode(s) finish and write their records; queued ones "
-                                "are cancelled", running)
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
-            pool.shutdown(wait=True)
+            _run_pool(one, queue, s.workers, breaker)
     finally:
         progress.close()
         writer.close()
-    records = list(read_records(episodes_path))
-    run_now = {episode_key(domain.name, p.n, p.problem_id, s.method.name, model, s.seed) for p in todo}
-    broken = sum(1 for r in records if r.key in run_now and (r.error or "").startswith(INFRASTRUCTURE))
+    found = read_episode_records([episodes_path])  # the latest record of each episode
+    stopped = breaker.message(len(queue)) if breaker.tripped else None
+    if stopped:
+        log.warning("%s", stopped)
     page = write_run_view(run_dir)  # the run viewer (view.html); never fails the run
     summary = Summary(
-        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(todo), skipped=skipped,
-        infrastructure_errors=broken,
-        rows=summarize(records),
+        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(written), skipped=skipped,
+        retried=sum(1 for r in written if r.retry), infrastructure_errors=sum(1 for r in written if r.not_run),
+        not_started=len(queue), stopped=stopped, superseded=found.superseded,
+        rows=summarize(found.records),
         files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3),
@@ -310,22 +379,99 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     return summary
 
 
-# Settings that do not change what an episode does: a resumed run may differ in these.
-_NOT_HASHED = {"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems"}
-_RUNTIME_NOT_HASHED = {"frames", "snapshot_dir", "snapshot_size"}  # what is saved, not what happens
+def _run_pool(one: Callable[[Problem, int], EpisodeRecord], queue: deque, workers: int, breaker: Breaker) -> None:
+    """Run the queued episodes on `workers` threads, as many at once as the breaker allows, until the queue
+    is empty or the breaker trips (what is left stays in `queue`)."""
+    pool = ThreadPoolExecutor(max_workers=workers)
+    running: set[Future] = set()
+    try:
+        while True:
+            while queue and not breaker.tripped and len(running) < breaker.room(workers):
+                running.add(pool.submit(one, *queue.popleft()))
+            if not running:
+                break
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for f in finished:
+                f.result()
+    except BaseException:
+        # Ctrl-C or a failed episode: no queued episode starts (a rerun runs them); the running ones finish
+        # and write their records, which a thread cannot be stopped without tearing
+        if running:
+            log.warning("stopping: %d running episode(s) finish and write their records; queued ones "
+                        "are not started", len(running))
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _int(value: Any) -> int:
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else 0
+
+
+# ------------------------------------------------------------------------------------------- config hash
+# The hash covers what can change an episode's result, not how the result is reached: a resumed run may
+# differ in anything listed as not hashed (docs/experiments.md, "What the config hash covers"). Each set is
+# explicit; tests/test_campaign.py checks that every key of the schemas is in one of them, so a new key
+# must be classified. A key of neither set (one added without classifying it) is hashed.
+HASH_VERSION = 2
+# top-level keys of ip-run's config (RunConfig) that are not hashed
+RUN_NOT_HASHED = frozenset({"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems", "retry_errors"})
+# top-level keys that are: with the domain's version (domain.yaml) and the content of saved programs
+RUN_HASHED = frozenset({"domain", "method", "schedule", "lm", "runtime", "max_refinements", "translate",
+                        "translation_attempts", "execute", "max_steps", "max_steps_factor", "min_steps", "max_tokens",
+                        "adapter", "program", "n", "seed"})
+# the model's identity and everything it is asked with (validated, defaults filled in: a key left out and the
+# same key at its default hash alike). `api_base` counts only through the schema dialect it implies
+# (`dialect`: OpenAI's own endpoint takes a strict subset); the embedded model by its file's name, a
+# replay by its recording's content.
+LM_HASHED = frozenset({"backend", "model", "engine", "structured", "repair", "max_tokens", "temperature", "seed",
+                       "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path"})
+# where the model is and how it is reached: a moved server, another key variable, timeouts, retries,
+# threads, caches and the breaker do not change an answer
+LM_NOT_HASHED = frozenset({"name", "api_base", "api_key_env", "api_key_required", "timeout_s", "num_retries",
+                           "retry_timeouts", "temperature_range", "cache", "n_threads", "n_batch",
+                           "prompt_cache_slots", "breaker"})
+RUNTIME_NOT_HASHED = frozenset({"frames", "snapshot_dir", "snapshot_size"})  # what is saved, not what happens
+
+
+def _lm_identity(lm: dict[str, Any]) -> dict[str, Any]:
+    settings: LMSettings = load_settings(lm)
+    data = settings.model_dump(exclude=set(LM_NOT_HASHED))
+    data["dialect"] = dialect_of(settings.model, settings.api_base)
+    if settings.model_path:
+        data["model_path"] = Path(settings.model_path).name  # the same file elsewhere is the same model
+    if settings.path:
+        recording = Path(settings.path)
+        data["path"] = _file_digest(str(recording / TRANSCRIPTS if recording.is_dir() else recording))
+    return data
 
 
 def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
-    """A short hash of every setting that can change an episode's result (not workers, count, paths),
-    and of the domain's version."""
-    data = s.model_dump(exclude=_NOT_HASHED | (set() if s.program else {"program"}))
+    """A short hash of every setting that can change an episode's result (the keys not in `RUN_NOT_HASHED`,
+    `LM_NOT_HASHED`, `RUNTIME_NOT_HASHED`), the domain's version and the content of saved programs."""
+    data = s.model_dump(exclude=set(RUN_NOT_HASHED) | (set() if s.program else {"program"}))
+    data["hash_version"] = HASH_VERSION
     data["domain_version"] = domain_version
     # a saved step program counts by its content, not its path: rewriting the file is another config
     data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
     if s.program:
         data["program"] = _file_digest(str(resolve_program(s.program)))
-    data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache")}
-    data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in _RUNTIME_NOT_HASHED}
+    data["lm"] = _lm_identity(s.lm)
+    data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
+    """The hash records carried before HASH_VERSION 2 (it held every `lm` key but three, `api_base`
+    included): a directory of an older version resumes with the settings it was run with."""
+    data = s.model_dump(exclude={"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems",
+                                 "retry_errors"} | (set() if s.program else {"program"}))
+    data["domain_version"] = domain_version
+    data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
+    if s.program:
+        data["program"] = _file_digest(str(resolve_program(s.program)))
+    data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache", "breaker")}
+    data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -342,33 +488,45 @@ def _key_of(r: dict) -> str:
 
 
 def summarize(records: list[EpisodeRecord]) -> list[MethodRow]:
+    """Per method and model: rates over the episodes that ran, costs over every record (one per episode)."""
     groups: dict[tuple[str, str], list[EpisodeRecord]] = {}
     for r in records:
         groups.setdefault((r.method, r.model), []).append(r)
     rows = []
-    for (method, model), rs in sorted(groups.items()):
+    for (method, model), every in sorted(groups.items()):
+        rs = [r for r in every if not r.not_run]
         verdicts = [r.validator_accepted for r in rs if r.validator_accepted is not None]
         rows.append(MethodRow(
-            method=method, model=model, episodes=len(rs),
-            success_rate=round(sum(r.success for r in rs) / len(rs), 4),
+            method=method, model=model, episodes=len(rs), not_run=len(every) - len(rs),
+            success_rate=round(sum(r.success for r in rs) / len(rs), 4) if rs else None,
             validator_accepted_rate=round(sum(verdicts) / len(verdicts), 4) if verdicts else None,
-            mean_attempts=round(sum(r.attempts for r in rs) / len(rs), 3),
-            lm_calls=sum(r.lm_calls for r in rs), prompt_tokens=sum(r.prompt_tokens for r in rs),
-            completion_tokens=sum(r.completion_tokens for r in rs), errors=sum(1 for r in rs if r.error),
-            wall_s=round(sum(r.wall_s for r in rs), 3),
+            mean_attempts=round(sum(r.attempts for r in rs) / len(rs), 3) if rs else None,
+            lm_calls=sum(r.lm_calls for r in every), prompt_tokens=sum(r.prompt_tokens for r in every),
+            completion_tokens=sum(r.completion_tokens for r in every), errors=sum(1 for r in rs if r.error),
+            wall_s=round(sum(r.wall_s for r in every), 3),
         ))
     return rows
 
 
 def format_summary(summary: Summary) -> str:
-    head = f"{'method':<28} {'episodes':>8} {'success':>8} {'accepted':>8} {'attempts':>8} {'calls':>7} {'tokens in/out':>15} {'errors':>6}"
+    head = (f"{'method':<28} {'episodes':>8} {'not run':>7} {'success':>8} {'accepted':>8} {'attempts':>8} "
+            f"{'calls':>7} {'tokens in/out':>15} {'errors':>6}")
     lines = [head, "-" * len(head)]
     for r in summary.rows:
         acc = "-" if r.validator_accepted_rate is None else f"{100 * r.validator_accepted_rate:.0f}%"
-        lines.append(f"{r.method:<28} {r.episodes:>8} {100 * r.success_rate:>7.0f}% {acc:>8} {r.mean_attempts:>8.2f} "
+        ok = "-" if r.success_rate is None else f"{100 * r.success_rate:.0f}%"
+        att = "-" if r.mean_attempts is None else f"{r.mean_attempts:.2f}"
+        lines.append(f"{r.method:<28} {r.episodes:>8} {r.not_run:>7} {ok:>8} {acc:>8} {att:>8} "
                      f"{r.lm_calls:>7} {f'{r.prompt_tokens}/{r.completion_tokens}':>15} {r.errors:>6}")
-    lines.append(f"{summary.domain} n={summary.n}: {summary.done} episode(s) run, {summary.skipped} already done, "
-                 f"{summary.wall_s:.1f} s")
+    not_run = sum(r.not_run for r in summary.rows)
+    if not_run:
+        lines.append(f"{not_run} episode(s) not run (infrastructure errors): in no rate; rerun the same command "
+                     "to retry them")
+    retried = f" ({summary.retried} retried after an infrastructure error)" if summary.retried else ""
+    lines.append(f"{summary.domain} n={summary.n}: {summary.done} episode(s) run{retried}, {summary.skipped} already "
+                 f"done, {summary.infrastructure_errors} ended in an infrastructure error, {summary.wall_s:.1f} s")
+    if summary.stopped:
+        lines.append(summary.stopped)
     lines.append(f"run directory: {summary.run_dir}  (episodes.jsonl, transcripts.jsonl, summary.json, problems/, .hydra/)")
     if "view" in summary.files:
         lines.append(f"viewer: {Path(summary.run_dir) / summary.files['view']}  (open it in a browser; no server needed)")

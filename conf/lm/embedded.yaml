@@ -26,4 +26,5 @@ max_string_length: 400       # cap added to free strings of an output schema, so
 max_array_items: 32          # cap added to arrays of an output schema (plans are far shorter)
 num_retries: 0               # local failures are not transient
 retry_timeouts: false
+breaker: 5                   # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never
 cache: true                  # DSPy's response cache (DSPY_CACHEDIR); temperature is part of its key

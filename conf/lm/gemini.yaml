@@ -15,6 +15,7 @@ repair: 0
 timeout_s: 60
 num_retries: 5
 retry_timeouts: true
+breaker: 5                   # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never
 max_tokens: 2048             # litellm: generationConfig.maxOutputTokens
 temperature: 0.0
 temperature_range: [0.0, 2.0]  # Gemini accepts 0..2

@@ -10,6 +10,7 @@ repair: 0
 timeout_s: 600                     # local models are slow; a long prompt on a CPU can take minutes
 num_retries: 2                     # re-sends only after the server said it failed (HTTP error, refused connection)
 retry_timeouts: false              # a local server may still compute a request its client gave up on: no re-send
+breaker: 5                         # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never
 max_tokens: 2048                   # litellm: options.num_predict
 temperature: 0.0                   # litellm: options.temperature
 temperature_range: [0.0, 2.0]

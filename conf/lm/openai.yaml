@@ -14,6 +14,7 @@ repair: 0                    # re-asks quoting the parse error (0: none, the pap
 timeout_s: 60                # per request
 num_retries: 5               # re-sends after 429/5xx/a dropped connection, with back-off (Retry-After, else 1, 2, 4 ... s)
 retry_timeouts: true         # a hosted API answers in seconds: a 60 s silence is a stalled connection
+breaker: 5                   # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never
 max_tokens: 2048             # sent as max_completion_tokens to api.openai.com, as max_tokens to any other server
 temperature: 0.0
 temperature_range: [0.0, 2.0]  # OpenAI accepts 0..2

@@ -13,3 +13,4 @@ temperature_range: [0.0, 2.0]
 cache: false                 # every call is answered from the recording
 num_retries: 0
 retry_timeouts: false
+breaker: 5                   # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never

@@ -14,6 +14,7 @@ repair: 0
 timeout_s: 600                     # per request; a CPU server with a long few-shot prompt can take minutes
 num_retries: 2                     # re-sends only after the server said it failed (HTTP 429/5xx, refused connection)
 retry_timeouts: false              # a local server may still compute a request its client gave up on: no re-send
+breaker: 5                         # stop after this many episodes in a row end in infrastructure errors (exit 3); 0: never
 max_tokens: 2048
 temperature: 0.0
 temperature_range: [0.0, 2.0]

@@ -33,20 +33,21 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def report_main(argv: list[str]) -> int:
-    from ip_runtime.report import build_report, load_records
+    from ip_runtime.report import build_report, load_record_set
     from ip_runtime.report_render import render_markdown, write_report
 
     args = _parser().parse_args(argv)
-    records = load_records(args.run_dirs)
+    found = load_record_set(args.run_dirs)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
-    rep = build_report(records, sources=args.run_dirs)
+    rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded)
     try:
         paths = write_report(rep, out)
     except OSError as exc:  # --out an existing file, a read-only place, a full disk
         raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
     if not args.quiet:
         print(render_markdown(rep, image=None))
-    print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
+    not_run = f" ({rep.not_run} not run: infrastructure errors)" if rep.not_run else ""
+    print(f"ip-report: {rep.episodes} episodes{not_run} -> {paths['report.md'].parent}", file=sys.stderr)
     if args.html:
         from ip_runtime.view import build_view
 

@@ -7,8 +7,10 @@ line on stderr and exit code 2, never a traceback.
 
 Exit codes: 0 done; 2 bad input, an unwritable or full output folder, or a run directory another process
 owns; 3 every episode the job ran ended in an infrastructure error (endpoint down, HTTP 500 throughout,
-key refused: see the records' `error`), so a sweep or a job queue can tell a broken cell from a model
-that planned badly (in a sweep, the other jobs still run and the code comes at the end); 130 interrupted.
+key refused: see the records' `error`), or the circuit breaker stopped the job (`lm.breaker` episodes in
+a row did), so a sweep or a job queue can tell a broken cell from a model that planned badly (in a sweep,
+the other jobs still run and the code comes at the end); 130 interrupted. After a 3, the same command
+retries the episodes that did not run.
 """
 
 from __future__ import annotations
@@ -109,9 +111,12 @@ def _job(cfg) -> None:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print(format_summary(summary))
-    if summary.done and summary.infrastructure_errors == summary.done:
-        print(f"{PROG}: error: all {summary.done} episode(s) ended in an infrastructure error (see `error` in "
-              f"{summary.run_dir}/episodes.jsonl)", file=sys.stderr)
+    if summary.stopped or (summary.done and summary.infrastructure_errors == summary.done):
+        if summary.stopped:  # the breaker: one line naming the last error
+            print(f"{PROG}: error: {summary.run_dir}: {summary.stopped}", file=sys.stderr)
+        else:
+            print(f"{PROG}: error: all {summary.done} episode(s) ended in an infrastructure error (see `error` in "
+                  f"{summary.run_dir}/episodes.jsonl; rerun the same command to retry them)", file=sys.stderr)
         if not _in_sweep():
             raise SystemExit(EXIT_INFRASTRUCTURE)
         # a sweep's jobs may run in other processes (the joblib launcher): `SweepOutcome` reads their
@@ -121,7 +126,7 @@ def _job(cfg) -> None:
 class SweepOutcome(Callback):
     """A Hydra callback (conf/config.yaml `hydra.callbacks`) that runs in the process that launched a sweep:
     when the sweep ends it reads the summary.json of every job it ran and notes those whose every episode
-    ended in an infrastructure error, so that `ip-run -m` exits 3 for them whatever the launcher (the
+    ended in an infrastructure error or whose breaker stopped them, so that `ip-run -m` exits 3 for them whatever the launcher (the
     joblib launcher runs jobs in worker processes, where a note in memory would be lost)."""
 
     def __init__(self) -> None:
@@ -144,7 +149,7 @@ class SweepOutcome(Callback):
             except (OSError, ValueError):
                 continue
             done = data.get("done") or 0
-            if done and data.get("infrastructure_errors") == done:
+            if data.get("stopped") or (done and data.get("infrastructure_errors") == done):
                 _broken_jobs.append(str(data.get("run_dir") or path.parent))
 
 

@@ -51,6 +51,9 @@ class LMSettings(pydantic.BaseModel):
     timeout_s: float | None = pydantic.Field(None, gt=0)
     num_retries: int = pydantic.Field(3, ge=0)
     retry_timeouts: bool = False  # re-send a request that timed out (a local server is still computing it)
+    # ip-run's circuit breaker: this many consecutive episodes ending in infrastructure errors stop the job
+    # (exit 3; a rerun continues); 0: never stop
+    breaker: int = pydantic.Field(5, ge=0)
     max_tokens: int | None = pydantic.Field(None, gt=0)
     temperature: float | None = 0.0
     temperature_range: tuple[float, float] = (0.0, 2.0)

@@ -26,3 +26,53 @@ class ReplayMissError(LMError):
     """
 
     default_code = "replay_miss"
+
+
+# HTTP statuses that say nothing about the request's content: auth, payment, forbidden, timeout, conflict,
+# rate limit (and every 5xx)
+_INFRA_STATUS = frozenset({401, 402, 403, 408, 409, 429})
+# litellm's and openai's exceptions for a request that got no response (they wrap httpx's, but not always)
+_TRANSPORT_NAMES = frozenset({"APIConnectionError", "APITimeoutError", "Timeout", "ServiceUnavailableError",
+                              "InternalServerError", "BadGatewayError", "RateLimitError"})
+
+
+def is_infrastructure(exc: BaseException) -> bool:
+    """Whether an exception that ended an episode came from the way to the model, not from its answers.
+
+    Infrastructure: the request timed out, was rate-limited, got an HTTP 5xx, a refused or reset connection
+    or a truncated body, the key or the quota was refused, or the LM boundary failed in a way DSPy cannot
+    classify (dspy's `LMTransportError`, `LMTimeoutError`, `LMRateLimitError`, `LMServerError`,
+    `LMAuthError`, `LMBillingError`, `LMUnexpectedError`; an `OSError` or an httpx transport error anywhere
+    in the exception's chain). Such an episode never got the model's answers: it is no result, and a rerun
+    retries it (`ip_runtime.runner`).
+
+    Not infrastructure: an answer that could not be parsed (the program records it as the episode's result
+    and never raises it), a request the provider refuses for its shape (`LMInvalidRequestError`, a context
+    window exceeded, an unknown model), a replay miss, a config error, and a bug: these are results, or
+    would fail the same way again.
+    """
+    from dspy.utils import exceptions as dx
+
+    infra = tuple(getattr(dx, name) for name in ("LMTransportError", "LMTimeoutError", "LMRateLimitError",
+                                                 "LMServerError", "LMAuthError", "LMBillingError",
+                                                 "LMUnexpectedError") if hasattr(dx, name))
+    result = tuple(getattr(dx, name) for name in ("LMInvalidRequestError", "AdapterParseError") if hasattr(dx, name))
+    try:
+        import httpx
+
+        transport: tuple[type[BaseException], ...] = (httpx.TransportError,)
+    except ImportError:  # pragma: no cover - a dependency of litellm and openai
+        transport = ()
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        seen.add(id(cur))
+        if isinstance(cur, (ReplayMissError, LMConfigError, *result)):
+            return False
+        if isinstance(cur, (*infra, OSError, *transport)) or type(cur).__name__ in _TRANSPORT_NAMES:
+            return True
+        status = getattr(cur, "status_code", None) or getattr(cur, "status", None)
+        if isinstance(status, int) and (status in _INFRA_STATUS or 500 <= status <= 599):
+            return True
+        cur = cur.__cause__ or cur.__context__
+    return False

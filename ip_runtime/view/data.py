@@ -53,6 +53,7 @@ class ViewData:
     sources: list[str]
     invalid: int = 0
     duplicates: int = 0
+    superseded: int = 0  # records a rerun's retry replaced: hidden (the file keeps them)
     calls_loaded: bool = True  # False: `attach_calls` reads them run by run (what `write_view` does)
 
 
@@ -66,7 +67,8 @@ def collect(run_dirs: Sequence[str | Path], calls: bool = True) -> ViewData:
     if calls:
         for eps in by_run(episodes).values():
             attach_calls(eps)
-    return ViewData(episodes, dirs, [str(d) for d in run_dirs], found.invalid, found.duplicates, calls_loaded=calls)
+    return ViewData(episodes, dirs, [str(d) for d in run_dirs], found.invalid, found.duplicates, found.superseded,
+                    calls_loaded=calls)
 
 
 def by_run(episodes: Sequence[EpisodeData]) -> dict[Path, list[EpisodeData]]:
@@ -78,15 +80,18 @@ def by_run(episodes: Sequence[EpisodeData]) -> dict[Path, list[EpisodeData]]:
 
 
 def attach_calls(episodes: Sequence[EpisodeData]) -> None:
-    """Read the calls of these episodes (of one run directory) from its transcripts.jsonl, in order."""
+    """Read the calls of these episodes (of one run directory) from its transcripts.jsonl, in order: those of
+    the record shown (a retried episode's calls carry the tag `retry`; those of superseded records are left
+    out)."""
     if not episodes:
         return
     eps = {ep.key: ep for ep in episodes}
     for ep in episodes:
         ep.calls = []
     for line in _transcript_lines(episodes[0].run_dir / TRANSCRIPTS_FILE):
-        ep = eps.get(str((line.get("tags") or {}).get("episode", "")))
-        if ep is not None:
+        tags = line.get("tags") or {}
+        ep = eps.get(str(tags.get("episode", "")))
+        if ep is not None and tags.get("retry", 0) == ep.record.retry:
             ep.calls.append(line)
 
 

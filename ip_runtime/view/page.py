@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 from ip_runtime.errors import InputError
 from ip_runtime.report import METHOD_LABELS, Report, build_report
-from ip_runtime.report_render import fmt_rate
+from ip_runtime.report_render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
 
@@ -54,6 +54,10 @@ def _rate_cell(rate: Any, digits: int = 0, counts: bool = False) -> dict[str, An
     return {"t": fmt_rate(rate, digits, counts), "v": None if rate is None or not rate.n else rate.value}
 
 
+def _with_not_run(cell: dict[str, Any], n: int) -> dict[str, Any]:
+    return {**cell, "t": f"{cell['t']}; {not_run_note(n)}"} if n else cell
+
+
 def _num_cell(x: float | None, digits: int = 1) -> dict[str, Any]:
     return {"t": DASH if x is None else f"{x:,.{digits}f}", "v": x}
 
@@ -68,18 +72,20 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
     for model in rep.models:
         methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
         rows_sc = [*scenarios, None]
-        cell = {(c.scenario, c.method): c.success for c in rep.success if c.model == model}
+        cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
         tables.append({"id": "table1", "title": f"Table I: success rate — {model}",
                        "header": ["scenario", *map(_label, methods)],
-                       "rows": [[_text_cell(_scenario(sc)), *(_rate_cell(cell.get((sc, m))) for m in methods)]
-                                for sc in rows_sc],
-                       "note": "Percent with the 95 % Wilson interval and the number of episodes M."})
+                       "rows": [[_text_cell(_scenario(sc)),
+                                 *(_with_not_run(_rate_cell(cell[(sc, m)].success), cell[(sc, m)].not_run)
+                                   if (sc, m) in cell else _rate_cell(None) for m in methods)] for sc in rows_sc],
+                       "note": "Percent with the 95 % Wilson interval and the number of episodes M that ran "
+                               "(episodes not run, infrastructure errors, are in no rate)."})
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
         tables.append({"id": "table2", "title": f"Table II: self-correction accuracy (TP+TN)/M — {model}",
                        "header": ["scenario", *map(_label, methods)],
                        "rows": [[_text_cell(_scenario(sc)),
-                                 *(_rate_cell(acc[(sc, m)].accuracy) if (sc, m) in acc else _rate_cell(None)
-                                   for m in methods)] for sc in rows_sc],
+                                 *(_with_not_run(_rate_cell(acc[(sc, m)].accuracy), acc[(sc, m)].not_run)
+                                   if (sc, m) in acc else _rate_cell(None) for m in methods)] for sc in rows_sc],
                        "note": f"TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
                                f"{DASH}: the method has no validator."})
         rows = [[_text_cell(_label(s.method)), _text_cell(s.domain or "all"), _num_cell(s.steps, 0),
@@ -93,14 +99,16 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
                        "rows": rows, "note": "A step is truly feasible when its action is applicable and the "
                                              "claimed state is right."})
         tables.append({"id": "cost", "title": f"Cost — {model}",
-                       "header": ["method", "episodes", "solved", "errors", "LM calls", "calls / solved", "tokens",
-                                  "tokens / solved", "mean wall s", "mean attempts"],
-                       "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.solved, 0),
+                       "header": ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved",
+                                  "tokens", "tokens / solved", "mean wall s", "mean attempts"],
+                       "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.not_run, 0),
+                                 _num_cell(c.solved, 0),
                                  _num_cell(c.errors, 0), _num_cell(c.lm_calls, 0), _num_cell(c.calls_per_solved),
                                  _num_cell(c.tokens, 0), _num_cell(c.tokens_per_solved, 0),
                                  _num_cell(c.mean_wall_s, 2), _num_cell(c.mean_attempts, 2)]
                                 for c in rep.cost if c.model == model],
-                       "note": "Per solved task: everything spent (failed episodes included) over the tasks solved."})
+                       "note": "Per solved task: everything spent (failed episodes and those not run included) over "
+                               "the tasks solved."})
     return tables
 
 
@@ -166,7 +174,7 @@ def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
             "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),
             "false_accepts": false_accepts, "calls": r.lm_calls, "tokens": r.prompt_tokens + r.completion_tokens,
             "wall": round(r.wall_s, 2), "translation_ok": r.translation_ok,
-            "error": (r.error or "")[:ERROR_CHARS]}
+            "error": (r.error or "")[:ERROR_CHARS], "not_run": r.not_run, "retry": r.retry}
 
 
 @lru_cache(maxsize=64)
@@ -329,6 +337,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
         "duplicates": data.duplicates,
+        "superseded": data.superseded,
     }
     html = _page(payload, attempts_svg(rep))
     if files.exists():  # replace the data files whole: a page never points into a half-written folder

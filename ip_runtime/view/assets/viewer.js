@@ -157,6 +157,10 @@
     var sec = h("section", { id: "overview" });
     sec.appendChild(h("p", null, D.episodes.length + " episodes; models: " + D.models.join(", ") + ". Sources: " + D.sources.join(", ") +
       (D.invalid ? "; " + D.invalid + " invalid record(s) skipped" : "") + (D.duplicates ? "; " + D.duplicates + " duplicate(s) skipped" : "") + "."));
+    var notRun = D.episodes.filter(function (e) { return e.not_run; }).length;
+    if (notRun || D.superseded) sec.appendChild(h("p", { id: "not-run", "data-count": notRun, "data-superseded": D.superseded || 0 },
+      (notRun ? notRun + " episode(s) not run (infrastructure errors): left out of every rate, counted in the cost; rerun the same command to retry them. " : "") +
+      (D.superseded ? D.superseded + " earlier record(s) superseded by a rerun of their episode: hidden." : "")));
     D.tables.forEach(function (t) {
       sec.appendChild(h("h2", null, t.title));
       sec.appendChild(sortable(t.header, t.rows.map(function (r) { return { cells: r }; }), { cls: "t-" + t.id }));
@@ -226,8 +230,10 @@
     var page = Math.min(pages - 1, Math.max(0, parseInt(p.page || "0", 10) || 0));
     var shown = rows.slice(page * per, (page + 1) * per);
     var solved = rows.filter(function (e) { return e.success; }).length;
+    var notRun = rows.filter(function (e) { return e.not_run; }).length;
     sec.appendChild(h("p", { id: "ep-summary" }, h("span", { id: "ep-count", "data-count": rows.length }, String(rows.length)),
       " of " + D.episodes.length + " episodes; ", h("span", { id: "ep-solved", "data-count": solved }, String(solved)), " solved" +
+      (notRun ? "; " + notRun + " not run (infrastructure errors)" : "") +
       (pages > 1 ? "; rows " + (shown.length ? page * per + 1 : 0) + "–" + (page * per + shown.length) : "") + "."));
     if (pages > 1) {
       var pager = h("p", { cls: "pager", id: "pager", "data-pages": pages, "data-page": page });
@@ -245,10 +251,10 @@
     }))));
     var tbody = h("tbody");
     shown.forEach(function (e) {
-      tbody.appendChild(h("tr", { cls: "ep-row " + (e.success ? "solved" : "failed"), "data-i": e.i, "data-key": e.key,
+      tbody.appendChild(h("tr", { cls: "ep-row " + (e.not_run ? "notrun" : e.success ? "solved" : "failed"), "data-i": e.i, "data-key": e.key,
         onclick: function (ev) { if (ev.target.tagName !== "A") go("episode/" + e.i); } },
         h("td", null, h("a", { href: "#episode/" + e.i }, String(e.i))), h("td", null, e.domain), h("td", null, String(e.n)),
-        h("td", null, e.problem), h("td", null, e.method), h("td", null, e.model), h("td", { cls: cls(e.success) }, yesno(e.success)),
+        h("td", null, e.problem), h("td", null, e.method), h("td", null, e.model), e.not_run ? h("td", { cls: "na", title: "an infrastructure error: no result" }, "not run") : h("td", { cls: cls(e.success) }, yesno(e.success)),
         h("td", { cls: "v-" + e.verdict }, e.verdict), h("td", null, String(e.attempts)), h("td", null, String(e.steps)),
         h("td", { cls: e.false_accepts ? "bad" : null }, String(e.false_accepts)), h("td", null, fmt(e.calls)),
         h("td", null, fmt(e.tokens)), h("td", null, fmt(e.wall, 1)), h("td", { cls: e.error ? "err" : null }, e.error || "")));
@@ -288,10 +294,11 @@
     var sec = h("section", { id: "episode", "data-i": i, "data-key": row.key });
     sec.appendChild(h("h2", null, row.key));
     sec.appendChild(kv([
-      ["solved (simulator)", yesno(r.success), cls(r.success)], ["validator's final verdict", row.verdict, "v-" + row.verdict],
+      row.not_run ? ["solved (simulator)", "not run (an infrastructure error: no result, in no rate)", "na"] : ["solved (simulator)", yesno(r.success), cls(r.success)],
+      ["validator's final verdict", row.verdict, "v-" + row.verdict],
       ["goal check", yesno(r.goal_check)], ["attempts", String(r.attempts)], ["LM calls", fmt(r.lm_calls)],
       ["tokens in / out", fmt(r.prompt_tokens) + " / " + fmt(r.completion_tokens)], ["wall time", fmt(r.wall_s, 1) + " s"],
-      ["execution re-plans", String(r.execution_replans)], ["run", D.runs[d.run]], ["config hash", r.config_hash || "—"],
+      ["execution re-plans", String(r.execution_replans)], ["run", D.runs[d.run]], ["config hash", r.config_hash || "—"], ["retry", r.retry ? r.retry + " (supersedes the earlier record" + (r.retry > 1 ? "s" : "") + " of this episode)" : "—"],
       ["error", r.error || "—", r.error ? "err" : null]
     ]));
     sec.appendChild(h("p", null, h("a", { href: "#episode/" + i + "/calls", id: "all-calls" }, "all " + d.calls.length + " LM calls of this episode")));
