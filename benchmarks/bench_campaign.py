@@ -15,6 +15,7 @@ latest record is an infrastructure error (and of which types), the requests the 
 those the servers saw, and the last line of stderr.
 
     python benchmarks/bench_campaign.py                      # this checkout
+    python benchmarks/bench_campaign.py --flaky-breaker 0    # the flaky phase runs every episode
     git archive main | tar -x -C /tmp/main && python benchmarks/bench_campaign.py --repo /tmp/main
 """
 
@@ -85,6 +86,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=8)
     ap.add_argument("--seed", type=int, default=2, help="the fault generator's seed")
     ap.add_argument("--method", default="inverse_prompt")
+    ap.add_argument("--flaky-breaker", type=int, default=None, metavar="N",
+                    help="lm.breaker for the flaky and healed phases (default: the config's, 5; 0 lets the flaky phase "
+                         "run every episode, as in the issue; a checkout without the key ignores it)")
     ap.add_argument("--timeout", type=float, default=2.0, help="lm.timeout_s")
     args = ap.parse_args()
 
@@ -94,6 +98,9 @@ def main() -> None:
                 "translate=false", f"count={args.count}", f"workers={args.workers}", "cache=false", "progress=false"]
         print(f"repo {args.repo}; {args.count} blocksworld problems, workers={args.workers}, lm.timeout_s={args.timeout}; "
               f"faults {ISSUE_18_RATES} (seed {args.seed}); load {os.getloadavg()[0]:.1f}")
+        has_breaker = "breaker:" in (args.repo / "conf" / "lm" / "vllm.yaml").read_text(encoding="utf-8")
+        if args.flaky_breaker is not None and has_breaker:
+            base.append(f"lm.breaker={args.flaky_breaker}")
         with FlakyLLM(ISSUE_18_RATES, seed=args.seed, stall_s=4 * args.timeout) as flaky:
             code, wall, last = ip_run(args.repo, [*base, f"lm.api_base={flaky.api_base}", f"hydra.run.dir={run_dir}"])
             seen_flaky = flaky.requests
@@ -106,7 +113,8 @@ def main() -> None:
         print(f"  healthy server (another port) saw {seen_healthy} requests")
         figures("healed", code, wall, last, run_dir, seen_flaky + seen_healthy)
         down_dir = Path(tmp) / "down"
-        code, wall, last = ip_run(args.repo, [*base, f"lm.api_base={refused_api_base()}", f"hydra.run.dir={down_dir}"])
+        down = [a for a in base if not a.startswith("lm.breaker=")]  # the default breaker
+        code, wall, last = ip_run(args.repo, [*down, f"lm.api_base={refused_api_base()}", f"hydra.run.dir={down_dir}"])
         figures("down", code, wall, last, down_dir, None)
 
 

@@ -117,6 +117,9 @@ def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_anoth
     assert len(latest) == count and latest.superseded == infra and latest.not_run == 0
     assert len({r.key for r in latest}) == count
     assert sorted(r.retry for r in latest) == [0] * (count - infra) + [1] * infra
+    calls = [json.loads(x) for x in (run_dir / "transcripts.jsonl").read_text(encoding="utf-8").splitlines()]
+    retried = {r.key for r in latest if r.retry}
+    assert {c["tags"]["episode"] for c in calls if c["tags"].get("retry") == 1} == retried  # a retry's calls say so
     rep = build_report(latest.records)
     (cell,) = [c for c in rep.success if c.scenario is not None]
     assert (cell.success.n, cell.not_run) == (count, 0)

@@ -162,10 +162,11 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     from ip_runtime.runner import run
 
     run_dir = tmp_path / "w8"
-    # a 1 s round trip: the 8 first requests overlap unless a thread is held up for a whole second
+    # a 1 s round trip: the 8 first requests overlap unless a thread is held up for a whole second. The
+    # breaker is off: until an episode has run it lets at most lm.breaker (5) start (tests/test_campaign.py)
     with LoopbackLLM(delay_s=1.0, max_requests=1000, lifetime_s=300) as srv:
         job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
-                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}"])
+                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}", "lm.breaker=0"])
         summary = run(job)
         assert summary.done == 8
         assert srv.max_concurrent == 8  # one request per worker at once: no more (none lost), no fewer
