@@ -272,6 +272,7 @@ class RecordSet:
     invalid: int = 0  # lines that are JSON objects but not valid episode records
     duplicates: int = 0  # records of an episode already read from another file (see `read_episode_records`)
     superseded: int = 0  # earlier records of an episode in the same file (a rerun retried it): not counted
+    superseded_records: list[EpisodeRecord] = field(default_factory=list)  # those records (what they spent)
 
     def __iter__(self) -> Iterator[EpisodeRecord]:
         return iter(self.records)
@@ -331,6 +332,7 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
                 if k is not None:
                     if ident in mine:  # a later record of the same file supersedes
                         out.superseded += 1
+                        out.superseded_records.append(out.records[k])
                         out.records[k], out.files[k] = rec, p
                     else:
                         out.duplicates += 1

@@ -306,6 +306,8 @@ class Report:
     sources: list[str] = field(default_factory=list)
     not_run: int = 0  # episodes whose latest record is an infrastructure error: in no rate
     superseded: int = 0  # records superseded by a later record of their episode (read, never counted)
+    superseded_calls: int = 0  # what those spent: not in the cost table, which is per episode
+    superseded_tokens: int = 0
 
     @property
     def ran(self) -> int:
@@ -352,9 +354,11 @@ def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[Epi
     return AccuracyCell(model, scenario, method, tp, tn, fp, fn, len(recs), not_run)
 
 
-def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path] = (), superseded: int = 0) -> Report:
-    """Compute every figure of the report from deduplicated records (`superseded`: how many records the
-    reader left out because a later record of their episode replaced them, for the report to say so).
+def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path] = (),
+                 superseded: Sequence[EpisodeRecord] = ()) -> Report:
+    """Compute every figure of the report from deduplicated records (`superseded`: the records the reader
+    left out because a later record of their episode replaced them, `RecordSet.superseded_records`, for the
+    report to say so and what they spent).
 
     The rates are over the episodes that ran; an episode that ended in an infrastructure error is counted
     in its cell's `not_run` and in the cost table only."""
@@ -369,7 +373,9 @@ def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path]
         episodes=len(records),
         sources=[str(s) for s in sources],
         not_run=sum(1 for r in records if r.not_run),
-        superseded=superseded,
+        superseded=len(superseded),
+        superseded_calls=sum(r.lm_calls for r in superseded),
+        superseded_tokens=sum(r.prompt_tokens + r.completion_tokens for r in superseded),
     )
     for model in models:
         cells = {k: v for k, v in by_cell.items() if k[0] == model}

@@ -67,7 +67,8 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
                    "what they spent; rerun the same command to retry them).")
     if rep.superseded:
         out.append(f"{rep.superseded} earlier record(s) superseded by a rerun of their episode: kept in the files, "
-                   "not counted.")
+                   f"in no figure; they spent {rep.superseded_calls:,} LM calls and {rep.superseded_tokens:,} tokens "
+                   "more than the cost table shows.")
     if rep.sources:
         out.append("Sources: " + ", ".join(f"`{s}`" for s in rep.sources) + ".")
     out += ["", "Rates are percentages with their 95 % Wilson interval in brackets and the number of episodes "

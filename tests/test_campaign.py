@@ -198,7 +198,8 @@ def test_reports_and_the_viewer_count_the_episodes_that_ran(tmp_path: Path) -> N
     assert [r.problem_id for r in found] == ["p01", "p02", "p03", "p04", "p05", "p06"]  # first-seen order
     assert (len(found), found.superseded, found.not_run, found.duplicates) == (6, 2, 2, 0)
     assert len(read_records(path)) == 8  # the file reader sees every line
-    rep = build_report(found.records, superseded=found.superseded)
+    rep = build_report(found.records, superseded=found.superseded_records)
+    assert (rep.superseded, rep.superseded_calls) == (2, 3 + 2)
     cell = {c.scenario: c for c in rep.success}
     assert cell[("blocksworld", 3)].success.k == 2 and cell[("blocksworld", 3)].success.n == 4  # p01, p03 of 4 ran
     assert cell[("blocksworld", 3)].not_run == 2 and cell[None].not_run == 2
@@ -214,7 +215,8 @@ def test_reports_and_the_viewer_count_the_episodes_that_ran(tmp_path: Path) -> N
     md = render_markdown(rep, image=None)
     assert "50% [15–85] (4); 2 episodes not run (infrastructure errors)" in md
     assert "4 ran; 2 episodes not run (infrastructure errors), left out of every rate" in md
-    assert "2 earlier record(s) superseded" in md
+    assert "2 earlier record(s) superseded by a rerun of their episode: kept in the files, in no figure; they " \
+           "spent 5 LM calls and 55 tokens more than the cost table shows." in md
     write_csvs(rep, tmp_path)
     table1 = (tmp_path / "table1.csv").read_text().splitlines()
     assert table1[0].endswith(",not_run") and table1[1].split(",")[5:7] == ["2", "4"] and table1[1].endswith(",2")
@@ -227,8 +229,18 @@ def test_reports_and_the_viewer_count_the_episodes_that_ran(tmp_path: Path) -> N
     rows = [index_row(e, 0) for e in data.episodes]
     assert [r["not_run"] for r in rows] == [False, False, False, True, True, False]
     assert [r["retry"] for r in rows] == [0, 0, 1, 0, 1, 0]
-    page = build_view([tmp_path / "run"]).read_text(encoding="utf-8")
-    assert '"superseded":2' in page and "2 episodes not run (infrastructure errors)" in page
+    page = build_view([tmp_path / "run"])
+    text = page.read_text(encoding="utf-8")
+    assert '"superseded":2' in text and "2 episodes not run (infrastructure errors)" in text
+
+    from test_view import dump  # headless Chromium renders the page from disk
+
+    overview = dump(page)
+    note = overview.by_id("not-run")
+    assert note is not None and (note["data-count"], note["data-superseded"]) == ("2", "2")
+    episodes = dump(page, "episodes")
+    assert len(episodes.by_class("ep-row", "tr")) == 6 and len(episodes.by_class("notrun", "tr")) == 2
+    assert {r["data-key"] for r in episodes.by_class("notrun", "tr")} == {found.records[3].key, found.records[4].key}
 
 
 def test_the_viewer_shows_a_retried_episode_with_its_own_calls(tmp_path: Path) -> None:

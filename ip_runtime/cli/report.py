@@ -39,7 +39,7 @@ def report_main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     found = load_record_set(args.run_dirs)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
-    rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded)
+    rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded_records)
     try:
         paths = write_report(rep, out)
     except OSError as exc:  # --out an existing file, a read-only place, a full disk
