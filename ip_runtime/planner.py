@@ -25,24 +25,30 @@ class PlanningError(IPError):
 def optimal_plan(task: Task, max_expansions: int = 2_000_000) -> list[GroundAction]:
     """A shortest plan from the task's initial state to its goal; PlanningError when none exists."""
     ct = CompiledTask(task)
+    simple = ct.simple  # STRIPS only: the masks say everything (else: conditional effects, derived atoms)
     deletable = 0
     for ca in ct.actions:
-        deletable |= ~ca.keep
-    permanent_forbidden = ct.goal_neg & ~deletable
-    actions = [ca for ca in ct.actions if not (ca.add & permanent_forbidden)]
+        deletable |= ca.del_any
+    # derived atoms change without being deleted: the prunings and h^max below assume they do not
+    permanent_forbidden = ct.goal_neg & ~deletable if ct.derive is None else 0
+    actions = [ca for ca in ct.actions if not (ca.add_any & permanent_forbidden)]
     fix = 1
     for ca in actions:
-        fixed = bin(ca.add & ct.goal_pos).count("1") + bin(~ca.keep & ct.goal_neg).count("1")
+        fixed = bin(ca.add_any & ct.goal_pos).count("1") + bin(ca.del_any & ct.goal_neg).count("1")
         fix = max(fix, fixed)
+    if ct.derive is not None:
+        fix = max(fix, len(ct.atoms))  # one action may change any number of derived goal atoms
     gpos, gneg = ct.goal_pos, ct.goal_neg
+    gtest = ct.goal_test
     relaxed = _Relaxation(ct, actions)
+    use_hmax = ct.derive is None
 
     def h(s: int) -> float:
         if s & permanent_forbidden:
             return math.inf
         unsat = bin(gpos & ~s).count("1") + bin(gneg & s).count("1")
         hc = math.ceil(unsat / fix)
-        return max(hc, relaxed.hmax(s))
+        return max(hc, relaxed.hmax(s)) if use_hmax else hc
 
     start = ct.init
     h0 = h(start)
@@ -58,14 +64,14 @@ def optimal_plan(task: Task, max_expansions: int = 2_000_000) -> list[GroundActi
         g = g_of[s]
         if f > g + hs:  # stale entry
             continue
-        if s & gpos == gpos and not s & gneg:
+        if s & gpos == gpos and not s & gneg and (gtest is None or gtest(s)):
             return _extract(ct, parent, s)
         expansions += 1
         if expansions > max_expansions:
             raise PlanningError(f"{task.problem.name}: search exceeded {max_expansions} expansions")
         for ca in actions:
-            if s & ca.pre == ca.pre and not s & ca.neg:
-                t = (s & ca.keep) | ca.add
+            if s & ca.pre == ca.pre and not s & ca.neg and (simple or ca.test is None or ca.test(s)):
+                t = (s & ca.keep) | ca.add if simple else ca.apply(s)
                 gt = g + 1
                 if gt < g_of.get(t, math.inf):
                     ht = h(t)
@@ -95,9 +101,9 @@ class _Relaxation:
         self.comp_atoms = [i for i in range(n) if negs >> i & 1]
         self.acts = []
         for ca in actions:
-            pre = ca.pre
-            add = ca.add
-            dele = ~ca.keep
+            pre = ca.pre  # general preconditions and effect conditions relaxed away: admissible
+            add = ca.add_any
+            dele = ca.del_any
             for j, i in enumerate(self.comp_atoms):
                 if ca.neg >> i & 1:
                     pre |= 1 << (n + j)

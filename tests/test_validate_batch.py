@@ -279,9 +279,15 @@ def test_a_missing_paren_in_a_problem_and_an_extra_one(tmp_path, capsys):
 
 def test_an_unknown_requirement_is_named(tmp_path, capsys):
     err = _err(capsys, tmp_path, BW.replace("(:requirements :strips :typing)", "(:requirements :strips :durative-actions)"))
-    assert "d.pddl:4: unsupported requirement :durative-actions (supported: :strips, :typing" in err
-    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :numeric-fluents)"))
-    assert "unsupported requirement :numeric-fluents" in err
+    assert "d.pddl:4: durative actions (:durative-actions) are not supported: only classical planning" in err
+    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :timed-initial-literals)"))
+    assert "timed initial literals (:timed-initial-literals) are not supported" in err
+    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :hierarchy)"))
+    assert "unsupported requirement :hierarchy (supported: :strips, :typing" in err
+    # :numeric-fluents declared is read as Fast Downward reads it; a numeric construct in use is refused by name
+    text = BW.replace(":typing)", ":typing :numeric-fluents)").replace("(:action", "(:functions (fuel) - number)\n  (:action", 1)
+    err = _err(capsys, tmp_path, text.replace(":precondition (holding ?ob)", ":precondition (and (holding ?ob) (> (fuel) 0))"))
+    assert "action putdown precondition: numeric fluents are not supported (only action costs" in err, err
 
 
 def test_negative_preconditions_without_the_requirement_are_accepted_like_unified_planning(tmp_path):
