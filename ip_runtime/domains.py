@@ -198,8 +198,9 @@ class DomainSpec(_Strict):
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
+        v = v.lower()  # PDDL names are case-insensitive: Storage-Propositional is storage-propositional
         if not re.fullmatch(r"[a-z][a-z0-9_-]*", v):
-            raise ValueError("must be lower case letters, digits, '-' or '_'")
+            raise ValueError("must be letters, digits, '-' or '_', starting with a letter (compared case-insensitively)")
         return v
 
 

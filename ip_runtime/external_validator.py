@@ -81,6 +81,8 @@ class ValidationResult:
     feedback: str
     final_state: list[str]
     plan_length: int = 0  # steps in the plan (``steps`` stops at the first failure)
+    total_cost: float | int | None = None  # the plan's cost (all its steps), None when a step does not apply
+    cost_kind: str = "unit"  # "action-costs" (the domain's (increase (total-cost) N)) or "unit" (cost = steps)
 
     def to_json(self) -> dict:
         """The ``--json`` form (the same as `dataclasses.asdict`, built directly: it is on the batch path)."""
@@ -93,6 +95,8 @@ class ValidationResult:
             "feedback": self.feedback,
             "final_state": self.final_state,
             "plan_length": self.plan_length,
+            "total_cost": self.total_cost,
+            "cost_kind": self.cost_kind,
         }
 
 
@@ -228,7 +232,9 @@ def step_feedback(domain: Any, task: Task, state: State, action: GroundAction, i
         if found is None:
             continue
         return rule.message.format(**fields, **found)
-    return _generic_step_message(index, action, unsat)
+    if action.pre is None:
+        return _generic_step_message(index, action, unsat)
+    return _generic_step_message(index, action, unsat, action.failures(state))
 
 
 def _lookups(lookup: dict[str, str], binding: dict[str, str], state: State) -> dict[str, str] | None:
@@ -250,23 +256,68 @@ def _lookups(lookup: dict[str, str], binding: dict[str, str], state: State) -> d
     return out
 
 
-def _generic_step_message(index: int, action: GroundAction, unsat: list[str]) -> str:
-    missing = [u for u in unsat if not u.startswith("(not ")]
-    present = [u[5:-1] for u in unsat if u.startswith("(not ")]
-    parts = []
+def _generic_step_message(index: int, action: GroundAction, unsat: list[str], parts: Sequence[Any] = ()) -> str:
+    """The generic message; ``parts`` (`logic.Failure`) replace ``unsat`` where the precondition is not a
+    conjunction of literals, so the disjunction, ``forall`` instance or ``exists`` that failed is named."""
+    if parts:
+        missing = [f.text for f in parts if f.kind == "missing"]
+        present = [f.formula for f in parts if f.kind == "present"]
+        others = [f for f in parts if f.kind not in ("missing", "present")]
+    else:
+        missing = [u for u in unsat if not u.startswith("(not ")]
+        present = [u[5:-1] for u in unsat if u.startswith("(not ")]
+        others = []
+    problems = []
     if missing:
-        parts.append(f"{_and(missing)} {'does' if len(missing) == 1 else 'do'} not hold")
+        problems.append(f"{_and(missing)} {'does' if len(missing) == 1 else 'do'} not hold")
     if present:
-        parts.append(f"{_and(present)} {'holds' if len(present) == 1 else 'hold'} but must not")
+        problems.append(f"{_and(present)} {'holds' if len(present) == 1 else 'hold'} but must not")
     fix = []
     if missing:
         fix.append(f"make {_and(missing)} true")
     if present:
         fix.append(f"make {_and(present)} false")
+    for f in others:
+        problem, remedy = describe_failure(f)
+        problems.append(problem)
+        fix.append(remedy)
     return (
-        f"Step {index + 1} {action} is wrong: its precondition is not met: {'; '.join(parts)}. "
+        f"Step {index + 1} {action} is wrong: its precondition is not met: {'; '.join(problems)}. "
         f"Before this step, {' and '.join(fix)}, or choose another action."
     )
+
+
+def describe_failure(f: Any) -> tuple[str, str]:
+    """``(what is false, how to fix it)`` for one `logic.Failure`, in the generic messages' style."""
+    k = f.kind
+    if k == "missing":
+        return f"{f.text} does not hold", f"make {f.text} true"
+    if k == "present":
+        return f"{f.formula} holds but must not", f"make {f.formula} false"
+    if k == "or":
+        return (f"none of the branches of {f.formula} holds ({_or(list(f.parts))})",
+                f"make one of {_or(list(f.parts))} true")
+    if k == "forall":
+        inner = "; ".join(describe_failure(x)[0] for x in f.parts) or "it is false"
+        return (f"{f.formula} is false for {f.binding} ({inner})",
+                f"make it hold for {f.binding}")
+    if k == "exists":
+        return f"no object makes {f.formula} true", f"make {f.formula} true for some object"
+    if k == "distinct":
+        a, b = f.formula[3:-1].split()
+        return f"{a} and {b} must be different objects, as (not {f.formula}) requires", "choose different objects"
+    if k == "equal":
+        a, b = f.formula[3:-1].split()
+        return f"{a} and {b} must be the same object, as {f.formula} requires", "choose the same object"
+    if k == "imply":
+        inner = "; ".join(describe_failure(x)[0] for x in f.parts) or "it is false"
+        return (f"{f.binding} holds, so {f.formula} requires its consequent, but {inner}",
+                f"make {f.binding} false or the consequent true")
+    return f"{f.formula} holds but must not", f"make {f.formula} false"
+
+
+def _or(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
 
 
 def _and(items: list[str]) -> str:
@@ -274,13 +325,23 @@ def _and(items: list[str]) -> str:
 
 
 # --------------------------------------------------------------------------------------------- goal
-def goal_feedback(domain: Any, task: Task, state: State) -> str:
-    """The message for the first unsatisfied goal literal in the problem's goal order; "" if the goal holds."""
+def goal_feedback(domain: Any, task: Task, state: State, plan: Sequence[GroundAction] = (), trace: Any = None) -> str:
+    """The message for the first unsatisfied goal literal in the problem's goal order; "" if the goal holds.
+
+    With ``plan`` and its ``trace`` (`Task.simulate`), a missing goal atom that a conditional effect of the
+    plan would have added gets a second sentence naming the last such step and its unmet condition."""
     unsat = task.unsatisfied_goals(state)
     if not unsat:
         return ""
     check_rules(domain)
     first = unsat[0]
+    complex_first = first not in task.problem.goal_pos and first[5:-1] not in task.problem.goal_neg
+    if complex_first:  # a part of the goal formula: described generically
+        f = next(x for x in task.goal_failures(state) if x.text == first)
+        problem, remedy = describe_failure(f)
+        missing = [x.text for x in _leaves(f) if x.kind == "missing"]
+        return (f"The goal is not reached at the end of the plan: {problem}; {remedy}."
+                + _conditional_hint(plan, trace, missing))
     pos, name, args = _split_literal(first)
     for rule in _rules(domain, "goal_feedback"):
         rpos, rname, rargs = _split_literal(rule.when)
@@ -289,10 +350,49 @@ def goal_feedback(domain: Any, task: Task, state: State) -> str:
         b = _match(rargs, args, {})
         if b is None:
             continue
-        return rule.message.format(**{v.lstrip("?"): o for v, o in b.items()})
+        return rule.message.format(**{v.lstrip("?"): o for v, o in b.items()}) + (
+            _conditional_hint(plan, trace, [first]) if pos else "")
     if pos:
-        return f"The goal is not reached: {first} should hold at the end of the plan but does not."
+        return (f"The goal is not reached: {first} should hold at the end of the plan but does not."
+                + _conditional_hint(plan, trace, [first]))
     return f"The goal is not reached: {first[5:-1]} holds at the end of the plan but must not."
+
+
+def _leaves(f: Any) -> list:
+    if f.kind in ("forall", "imply"):
+        return [y for x in f.parts for y in _leaves(x)]
+    if f.kind == "or":
+        return [SimpleFailure(p) for p in f.parts if p.startswith("(") and not p.startswith(("(not ", "(or ", "(and "))]
+    return [f]
+
+
+@dataclass(frozen=True)
+class SimpleFailure:
+    text: str
+    kind: str = "missing"
+
+
+def _conditional_hint(plan: Sequence[GroundAction], trace: Any, missing: Sequence[str]) -> str:
+    """" Step k (a) would have made g true, but its condition C did not hold (...)." for the last step of
+    the plan with a conditional effect adding a missing goal atom ``g`` whose condition was false; ""."""
+    if trace is None or not plan or not missing:
+        return ""
+    from ip_runtime.sim import logic
+
+    wanted = set(missing)
+    for i in range(min(len(plan), len(trace.states) - 1) - 1, -1, -1):
+        ga = plan[i]
+        if not ga.cond_effects:
+            continue
+        before = trace.states[i]
+        for c, add, _ in ga.cond_effects:
+            hit = add & wanted
+            if hit and not logic.holds(c, before):
+                g = sorted(hit)[0]
+                why = "; ".join(describe_failure(f)[0] for f in logic.failures(c, before))
+                return (f" Step {i + 1} {ga} would have made {g} true, but its condition {logic.render(c)} did not "
+                        f"hold before it ({why}).")
+    return ""
 
 
 # --------------------------------------------------------------------------------------------- plan
@@ -315,7 +415,8 @@ def validate_plan(domain: Any, task: Task, plan: Sequence[GroundAction]) -> Vali
         feedback = step_feedback(domain, task, state, ga, first_failure)
     unsat_goals = task.unsatisfied_goals(state)
     if first_failure is None and unsat_goals:
-        feedback = goal_feedback(domain, task, state)
+        feedback = goal_feedback(domain, task, state, plan, trace)
+    total, kind = task.plan_cost(plan)
     return ValidationResult(
         valid=first_failure is None and not unsat_goals,
         first_failure=first_failure,
@@ -324,4 +425,6 @@ def validate_plan(domain: Any, task: Task, plan: Sequence[GroundAction]) -> Vali
         feedback=feedback,
         final_state=sorted(state),
         plan_length=len(plan),
+        total_cost=total if first_failure is None else None,
+        cost_kind=kind,
     )

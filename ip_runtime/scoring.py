@@ -5,8 +5,10 @@ recorded plan, the recorded steps (each with the actions before it) and the true
 
 - per step: `applicable`, `unsatisfied` (preconditions the true state lacks), `true_state` and
   `claimed_state_correct`, from the state the plan really reaches before the step;
-- per episode: `success` (the final plan applies step by step and reaches the goal) and `translation_ok`
-  (the translated initial state and goal equal the problem's).
+- per episode: `success` (the final plan applies step by step and reaches the goal), `translation_ok`
+  (the translated initial state and goal equal the problem's) and the final plan's `total_cost` with its
+  `cost_kind` (``"action-costs"``: the domain's ``(increase (total-cost) N)`` summed; ``"unit"``: the
+  number of actions; None when the plan does not parse or a step does not apply).
 
 Every simulation goes through `Task.simulate`, the one plan-simulation routine.
 """
@@ -29,6 +31,8 @@ class Score:
     steps: list[StepRecord]
     translation_ok: bool | None
     error: str | None = None  # the final plan does not parse in the true problem
+    total_cost: float | int | None = None  # the final plan's cost; None if it does not parse or apply
+    cost_kind: str = "unit"  # "action-costs" or "unit" (cost = number of actions)
 
 
 def plan_success(task: Task, plan: Sequence[str]) -> bool:
@@ -89,8 +93,14 @@ def score_episode(task: Task, plan: Sequence[str], steps: Sequence[StepRecord],
         raise ValueError(f"{len(steps)} steps but {len(prefixes)} prefixes")
     labelled = [score_step(task, s, p) for s, p in zip(steps, prefixes)]
     error = None
+    total = None
+    kind = "action-costs" if task.has_costs else "unit"
     try:
-        success = plan_success(task, plan)
+        actions = [task.parse_action(a) for a in plan]
+        trace = task.simulate(actions)
+        success = trace.ok and task.is_goal(trace.final)
+        if trace.ok:
+            total, kind = task.plan_cost(actions)
     except InputError as exc:
         success, error = False, f"final plan does not parse: {exc}"
-    return Score(success, labelled, _translation_ok(task, translation, translated), error)
+    return Score(success, labelled, _translation_ok(task, translation, translated), error, total, kind)

@@ -101,7 +101,8 @@ def test_batch_exit_codes_ids_and_bad_lines(tmp_path):
     rows = [json.loads(x) for x in out.getvalue().splitlines()]
     assert [r["id"] for r in rows] == [7, "two"] and all(r["valid"] and r["error"] is None for r in rows)
     assert set(rows[0]) == {"valid", "first_failure", "steps", "unsatisfied_goals", "feedback", "final_state",
-                            "plan_length", "id", "error"}
+                            "plan_length", "total_cost", "cost_kind", "id", "error"}
+    assert (rows[0]["total_cost"], rows[0]["cost_kind"]) == (rows[0]["plan_length"], "unit")  # no :action-costs
     assert "2 plans: 2 valid, 0 invalid, 0 bad input" in err.getvalue()
     lines = [
         json.dumps({**ok, "plan_text": "(pickup b2)\n", "plan": None}),  # both

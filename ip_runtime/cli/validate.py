@@ -100,7 +100,8 @@ def validate_main(argv: list[str]) -> int:
 def _summary(result) -> str:
     n = result.plan_length
     if result.valid:
-        return f"valid: all {n} steps apply and the goal holds"
+        cost = f"; total cost {result.total_cost} (action costs)" if result.cost_kind == "action-costs" else ""
+        return f"valid: all {n} steps apply and the goal holds{cost}"
     if result.first_failure is not None:
         step = result.steps[result.first_failure]
         head = (
@@ -117,7 +118,7 @@ def _summary(result) -> str:
 
 # ---------------------------------------------------------------------------------------------- batch
 _NULL_RESULT = {"valid": None, "first_failure": None, "steps": None, "unsatisfied_goals": None, "feedback": None,
-                "final_state": None}
+                "final_state": None, "total_cost": None, "cost_kind": None}
 _KEYS = {"domain", "problem", "plan", "plan_text", "id"}
 
 

@@ -562,7 +562,9 @@ def _normalize(text: str, source: str, kind: str) -> str:
         if fm and ":numeric-fluents" not in have:
             names = re.findall(r"\(\s*([^\s()]+)", body[fm.end(): _section_end(body, fm.start())])
             if any(n != "total-cost" for n in names):
-                needed.append(":numeric-fluents")
+                needed.append(":numeric-fluents")  # `pddl` wants it for any function
+        silent = [r for r in needed if r == ":numeric-fluents" and ":action-costs" in have]  # as :action-costs means it
+        needed = [r for r in needed if r not in silent]
         tm = re.search(r"\(\s*:types\b", body)
         if tm:
             end = _section_end(body, tm.start())
@@ -577,17 +579,19 @@ def _normalize(text: str, source: str, kind: str) -> str:
         if pm:
             body = body[: pm.start()] + body[pm.end():]
             quirks.append("an empty (:predicates)")
-        if needed:
+        if needed or silent:
+            add = " ".join(needed + silent)
             if m:
-                body = body[: m.end() - 1] + " " + " ".join(needed) + body[m.end() - 1:]
+                body = body[: m.end() - 1] + " " + add + body[m.end() - 1:]
             else:
                 dm = re.search(r"\(\s*domain\s+[^\s()]+\s*\)", body)
                 if dm:
-                    body = body[: dm.end()] + " (:requirements " + " ".join(needed) + ")" + body[dm.end():]
+                    body = body[: dm.end()] + " (:requirements " + add + ")" + body[dm.end():]
+        if needed:
             quirks.insert(0, ("requirements used but not declared: " if m else "no :requirements; inferred: ")
                           + " ".join(needed))
     if not quirks:
-        return text
+        return body  # the text, or with a requirement that needs no warning added
     key = (source, "; ".join(quirks))
     if key not in _warned:
         _warned.add(key)

@@ -1,0 +1,6 @@
+(define (problem rooms-1) (:domain ROOMS-adl)
+  (:objects r1 - robot b1 b2 b3 - ball kitchen attic - room)
+  (:init (at r1 hall) (in b1 hall) (in b2 kitchen) (in b3 attic) (connected hall kitchen)
+         (connected kitchen attic) (lit kitchen) (lit hall))
+  (:goal (and (in b1 kitchen) (forall (?b - ball) (not (carry r1 ?b)))
+              (or (painted b2) (clean kitchen)) (exists (?x - room) (and (at r1 ?x) (not (= ?x attic)))))))

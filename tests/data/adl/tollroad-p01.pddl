@@ -1,0 +1,6 @@
+(define (problem toll-1) (:domain tollroad)
+  (:objects a b c - city)
+  (:init (at a) (road a b) (road b c) (road a c) (= (toll a b) 2) (= (toll b c) 3) (= (toll a c) 7)
+         (= (total-cost) 0))
+  (:goal (and (at c) (visited b)))
+  (:metric minimize (total-cost)))
