@@ -101,7 +101,8 @@ def test_batch_exit_codes_ids_and_bad_lines(tmp_path):
     rows = [json.loads(x) for x in out.getvalue().splitlines()]
     assert [r["id"] for r in rows] == [7, "two"] and all(r["valid"] and r["error"] is None for r in rows)
     assert set(rows[0]) == {"valid", "first_failure", "steps", "unsatisfied_goals", "feedback", "final_state",
-                            "plan_length", "id", "error"}
+                            "plan_length", "total_cost", "cost_kind", "id", "error"}
+    assert (rows[0]["total_cost"], rows[0]["cost_kind"]) == (rows[0]["plan_length"], "unit")  # no :action-costs
     assert "2 plans: 2 valid, 0 invalid, 0 bad input" in err.getvalue()
     lines = [
         json.dumps({**ok, "plan_text": "(pickup b2)\n", "plan": None}),  # both
@@ -279,9 +280,15 @@ def test_a_missing_paren_in_a_problem_and_an_extra_one(tmp_path, capsys):
 
 def test_an_unknown_requirement_is_named(tmp_path, capsys):
     err = _err(capsys, tmp_path, BW.replace("(:requirements :strips :typing)", "(:requirements :strips :durative-actions)"))
-    assert "d.pddl:4: unsupported requirement :durative-actions (supported: :strips, :typing" in err
-    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :numeric-fluents)"))
-    assert "unsupported requirement :numeric-fluents" in err
+    assert "d.pddl:4: durative actions (:durative-actions) are not supported: only classical planning" in err
+    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :timed-initial-literals)"))
+    assert "timed initial literals (:timed-initial-literals) are not supported" in err
+    err = _err(capsys, tmp_path, BW.replace(":typing)", ":typing :hierarchy)"))
+    assert "unsupported requirement :hierarchy (supported: :strips, :typing" in err
+    # :numeric-fluents declared is read as Fast Downward reads it; a numeric construct in use is refused by name
+    text = BW.replace(":typing)", ":typing :numeric-fluents)").replace("(:action", "(:functions (fuel) - number)\n  (:action", 1)
+    err = _err(capsys, tmp_path, text.replace(":precondition (holding ?ob)", ":precondition (and (holding ?ob) (> (fuel) 0))"))
+    assert "action putdown precondition: numeric fluents are not supported (only action costs" in err, err
 
 
 def test_negative_preconditions_without_the_requirement_are_accepted_like_unified_planning(tmp_path):
