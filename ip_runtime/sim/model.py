@@ -569,12 +569,11 @@ def _normalize(text: str, source: str, kind: str) -> str:
         if tm:
             end = _section_end(body, tm.start())
             section = body[tm.end(): end]
-            tokens = section.split()
-            if "object" in tokens:
-                kept = [t for k, t in enumerate(tokens) if not (t == "object" and (k == 0 or tokens[k - 1] != "-"))]
-                if len(kept) != len(tokens):
-                    body = body[: tm.end()] + " " + " ".join(kept) + " " + body[end:]
-                    quirks.append("'object' listed among the types (it is the root type)")
+            if "(" not in section:  # (either ...) parents are left to the parser
+                fixed, notes = _fix_types(section.split())
+                if notes:
+                    body = body[: tm.end()] + " " + fixed + " " + body[end:]
+                    quirks += notes
         pm = re.search(r"\(\s*:predicates\s*\)", body)
         if pm:
             body = body[: pm.start()] + body[pm.end():]
@@ -591,12 +590,72 @@ def _normalize(text: str, source: str, kind: str) -> str:
             quirks.insert(0, ("requirements used but not declared: " if m else "no :requirements; inferred: ")
                           + " ".join(needed))
     if not quirks:
-        return body  # the text, or with a requirement that needs no warning added
-    key = (source, "; ".join(quirks))
+        return body  # the text, or with what needs no warning rewritten
+    _warn_once(source, "; ".join(quirks))
+    return body
+
+
+def _warn_once(source: str, quirks: str) -> None:
+    """The one warning line per file (and process) naming the quirks accepted."""
+    key = (source, quirks)
     if key not in _warned:
         _warned.add(key)
-        log.warning("%s: accepted as planners read it: %s", source, "; ".join(quirks))
-    return body
+        log.warning("%s: accepted as planners read it: %s", source, quirks)
+
+
+_UNDEFINED_CONSTANT = re.compile(r"Constant '([^']+)' not defined")
+
+
+def _declare_constant(text: str, name: str) -> str:
+    m = re.search(r"\(\s*:constants\b", text)
+    if m:
+        return text[: m.end()] + f" {name} " + text[m.end():]
+    m = re.search(r"\(\s*:predicates\b", text)
+    if m is None:
+        m = re.search(r"\(\s*:(?:functions|action|derived)\b", text)
+    if m is None:  # pragma: no cover - the parser found the constant in some section
+        return text
+    return text[: m.start()] + f"(:constants {name}) " + text[m.start():]
+
+
+def _fix_types(tokens: list[str]) -> tuple[str, list[str]]:
+    """A (:types ...) list without ``object`` declared as a type and with each type declared once (a type
+    declared under ``object`` and under another type is read under the other one, as VAL reads it);
+    the notes name what was changed ([] for a list that needed nothing)."""
+    pairs: list[tuple[str, str | None]] = []
+    pending: list[str] = []
+    k = 0
+    while k < len(tokens):
+        t = tokens[k]
+        if t == "-" and k + 1 < len(tokens):
+            pairs += [(n, tokens[k + 1]) for n in pending]
+            pending = []
+            k += 2
+            continue
+        pending.append(t)
+        k += 1
+    pairs += [(n, None) for n in pending]
+    notes = []
+    if any(n == "object" for n, _ in pairs):
+        notes.append("'object' listed among the types (it is the root type)")
+        pairs = [(n, p) for n, p in pairs if n != "object"]
+    parents: dict[str, list[str | None]] = {}
+    for n, p in pairs:
+        parents.setdefault(n, [])
+        if p not in parents[n]:
+            parents[n].append(p)
+    for n, ps in parents.items():
+        if len(ps) > 1:
+            real = [p for p in ps if p not in (None, "object")]
+            keep = real[0] if real else None
+            notes.append(f"type {n!r} declared more than once ({', '.join('- ' + (p or 'object') for p in ps)}): "
+                         f"read as - {keep or 'object'}")
+            parents[n] = [keep]
+    if not notes:
+        return " ".join(tokens), []
+    typed = [f"{n} - {ps[0]}" for n, ps in parents.items() if ps[0] not in (None, "object")]
+    roots = [n for n, ps in parents.items() if ps[0] in (None, "object")]
+    return " ".join(typed + roots), notes  # untyped names last: the grammar would give them the next type
 
 
 def _section_end(text: str, start: int) -> int:
@@ -658,6 +717,8 @@ def _cached(parser_cls):
     from lark import Lark, Transformer
     from pddl.parser import GRAMMAR_FILE, PARSERS_DIRECTORY
 
+    _patch_object_type()
+
     folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "inverseprompt"
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -682,6 +743,22 @@ def _cached(parser_cls):
     p._parser = Lark(GRAMMAR_FILE.read_text(), parser="lalr", import_paths=[PARSERS_DIRECTORY],
                      start=p.start_symbol, transformer=p._transformer, cache=cache)
     return p
+
+
+def _patch_object_type() -> None:
+    """pddl 0.5.1 rejects ``?x - object`` once ``:types`` declares a type not under ``object`` explicitly
+    ("types ['object'] ... are not in available types"): the root type is always available."""
+    from pddl import _validation
+
+    orig = _validation.Types._get_all_types
+    if getattr(orig, "_ip_patched", False):
+        return
+
+    def all_types(self):
+        return orig(self) | {"object"}
+
+    all_types._ip_patched = True  # type: ignore[attr-defined]
+    _validation.Types._get_all_types = all_types
 
 
 @functools.cache
@@ -752,6 +829,7 @@ class DomainModel:
     text_raw: str = field(default="", compare=False, repr=False)  # the file as read
     derived: dict[str, tuple[tuple[tuple[str, str], ...], Any]] = field(default_factory=dict)  # pred -> (params, body)
     has_costs: bool = False  # :action-costs: some action increases total-cost
+    implicit_constants: tuple[str, ...] = ()  # named by actions, not declared: a problem must declare them
 
     @classmethod
     def load(cls, path: str | Path) -> "DomainModel":
@@ -762,10 +840,20 @@ class DomainModel:
         _precheck(text, source)
         raw, text = text, text.lower()  # PDDL names are case-insensitive: LOAD-TRUCK is load-truck
         parsed_text = _normalize(text, source, "domain")
-        try:
-            d = _parse_with(_domain_parser(), parsed_text)
-        except Exception as exc:  # lark and pddl raise many kinds; all are syntax errors for us
-            raise _parse_error(exc, source) from None
+        implicit: list[str] = []  # constants the actions name without declaring them (the problems declare them)
+        while True:
+            try:
+                d = _parse_with(_domain_parser(), parsed_text)
+                break
+            except Exception as exc:  # lark and pddl raise many kinds; all are syntax errors for us
+                m = _UNDEFINED_CONSTANT.search(str(exc))
+                if m is None or len(implicit) >= 100 or m.group(1).lower() in implicit:
+                    raise _parse_error(exc, source) from None
+                implicit.append(m.group(1).lower())
+                parsed_text = _declare_constant(parsed_text, implicit[-1])
+        if implicit:
+            _warn_once(source, f"constants used but not declared: {', '.join(implicit)} (read as objects the "
+                               "problem declares, as unified-planning reads them)")
         # The parser hands back sets, whose order changes with PYTHONHASHSEED: everything is ordered here
         # (predicates as the file declares them, the rest by name), so prompts, schemas and cache keys
         # are the same in every process.
@@ -812,7 +900,10 @@ class DomainModel:
                 effects=effects,
                 cost=cost,
             )
-        model = cls(str(d.name).lower(), types, constants, predicates, schemas, source, text, raw, derived, has_costs)
+        for c in implicit:
+            constants.pop(c, None)  # not the domain's: typed by the problem that declares it
+        model = cls(str(d.name).lower(), types, constants, predicates, schemas, source, text, raw, derived, has_costs,
+                    tuple(implicit))
         for s in schemas.values():
             model.check_schema(s, f"{source}: action {s.name}")
         for hname, (params, body) in derived.items():
@@ -861,7 +952,7 @@ class DomainModel:
     def _check_term(self, t: str, variables: set[str], where: str) -> None:
         if t.startswith("?") and t not in variables:
             raise InputError(f"{where}: unbound variable {t}")
-        if not t.startswith("?") and t not in self.constants:
+        if not t.startswith("?") and t not in self.constants and t not in self.implicit_constants:
             raise InputError(f"{where}: unknown constant {t!r}")
 
     def _check_formula(self, f, variables: set[str], where: str) -> None:
@@ -1045,7 +1136,7 @@ class ProblemModel:
         _precheck(text, source)
         text = text.lower()
         try:
-            p = _parse_with(_problem_parser(), text)
+            p = _parse_with(_problem_parser(), _normalize(text, source, "problem"))
         except Exception as exc:
             raise _parse_error(exc, source) from None
         # objects in the order the file declares them (the parser's set order changes with PYTHONHASHSEED)
@@ -1150,6 +1241,10 @@ class Task:
         self.virtual = {s.name: s for s in virtual}
         self.objects: dict[str, str] = {**domain.constants, **problem.objects}
         self._pools: dict[str, list[str]] = {}
+        for c in domain.implicit_constants:
+            if c not in problem.objects:
+                raise InputError(f"the domain names {c!r}, which neither the domain's :constants nor the problem's "
+                                 f":objects declare", source=problem.source)
         for obj, typ in problem.objects.items():
             if typ != "object" and typ not in domain.types:
                 raise InputError(f"object {obj!r} has undeclared type {typ!r}", source=problem.source)
