@@ -36,12 +36,22 @@ __all__ = [
     "Domain",
     "load_domain",
     "available_domains",
+    "NoInverseError",
 ]
 
 log = logging.getLogger(__name__)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DOMAINS_DIR = REPO_ROOT / "domains"
+
+
+class NoInverseError(InputError):
+    """`Domain.inverse` of an action that has no inverse (`Domain.no_inverse` says why)."""
+
+    def __init__(self, action: str, reason: str, source: str | None = None) -> None:
+        super().__init__(f"inverse.{action}: the action has no inverse: {reason}", source=source)
+        self.action = action
+        self.reason = reason
 
 
 class _Strict(BaseModel):
@@ -61,6 +71,13 @@ class InverseSpec(_Strict):
 
     action: str
     args: list[int]
+
+
+class NoInverseSpec(_Strict):
+    """``<action>: {none: <reason>}`` (or ``<action>: none``): the action has no inverse. The inverse-prompt
+    method judges its steps by the method's ``no_inverse`` setting (docs/pipeline.md)."""
+
+    none: str = "declared in domain.yaml"
 
 
 class VirtualAction(_Strict):
@@ -186,7 +203,8 @@ class DomainSpec(_Strict):
     size_type: str | None = None  # the type whose objects count as the size n; None: a count-n type, else all objects
     static_init: list[str] = []
     task_text: TaskText = TaskText()
-    inverse: dict[str, InverseSpec] = {}  # actions left out are derived from the PDDL (or get a virtual inverse)
+    # actions left out are derived from the PDDL (or get a virtual inverse, or none); "none": no inverse
+    inverse: dict[str, Union[InverseSpec, NoInverseSpec, Literal["none"]]] = {}
     virtual_actions: dict[str, VirtualAction] = {}
     generator: Generator | None = None  # None: the domain runs given problem sets only
     feedback: list[FeedbackRule] = []
@@ -241,9 +259,13 @@ class Domain:
         # action -> InverseEntry; the hand-written entries now, the others once derived (`derive_inverses`)
         from ip_runtime.sim.inverse import InverseEntry
 
-        self.inverse_entries: dict[str, InverseEntry] = {
-            name: InverseEntry(inv.action, tuple(inv.args), "given") for name, inv in spec.inverse.items()
-        }
+        self.inverse_entries: dict[str, InverseEntry] = {}
+        for name, inv in spec.inverse.items():
+            if isinstance(inv, InverseSpec):
+                self.inverse_entries[name] = InverseEntry(inv.action, tuple(inv.args), "given")
+            else:
+                why = inv.none if isinstance(inv, NoInverseSpec) else NoInverseSpec().none
+                self.inverse_entries[name] = InverseEntry("", (), "none", reason=why, given=True)
         for t in (spec.size_type,) if spec.size_type else ():
             if t not in model.types and t != "object":
                 raise InputError(f"size_type: {t!r} is not a type of {self.pddl_path.name}", source=str(spec_path))
@@ -255,6 +277,8 @@ class Domain:
             schema = self.model.schemas.get(name)
             if schema is None:
                 raise InputError(f"inverse.{name}: not an action of {self.pddl_path.name}", source=src)
+            if not isinstance(inv, InverseSpec):  # declared without an inverse
+                continue
             target = self.model.schemas.get(inv.action) or self.virtual.get(inv.action)
             if target is None:
                 raise InputError(
@@ -281,7 +305,8 @@ class Domain:
             return self.inverse_entries
         tasks = [tasks] if isinstance(tasks, Task) else list(tasks)
         plain = [Task(self.model, t.problem, self.virtual.values()) for t in tasks]
-        given = {n: (e.action, e.args) for n, e in self.inverse_entries.items() if e.kind == "given"}
+        given = {n: (e.action, e.args) if e.exists else e.reason for n, e in self.inverse_entries.items() if e.given
+                 or e.kind == "given"}
         def more(k: int):  # longer walks while some action never applied
             return [(t, sample_states(t, walks=20, length=60, seed=k)) for t in plain]
 
@@ -293,16 +318,30 @@ class Domain:
         self.inverse_entries = entries
         derived = [n for n, e in entries.items() if e.kind == "derived"]
         virtual = [n for n, e in entries.items() if e.kind == "virtual"]
-        if derived or virtual:
-            log.info("%s: inverse map derived from %s (%d by actions%s); `ip-validate --inverse-map %s` prints it",
+        none = [n for n, e in entries.items() if e.kind == "none" and not e.given]
+        if derived or virtual or none:
+            log.info("%s: inverse map derived from %s (%d by actions%s%s); `ip-validate --inverse-map %s` prints it",
                      self.name, self.pddl_path.name, len(derived),
-                     f", virtual inverses for {', '.join(virtual)}" if virtual else "", self.folder)
+                     f", virtual inverses for {', '.join(virtual)}" if virtual else "",
+                     f", no inverse for {', '.join(none)}" if none else "", self.folder)
         return entries
 
     @property
-    def inverse_map(self) -> dict[str, "InverseSpec"]:
-        """Action -> inverse (action and argument indices), hand-written and derived entries alike."""
-        return {n: InverseSpec(action=e.action, args=list(e.args)) for n, e in self.inverse_entries.items()}
+    def inverse_map(self) -> dict[str, "InverseSpec | NoInverseSpec"]:
+        """Action -> inverse (action and argument indices), hand-written and derived entries alike; an
+        action without inverse maps to a `NoInverseSpec` holding the reason."""
+        return {n: InverseSpec(action=e.action, args=list(e.args)) if e.exists else NoInverseSpec(none=e.reason)
+                for n, e in self.inverse_entries.items()}
+
+    def no_inverse(self, action_name: str) -> str | None:
+        """Why the action has no inverse (one line), or None when it has one (or is not derived yet)."""
+        e = self.inverse_entries.get(action_name)
+        return e.reason if e is not None and not e.exists else None
+
+    @property
+    def inverse_actions(self) -> list[str]:
+        """The actions that have an inverse, in the map's order."""
+        return [n for n, e in self.inverse_entries.items() if e.exists]
 
     def _entry(self, action_name: str):
         e = self.inverse_entries.get(action_name)
@@ -310,6 +349,8 @@ class Domain:
             if action_name in self.model.schemas:
                 raise InputError(f"inverse.{action_name}: not derived yet (load a problem of {self.name} first)")
             raise InputError(f"no inverse for action {action_name!r} in domain {self.name}")
+        if not e.exists:
+            raise NoInverseError(action_name, e.reason, str(self.spec_path))
         return e
 
     def inverse_schema(self, action_name: str) -> Schema:
@@ -327,6 +368,9 @@ class Domain:
         for name, e in self.inverse_entries.items():
             s = self.model.schemas[name]
             args = [v for v, _ in s.params]
+            if not e.exists:
+                out.append(f"({name} {' '.join(args)}) has no inverse: {e.reason}")
+                continue
             target = self.inverse_schema(name)
             line = f"({name} {' '.join(args)}) is undone by ({e.action} {' '.join(args[i] for i in e.args)})"
             if target.virtual:

@@ -56,6 +56,8 @@ class StepRecord(BaseModel):
     validator_state: list[str] | None = None  # the state the validator says the action reaches
     validator_state_correct: bool | None = None  # the validator's view of the claimed state
     reason: str | None = None  # the validator's one-line reason
+    no_inverse: str | None = None  # the action has no inverse: why (inverse-prompt methods; None: it has one)
+    fallback: str | None = None  # then how the step was judged: state_check | steps | reject | skip (method no_inverse)
 
 
 class ExecutedStep(BaseModel):

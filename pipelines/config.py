@@ -124,9 +124,10 @@ def _rewrite(entries: list[StepEntry], difference: str, verdict: str) -> list[St
     return out
 
 
-def check_flow(entries: list[StepEntry], where: str) -> None:
-    """Every input is available where it is read; each chain ends in its verdict."""
-    for phase, base in (("step", STEP_INPUTS), ("goal", GOAL_INPUTS)):
+def check_flow(entries: list[StepEntry], where: str, step_inputs: Any = None) -> None:
+    """Every input is available where it is read; each chain ends in its verdict. ``step_inputs`` replaces
+    the base inputs of the step phase (the no-inverse fallback has no ``inverses``)."""
+    for phase, base in (("step", STEP_INPUTS if step_inputs is None else step_inputs), ("goal", GOAL_INPUTS)):
         chain = [e for e in entries if e.spec.phase == phase]
         available = set(base)
         for pos, e in enumerate(chain):
@@ -148,6 +149,28 @@ def check_flow(entries: list[StepEntry], where: str) -> None:
                              f"{verdict!r} (e.g. {'verdict or verdict_computed' if phase == 'step' else 'check_goal'})")
 
 
+NO_INVERSE_MODES = ("state_check", "reject", "skip")
+# What a step without an inverse may read: every base input but the inverses.
+FALLBACK_INPUTS = {k: v for k, v in STEP_INPUTS.items() if k != "inverses"}
+
+
+def state_check(entries: list[StepEntry]) -> list[StepEntry]:
+    """The method's state check: its validator steps that read no inverse, directly or through an earlier
+    step (in order, each with its inputs available without the inverse steps), when one of them writes
+    ``state_correct``; then `verdict_state`. Empty when no such step writes ``state_correct``."""
+    available = set(FALLBACK_INPUTS)
+    kept: list[StepEntry] = []
+    for e in entries:
+        if e.spec.phase != "step" or any(e.source_of(f) not in available for f in e.spec.inputs):
+            continue
+        kept.append(e)
+        for f in e.spec.outputs:
+            available.update((f, f"{e.alias}.{f}"))
+    if not any("state_correct" in e.spec.outputs for e in kept):
+        return []
+    return kept + [StepEntry("verdict_state", "verdict_state")]
+
+
 class MethodConfig(Strict):
     """What a method runs: its validator's steps, in order, and its planning switches."""
 
@@ -163,6 +186,12 @@ class MethodConfig(Strict):
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
     external_state: Literal["truth", "belief"] = "truth"  # what a rule-based check simulates
     programs: dict[str, str] = {}  # step name or alias -> a saved step program (ip-optimize)
+    # A step whose action has no inverse (`ip-validate --inverse-map` says which), in a method whose steps
+    # read the inverses: state_check (the method's steps that read no inverse, then feasible =
+    # state_correct), reject, skip (accepted unchecked), or a list of steps (checked as `steps` are, without
+    # the `inverses` input). The step record says which (`fallback`) and why (`no_inverse`).
+    no_inverse: Any = "state_check"
+    no_state_check: Literal["reject", "skip"] = "reject"  # no_inverse: state_check, but no step writes state_correct
 
     @model_validator(mode="after")
     def _check(self) -> "MethodConfig":
@@ -185,12 +214,75 @@ class MethodConfig(Strict):
                                  f"- {e.step}: {{as: {e.alias}2}}")
             seen[e.alias] = 1
         check_flow(entries, where)
+        fallback = self._build_fallback(entries, where)
+        for e in fallback:
+            if e.alias in seen and next(x for x in entries if x.alias == e.alias).step != e.step:
+                raise ValueError(f"{where}: no_inverse: step {e.alias}: the name is step "
+                                 f"{next(x for x in entries if x.alias == e.alias).step} in steps; give it another "
+                                 f"name: - {e.step}: {{as: {e.alias}2}}")
+            seen.setdefault(e.alias, 1)
         known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
         unknown = sorted(set(self.programs) - known)
         if unknown:
             raise ValueError(f"{where}: programs names {unknown}, which are not steps of this method "
                              f"(known: {sorted(known)})")
         return tuple(entries)
+
+    def _build_fallback(self, entries: list[StepEntry], where: str) -> list[StepEntry]:
+        """The steps that judge a step without inverse (empty for reject/skip, or a state check the method
+        does not have), checked like ``steps``."""
+        raw = self.no_inverse
+        if isinstance(raw, str) and raw in NO_INVERSE_MODES:
+            if raw != "state_check":
+                return []
+            chain = state_check([e for e in entries if e.spec.phase == "step"])
+            if chain:
+                check_flow(chain, f"{where}: no_inverse: state_check", FALLBACK_INPUTS)
+            return chain
+        if not isinstance(raw, list) or not raw:
+            raise ValueError(f"{where}: no_inverse: expected {', '.join(NO_INVERSE_MODES)} or a list of steps, "
+                             f"got {raw!r}")
+        chain = [_entry(r, f"{where}: no_inverse[{i}]") for i, r in enumerate(raw)]
+        names: set[str] = set()
+        for e in chain:
+            if e.spec.phase != "step":
+                raise ValueError(f"{where}: no_inverse: step {e.alias}: a {e.spec.phase} step; the fallback lists "
+                                 "validator steps")
+            if e.alias in names:
+                raise ValueError(f"{where}: no_inverse: step {e.alias} is listed twice")
+            if "inverses" in (e.source_of(f) for f in e.spec.inputs):
+                raise ValueError(f"{where}: no_inverse: step {e.alias}: reads 'inverses', which a step whose action "
+                                 "has no inverse cannot use")
+            names.add(e.alias)
+        if not chain[-1].spec.writes_verdict:
+            raise ValueError(f"{where}: no_inverse: step {chain[-1].alias}: the fallback must end in a step that "
+                             "writes 'feasible' (e.g. verdict_state)")
+        check_flow(chain, f"{where}: no_inverse", FALLBACK_INPUTS)
+        return chain
+
+    @property
+    def uses_inverse(self) -> bool:
+        """Whether a validator step reads the inverses (only then does ``no_inverse`` apply)."""
+        return any("inverses" in e.spec.inputs for e in self.step_entries)
+
+    @functools.cached_property
+    def _fallback(self) -> tuple[StepEntry, ...]:
+        return tuple(self._build_fallback(list(self._entries), method_source(self.name)))
+
+    @property
+    def fallback_entries(self) -> list[StepEntry]:
+        """The steps that judge a step whose action has no inverse (empty: reject or skip)."""
+        return list(self._fallback)
+
+    @property
+    def fallback_mode(self) -> str:
+        """How a step whose action has no inverse is judged: state_check, steps (a listed chain), reject
+        or skip (the last two also when state_check finds no state check in the method: ``no_state_check``)."""
+        if isinstance(self.no_inverse, list):
+            return "steps"
+        if self.no_inverse == "state_check" and not self._fallback:
+            return self.no_state_check
+        return str(self.no_inverse)
 
     @functools.cached_property
     def _entries(self) -> tuple[StepEntry, ...]:

@@ -155,6 +155,13 @@ def computed_verdict(x: dict[str, Any]) -> dict[str, Any]:
     return {"feasible": False, "reason": why}
 
 
+def state_verdict(x: dict[str, Any]) -> dict[str, Any]:
+    """Feasible iff the state check judged the claimed state correct (a step whose action has no inverse)."""
+    if x.get("state_correct") is True:
+        return {"feasible": True, "reason": "ok (no inverse: judged by the state check alone)"}
+    return {"feasible": False, "reason": "the claimed state is wrong (no inverse: judged by the state check alone)"}
+
+
 def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
     """Rule-based (ISR-LLM style): simulate the plan's actions on the external task, check the step's
     preconditions, and give the domain's fixed message for the error type."""
@@ -208,6 +215,8 @@ def _register_builtin() -> None:
                   outputs=("difference",), replace=True)
     register_step("verdict_computed", fn=computed_verdict, inputs=("difference",), optional=("state_correct",),
                   outputs=("feasible", "reason"), replace=True)
+    register_step("verdict_state", fn=state_verdict, inputs=("state_correct",), outputs=("feasible", "reason"),
+                  replace=True)
     register_step("check_preconditions", fn=check_preconditions,
                   inputs=("external_task", "domain_spec", "previous_actions", "action"),
                   outputs=("feasible", "reason", "feedback"), replace=True)

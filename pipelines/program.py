@@ -124,8 +124,8 @@ class MethodProgram(dspy.Module):
         plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
         self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
         self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
-        for e in method.entries:
-            if e.spec.signature is not None:
+        for e in (*method.entries, *(method.fallback_entries if method.uses_inverse else ())):
+            if e.spec.signature is not None and not hasattr(self, self._attr(e.alias)):
                 setattr(self, self._attr(e.alias),
                         TypedStep(e.step, demos.get(e.step), mt, method.program_for(e.alias, e.step), alias=e.alias))
 
@@ -138,8 +138,9 @@ class MethodProgram(dspy.Module):
 
     def model_steps(self) -> list[str]:
         """The aliases of the method's model steps, in order, after translate, plan and replan."""
-        return ["translate", self.planner.step, self.replanner.step] + [
-            e.alias for e in self.method.entries if e.spec.signature is not None]
+        fallback = self.method.fallback_entries if self.method.uses_inverse else []
+        return ["translate", self.planner.step, self.replanner.step] + list(dict.fromkeys(
+            e.alias for e in (*self.method.entries, *fallback) if e.spec.signature is not None))
 
     # ------------------------------------------------------------------------------------ translate
     def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
@@ -335,7 +336,7 @@ class MethodProgram(dspy.Module):
                 feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
                 inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
                 validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
-                reason=fields.get("reason")))
+                reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
             res.prefixes.append([str(a) for a in actions])
             if verdict is False:
                 return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
@@ -365,12 +366,27 @@ class MethodProgram(dspy.Module):
             return None, "", {}, ""
         ctx = Context({**base_ctx, "current_state": sorted(before), "action": str(ga), "claimed_state": sorted(claimed),
                        "previous_actions": [str(a) for a in actions]})
+        no_inverse = self.domain.no_inverse(ga.name) if self.method.uses_inverse else None
+        extra: dict[str, Any] = {}
+        if no_inverse is not None:  # nothing undoes this action: the method's no_inverse setting judges it
+            mode = self.method.fallback_mode
+            extra = {"no_inverse": no_inverse, "fallback": mode}
+            if mode in ("reject", "skip"):
+                why = (f"{ga.name} has no inverse ({no_inverse})" + ("" if self.method.no_inverse == mode else
+                       "; the method has no state check to fall back on (no_state_check)"))
+                if mode == "skip":
+                    return True, "", {**extra, "reason": f"accepted unchecked: {why}"}, ""
+                fb = f"Step {index + 1} {ga} cannot be checked: {why}; this method rejects such steps."
+                return False, fb, {**extra, "feasible": False, "reason": f"rejected unchecked: {why}"}, ""
+            entries = self.method.fallback_entries
         try:
-            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+            with transcript_context(**({"no_inverse": extra["fallback"]} if extra else {})):
+                run_chain(entries, ctx, self.step_module, vocab=vocab,
+                          temperature=self.schedule.validation.at(refinement))
         except StepFailure as exc:
-            fields = _fields(ctx)
+            fields = {**_fields(ctx), **extra}
             return (False, f"Step {index + 1} {ga} could not be checked: {exc.reason}.", fields, str(exc))
-        fields = _fields(ctx)
+        fields = {**_fields(ctx), **extra}
         ok = bool(ctx.get("feasible"))
         if ok:
             return True, "", fields, ""

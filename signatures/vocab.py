@@ -157,7 +157,7 @@ def _vocab(domain: Domain, n: int, given: tuple[tuple[str, str], ...] | None = N
         )
 
     actions = ground(model.schemas.values())
-    targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.inverse_entries}
+    targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.inverse_actions}
     inverse = ground(targets[name] for name in sorted(targets))
     arity = max((len(t) for t in model.predicates.values()), default=0)
     return Vocabulary(objects, atoms, actions, inverse, tuple(model.predicates), arity)

@@ -334,12 +334,12 @@ def test_negative_preconditions_and_constants_in_a_foreign_domain(tmp_path, capl
     assert kinds["switch-on"] == ("derived", "switch-off", True)
     # switch-on needs (on master), so switching master off cannot be undone by it: a virtual inverse
     assert kinds["switch-off"] == ("virtual", "undo-switch-off", True)
-    # smash deletes (on ?l) without requiring it: no inverse built from its effects restores every state
-    assert kinds["smash"] == ("virtual", "undo-smash", False)
+    # smash deletes (on ?l) without requiring it: it has no inverse (tests/test_inverse.py), said with why
+    assert kinds["smash"] == ("none", "", False)
+    assert d.no_inverse("smash").startswith("smash deletes (on ?l) without requiring it")
     with caplog.at_level(logging.WARNING):
-        require_inverse_map(d, p.task(d))  # a derived inexact inverse is a warning, not an error
-    assert any("inverse.smash" in r.getMessage() and "write one in domain.yaml" in r.getMessage()
-               for r in caplog.records)
+        require_inverse_map(d, p.task(d))  # an action without inverse is no error: the method's fallback judges it
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
     # a hand-written inverse that does not undo is still an error
     (folder / "domain.yaml").write_text("name: lamps\ninverse:\n  switch-off: {action: switch-on, args: [0]}\n")
     from ip_runtime.domains import _load

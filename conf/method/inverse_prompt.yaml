@@ -9,3 +9,7 @@ plan_mode: stepwise       # stepwise: next action from the current state; whole:
 replan_from: scratch      # scratch: re-plan from s0; prefix: keep the accepted steps
 demos: default            # default: domains/<name>/demos.yaml; none; or a path
 max_demos: 1
+no_inverse: state_check   # a step whose action has no inverse (ip-validate --inverse-map): state_check: judged by
+                          # verify_state alone (feasible = state_correct); reject; skip (accepted unchecked); or a
+                          # list of steps. The step record says so (fallback, no_inverse). docs/pipeline.md
+no_state_check: reject    # state_check in a method without one (inverse_prompt_fused): reject | skip

@@ -122,10 +122,13 @@ def _unsatisfied(case: Case) -> str:
 def _validation_fields(step: str, case: Case, domain: Domain, ctx: dict[str, str]) -> dict[str, Any]:
     before, a = case.state, case.action
     naive = a.apply(before)  # effects applied whether or not the preconditions hold
-    inverse = domain.inverse(a)
-    inverted = inverse.apply(naive)
-    only_a, only_b = diff_states(inverted, before)
-    difference = sorted(only_a + only_b)
+    if domain.no_inverse(a.name) is None:
+        inverse = domain.inverse(a)
+        inverted = inverse.apply(naive)
+        only_a, only_b = diff_states(inverted, before)
+        difference = sorted(only_a + only_b)
+    else:  # no inverse: only steps that do not read these get such a case (`_problem_examples`)
+        inverse, inverted, difference = "", before, []
     reason = "ok" if case.feasible else (_unsatisfied(case) if not case.applicable else
                                          "the claimed state is not the state the action reaches")
     resulting = _s(case.true_next if case.applicable else before)
@@ -155,7 +158,11 @@ def _problem_examples(step: str, domain: Domain, problem: Problem, k: int, rng: 
     if step == "translate":
         return [dict(task=problem.text, domain=ctx["vocab"], feedback="", init=_s(task.init), goal=task.goal_list())]
     if step in VALIDATION_STEPS:
-        return [_validation_fields(step, c, domain, ctx) for c in step_cases(task, problem.plan, k, rng, kinds)]
+        cases = step_cases(task, problem.plan, k, rng, kinds)
+        spec = contract.STEPS.get(step)
+        if spec is not None and {"inverse_action", "inverted_state", "difference"} & set(spec.inputs + spec.outputs):
+            cases = [c for c in cases if domain.no_inverse(c.action.name) is None]  # nothing to undo them with
+        return [_validation_fields(step, c, domain, ctx) for c in cases]
     states, actions = path_states(task, problem.plan)
     goal = task.goal_list()
     out = []

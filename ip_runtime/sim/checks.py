@@ -25,7 +25,7 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
 
     For every ground action applicable in a state that it changes (an action that changes nothing, such
     as a second identical ``add``, has nothing to undo), the inverse must apply in the successor and lead
-    back to exactly the same state.
+    back to exactly the same state. Actions the map says have no inverse (kind ``none``) are left out.
     """
     return [message for _, message in _violations(domain, task, states)]
 
@@ -38,6 +38,8 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
             after = ga.apply(state)
             if after == state:  # nothing changed: nothing to undo
                 continue
+            if getattr(domain, "no_inverse", lambda _: None)(ga.name) is not None:
+                continue  # declared or derived without inverse: the method's no_inverse setting judges its steps
             inv = domain.inverse(ga)
             bad = inv.unsatisfied(after)
             if bad:

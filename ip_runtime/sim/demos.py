@@ -82,7 +82,7 @@ def _wrong_action(domain, task: Task, state: State) -> GroundAction | None:
     """A deterministic inapplicable action in ``state`` that its inverse does not undo (so the inverse
     validator's difference shows the error)."""
     for ga in task.ground_actions:
-        if not ga.applicable(state):
+        if not ga.applicable(state) and domain.no_inverse(ga.name) is None:
             claimed = ga.apply(state)
             if claimed != state and domain.inverse(ga).apply(claimed) != state:
                 return ga
@@ -96,7 +96,10 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
     states = list(task.simulate(plan).states)
     s0, s1 = states[0], states[1]
     a0 = plan[0]
-    inv0 = domain.inverse(a0)
+    # the inverse demos show the first step whose action has an inverse (none: no inverse demos)
+    k = next((i for i, a in enumerate(plan) if domain.no_inverse(a.name) is None), None)
+    ak, sk, sk1 = (plan[k], states[k], states[k + 1]) if k is not None else (None, None, None)
+    invk = domain.inverse(ak) if ak is not None else None
     # the wrong step: from the state after the first action, an action that does not apply there
     wrong = _wrong_action(domain, task, s1)
     out: dict[str, list[dict[str, Any]]] = {
@@ -111,16 +114,18 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
                         "plan": [{"action": str(a), "state": sorted(s)} for a, s in zip(plan, states[1:])]}],
         "verify_state": [{"current_state": sorted(s0), "action": str(a0), "claimed_state": sorted(s1),
                           "resulting_state": sorted(s1), "state_correct": True}],
-        "invert_action": [{"action": str(a0), "resulting_state": sorted(s1), "inverse_action": str(inv0),
-                           "inverted_state": sorted(inv0.apply(s1))}],
         "check_goal": [{"goal": goal, "final_state": sorted(states[-1]), "goal_reached": True, "reason": "ok"}],
     }
+    if invk is not None:
+        out["invert_action"] = [{"action": str(ak), "resulting_state": sorted(sk1), "inverse_action": str(invk),
+                                 "inverted_state": sorted(invk.apply(sk1))}]
     if wrong is None:  # every action applies everywhere: the demos show correct steps only
-        only_a, only_b = diff_states(inv0.apply(s1), s0)
-        out["diff_states"] = [{"current_state": sorted(s0), "inverted_state": sorted(inv0.apply(s1)),
-                               "difference": only_a + only_b}]
-        out["verdict"] = [{"current_state": sorted(s0), "action": str(a0), "state_correct": True,
-                           "difference": only_a + only_b, "feasible": True, "reason": "ok"}]
+        if invk is not None:
+            only_a, only_b = diff_states(invk.apply(sk1), sk)
+            out["diff_states"] = [{"current_state": sorted(sk), "inverted_state": sorted(invk.apply(sk1)),
+                                   "difference": only_a + only_b}]
+            out["verdict"] = [{"current_state": sorted(sk), "action": str(ak), "state_correct": True,
+                               "difference": only_a + only_b, "feasible": True, "reason": "ok"}]
         return out
     from ip_runtime.external_validator import step_feedback
 

@@ -18,6 +18,7 @@ and one that does not restore them is reported.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from itertools import product
 from typing import Iterable, Mapping, Sequence
@@ -33,9 +34,15 @@ class InverseEntry:
 
     action: str
     args: tuple[int, ...]
-    kind: str  # "given" (domain.yaml), "derived" (a PDDL action), "virtual" (built here)
+    kind: str  # "given" (domain.yaml), "derived" (a PDDL action), "virtual" (built here), "none" (no inverse)
     checked: int = 0  # applications of the action it was checked on
     exact: bool = True  # restored every sampled state
+    reason: str = ""  # kind "none": why the action has no inverse, one line
+    given: bool = False  # kind "none": declared in domain.yaml (``<action>: none``)
+
+    @property
+    def exists(self) -> bool:
+        return self.kind != "none"
 
 
 def _rename(lits: Iterable[Literal_], mapping: Mapping[str, str]) -> frozenset[Literal_]:
@@ -102,19 +109,55 @@ def _undoes(inv_schema: Schema, args: Sequence[int], ga, state: State, after: St
     return inv.applicable(after) and inv.apply(after) == state
 
 
+def _ground_lits(a: Schema, ga, lits: Iterable[Literal_]) -> dict[str, Literal_]:
+    """Ground atom of ``ga`` -> the schema literal it comes from."""
+    binding = {v: x for (v, _), x in zip(a.params, ga.args)}
+    out: dict[str, Literal_] = {}
+    for p, terms in lits:
+        out.setdefault("(" + " ".join((p, *(binding.get(t, t) for t in terms))) + ")", (p, terms))
+    return out
+
+
+def _why_not(a: Schema, ga, state: State, back: State | None, collision: State | None) -> str:
+    """One line: why no inverse of ``a`` restores every state, from the first sampled state where its virtual
+    inverse fails (``back`` is what the virtual inverse gave, None if it did not apply) and, if found, a
+    second sampled state ``collision`` that ``ga`` takes to the same successor."""
+    dels = _ground_lits(a, ga, a.delete)
+    adds = _ground_lits(a, ga, a.add)
+    pre = _ground_lits(a, ga, a.pre_pos)
+    causes: list[str] = []
+    differing = sorted(state ^ back) if back is not None else []
+    if collision is not None:
+        differing = sorted(state ^ collision) or differing
+    for x in differing:
+        if x in dels and x not in pre and x not in adds:
+            causes.append(f"{a.name} deletes {_lit(*dels[x])} without requiring it: whether it held before is lost")
+        elif x in adds and x not in dels:
+            causes.append(f"{a.name} adds {_lit(*adds[x])} without requiring it false: whether it held before is lost")
+    if not causes:
+        causes.append(f"the state after {a.name} does not determine the state before it")
+    why = "; ".join(dict.fromkeys(causes))
+    if collision is not None:
+        diff = " ".join(sorted(state ^ collision))
+        return (f"{why} (not injective: {ga} takes two sampled states, differing in {diff}, to the same state)")
+    return f"{why} (no action or virtual inverse restores the state in {ga}'s sampled applications)"
+
+
 def derive_inverse_map(
     model: DomainModel,
     states_by_task: Sequence[tuple[Task, Sequence[State]]],
     more_states=None,
-    given: Mapping[str, tuple[str, Sequence[int]]] = {},
+    given: Mapping[str, tuple[str, Sequence[int]] | str] = {},
     virtual: Mapping[str, Schema] = {},
 ) -> tuple[dict[str, InverseEntry], dict[str, Schema]]:
-    """The inverse of every action of ``model``: ``given`` entries kept, the others derived or virtual.
+    """The inverse of every action of ``model``: ``given`` entries kept, the others derived, virtual or none.
 
     ``states_by_task`` are reachable states (with their task) to check candidates on; ``more_states(k)``,
     if given, yields further such pairs (round ``k`` = 1, 2, ...) while some action has not been applied
     in any state yet. An action never applied takes a candidate only if it is proven on the schemas alone,
-    else the virtual inverse. Returns the map (in action order) and the virtual schemas it built.
+    else the virtual inverse. An action that neither a real action nor its virtual inverse undoes in every
+    sampled application has none (kind ``none``, with the reason). A ``given`` value that is a string
+    declares that the action has no inverse, for that reason. Returns the map (in action order) and the virtual schemas it used.
     """
     schemas = list(model.schemas.values())
     alive: dict[str, list[tuple[Schema, tuple[int, ...]]]] = {}
@@ -134,6 +177,9 @@ def derive_inverse_map(
         built[a.name] = virtual_inverse(model, a, name)
     checked = {a.name: 0 for a in schemas}
     virtual_exact = {a: True for a in built}
+    failure: dict[str, tuple] = {}  # action -> (ground action, state, what the virtual inverse gave)
+    seen: dict[str, dict[State, State]] = {a: {} for a in built}  # successor -> a state before it
+    collision: dict[str, tuple] = {}  # action -> (ground action, state, another state with the same successor)
 
     def check(pairs) -> None:
         for task, states in pairs:
@@ -146,8 +192,14 @@ def derive_inverse_map(
                         continue
                     checked[ga.name] += 1
                     alive[ga.name] = [c for c in alive[ga.name] if _undoes(c[0], c[1], ga, state, after)]
+                    if ga.name not in collision:
+                        other = seen[ga.name].setdefault(after, state)
+                        if other != state:
+                            collision[ga.name] = (ga, state, other)
                     if virtual_exact[ga.name] and not _undoes(built[ga.name], range(len(ga.args)), ga, state, after):
                         virtual_exact[ga.name] = False
+                        inv = built[ga.name].ground(ga.args)
+                        failure[ga.name] = (ga, state, inv.apply(after) if inv.applicable(after) else None)
 
     check(states_by_task)
     k = 1
@@ -158,6 +210,9 @@ def derive_inverse_map(
     used: dict[str, Schema] = {}
     for a in schemas:
         if a.name in given:
+            if isinstance(given[a.name], str):
+                out[a.name] = InverseEntry("", (), "none", reason=given[a.name], given=True)
+                continue
             target, args = given[a.name]
             out[a.name] = InverseEntry(target, tuple(args), "given")
         elif alive[a.name] and checked[a.name]:
@@ -166,11 +221,17 @@ def derive_inverse_map(
         elif any(proven for _, _, proven in alive[a.name]):  # never applied: only a proven candidate
             b, args, _ = next(c for c in alive[a.name] if c[2])
             out[a.name] = InverseEntry(b.name, args, "derived", 0)
-        else:
+        elif virtual_exact[a.name]:
             v = built[a.name]
             used[v.name] = v
-            out[a.name] = InverseEntry(v.name, tuple(range(a.arity)), "virtual", checked[a.name],
-                                       virtual_exact[a.name])
+            out[a.name] = InverseEntry(v.name, tuple(range(a.arity)), "virtual", checked[a.name])
+        else:
+            ga, state, back = failure[a.name]
+            other = None
+            if a.name in collision:
+                ga, state, other = collision[a.name]
+            out[a.name] = InverseEntry("", (), "none", checked[a.name], exact=False,
+                                       reason=_why_not(a, ga, state, back if other is None else None, other))
     return out, used
 
 
@@ -182,11 +243,18 @@ def format_inverse_map(model: DomainModel, entries: Mapping[str, InverseEntry], 
     """The map as domain.yaml text (``inverse:`` and ``virtual_actions:``), with a comment per entry."""
     lines = ["inverse:"]
     for name, e in entries.items():
+        if e.kind == "none":
+            where = "declared in domain.yaml" if e.given else (
+                f"checked on {e.checked} applications" if e.checked else "never applied in the sampled states")
+            lines.append(f"  {name}: {{none: {json.dumps(e.reason)}}}  # no inverse ({where}): the inverse-prompt "
+                         "method judges its steps by its no_inverse setting")
+            continue
         note = {"given": "from domain.yaml",
                 "derived": f"derived, checked on {e.checked} applications" if e.checked else
                 "derived from the schemas alone (the action never applied in the sampled states)",
                 "virtual": f"no action undoes it: virtual, checked on {e.checked} applications"
-                + ("" if e.exact else ", DOES NOT restore every sampled state: write one by hand")}[e.kind]
+                if e.checked else "no action undoes it: virtual (the action never applied in the sampled states)"
+                }[e.kind]
         args = ", ".join(str(i) for i in e.args)
         lines.append(f"  {name}: {{action: {e.action}, args: [{args}]}}  # {note}")
     if virtual:

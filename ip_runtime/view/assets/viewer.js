@@ -408,6 +408,7 @@
         h("div", { cls: "col" }, h("h5", null, "validator"), kv([
           ["resulting state", atoms(s.validator_state, s.true_state)],
           ["claimed state correct?", yesno(s.validator_state_correct), s.validator_state_correct === null || s.validator_state_correct === undefined ? null : (s.validator_state_correct === s.claimed_state_correct ? "ok" : "bad")],
+          s.no_inverse ? ["inverse", "none: " + s.no_inverse + " — judged by " + (s.fallback === "state_check" ? "the state check alone" : s.fallback === "steps" ? "the method's no_inverse steps" : s.fallback === "skip" ? "nothing (accepted unchecked)" : "the method's no_inverse setting: rejected")] : null,
           hasInverse ? ["inverse action", h("code", null, s.inverse_action)] : null,
           hasInverse ? ["inverted state", atoms(s.inverted_state)] : null,
           s.difference ? ["difference", atoms(s.difference)] : null,
