@@ -48,7 +48,11 @@ class Progress:
     """
 
     def __init__(self, total: int, done: int = 0, desc: str = "", *, enabled: bool = True,
-                 stream: TextIO | None = None, heartbeat_s: float = HEARTBEAT_S) -> None:
+                 stream: TextIO | None = None, heartbeat_s: float = HEARTBEAT_S, prog: str = "ip-run",
+                 unit: str = "episodes", good: str = "solved", line_per_item: bool = True) -> None:
+        # prog, unit, good: how lines name the job, its items and the good ones (ip-verify: plans, agreed);
+        # line_per_item False: no line per finished item, only the heartbeat's (thousands of quick items)
+        self.prog, self.unit, self.good, self.line_per_item = prog, unit, good, line_per_item
         self.total = total
         self.initial = done
         self.done = done
@@ -71,7 +75,7 @@ class Progress:
         if self.tty:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, initial=done, desc=desc, unit="ep", file=self.stream, dynamic_ncols=True)
+            self._bar = tqdm(total=total, initial=done, desc=desc, unit="ep" if unit == "episodes" else unit, file=self.stream, dynamic_ncols=True)
             self._bar.set_postfix_str(self._postfix(), refresh=True)
             interval = BAR_REFRESH_S
         else:
@@ -104,9 +108,12 @@ class Progress:
                 postfix = self._postfix_locked()
             self._bar.set_postfix_str(postfix, refresh=False)
             self._bar.update(1)
-        else:
+        elif self.line_per_item and self.unit == "episodes":
             self._line(f"episode {getattr(record, 'problem_id', '?')} "
                        f"{'solved' if getattr(record, 'success', False) else 'failed'}")
+        elif self.line_per_item:
+            self._line(f"{self.unit.rstrip('s')} {getattr(record, 'problem_id', '?')}: "
+                       f"{self.good if getattr(record, 'success', False) else 'not ' + self.good}")
 
     def close(self) -> None:
         if self._closed:
@@ -152,12 +159,12 @@ class Progress:
 
     def _postfix_locked(self) -> str:
         s = self._snapshot_locked()
-        return f"solved {s['solved']}, {s['calls']:,} calls, {s['tokens']:,} tokens"
+        return f"{self.good} {s['solved']}, {s['calls']:,} calls, {s['tokens']:,} tokens"
 
     def line(self, event: str = "") -> str:
         s = self.snapshot()
-        head = f"ip-run: {self.desc}: " if self.desc else "ip-run: "
-        text = (f"{head}{s['done']}/{s['total']} episodes, {s['solved']} solved, {s['calls']:,} LM calls, "
+        head = f"{self.prog}: {self.desc}: " if self.desc else f"{self.prog}: "
+        text = (f"{head}{s['done']}/{s['total']} {self.unit}, {s['solved']} {self.good}, {s['calls']:,} LM calls, "
                 f"{s['tokens']:,} tokens, {format_duration(s['elapsed_s'])} elapsed, ETA {format_duration(s['eta_s'])}")
         return f"{text} ({event})" if event else text
 

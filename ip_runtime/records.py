@@ -21,7 +21,7 @@ from pydantic_core import PydanticSerializationError
 
 from ip_runtime.errors import InputError, OutputError, clip
 
-__all__ = ["INFRASTRUCTURE", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
+__all__ = ["INFRASTRUCTURE", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl", "append_jsonl_many",
            "read_jsonl", "read_records", "read_episode_records", "record_identity", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
@@ -141,7 +141,16 @@ def append_jsonl(path: str | Path, obj: BaseModel | dict) -> None:
     `read_jsonl`). A write that fails or falls short (a full disk) is undone by truncating the file back
     to its size before, and raises `OutputError`: nothing half-written is ever taken for a record.
     """
-    line = _json_line(obj)
+    append_jsonl_many(path, [obj])
+
+
+def append_jsonl_many(path: str | Path, objs: Iterable[BaseModel | dict]) -> None:
+    """`append_jsonl` for several records at once: one write and one fsync for all of them (a batch of
+    computed verdicts would otherwise wait on a disk flush per line); all of them are on disk when this
+    returns, or none."""
+    line = b"".join(_json_line(o) for o in objs)
+    if not line:
+        return
     try:
         fd = os.open(str(path), os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o644)
     except OSError as exc:

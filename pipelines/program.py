@@ -219,8 +219,7 @@ class MethodProgram(dspy.Module):
             return res
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
-        base_ctx = {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
-                    "external_task": external, "domain_spec": self.domain}
+        base_ctx = self.base_context(goal, external)
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -357,6 +356,23 @@ class MethodProgram(dspy.Module):
         res.prefixes.append([str(a) for a in actions])
 
     # ------------------------------------------------------------------------------------ validation
+    def base_context(self, goal: list[str], external_task: Task) -> dict[str, Any]:
+        """The inputs every validator and goal step may read besides the step's own (`STEP_INPUTS`)."""
+        return {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
+                "external_task": external_task, "domain_spec": self.domain}
+
+    def check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
+                   claimed: State, actions: list[GroundAction], refinement: int
+                   ) -> tuple[bool | None, str, dict[str, Any], str]:
+        """The method's validator chain on one step, as an episode runs it: (verdict, feedback, the
+        validator's fields, the parse error). `ip-verify` judges given plans with it."""
+        return self._check_step(base_ctx, vocab, index, before, ga, claimed, actions, refinement)
+
+    def check_goal(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
+                   refinement: int) -> tuple[bool | None, str]:
+        """The method's goal chain on a plan's final state, as an episode runs it: (verdict, feedback)."""
+        return self._check_goal(base_ctx, vocab, state, actions, refinement)
+
     def _check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
                     claimed: State, actions: list[GroundAction], refinement: int
                     ) -> tuple[bool | None, str, dict[str, Any], str]:

@@ -5,6 +5,9 @@ counts each episode once, and writes ``report.md``, ``table1.csv``, ``table2.csv
 ``cost.csv``, ``attempts.csv`` and ``attempts.png`` into ``--out`` (default: the run directory when one
 is given, ``./report`` for several). The Markdown is printed too. ``--html`` also writes the run viewer
 (``view.html`` and ``view_files/``, as ``ip-view`` does) into the same folder.
+
+Verification runs (``ip-verify``, ``verifications.jsonl``) get their own tables: ``verify.md``,
+``verify_plans.csv`` and ``verify_steps.csv`` (`ip_runtime.report_verify`).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import sys
 from pathlib import Path
 
 from ip_runtime.cli._common import cli_main
-from ip_runtime.errors import OutputError
+from ip_runtime.errors import InputError, OutputError
 
 __all__ = ["main", "report_main"]
 
@@ -37,16 +40,20 @@ def report_main(argv: list[str]) -> int:
     from ip_runtime.report_render import render_markdown, write_report
 
     args = _parser().parse_args(argv)
-    records = load_records(args.run_dirs)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
-    rep = build_report(records, sources=args.run_dirs)
-    try:
-        paths = write_report(rep, out)
-    except OSError as exc:  # --out an existing file, a read-only place, a full disk
-        raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
-    if not args.quiet:
-        print(render_markdown(rep, image=None))
-    print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
+    if report_verifications(args.run_dirs, out, args.quiet):  # ip-verify runs (ip_runtime.report_verify)
+        records = load_records_if_any(args.run_dirs)
+    else:
+        records = load_records(args.run_dirs)
+    if records:
+        rep = build_report(records, sources=args.run_dirs)
+        try:
+            paths = write_report(rep, out)
+        except OSError as exc:  # --out an existing file, a read-only place, a full disk
+            raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
+        if not args.quiet:
+            print(render_markdown(rep, image=None))
+        print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
     if args.html:
         from ip_runtime.view import build_view
 
@@ -56,6 +63,38 @@ def report_main(argv: list[str]) -> int:
             raise OutputError.of(exc, exc.filename or out, "cannot write the viewer") from None
         print(f"ip-report: viewer -> {page}", file=sys.stderr)
     return 0
+
+
+def report_verifications(run_dirs: list[str], out: Path, quiet: bool) -> bool:
+    """The verification report (verify.md, verify_plans.csv, verify_steps.csv) of the ip-verify runs among
+    `run_dirs`; False when there are none."""
+    from ip_runtime.report_verify import build_verify_report, load_verifications, render_verify_markdown, \
+        write_verify_report
+
+    for d in run_dirs:
+        if not Path(d).exists():
+            raise InputError("no such directory", source=str(d))
+    records = load_verifications(run_dirs)
+    if not records:
+        return False
+    rep = build_verify_report(records, sources=run_dirs)
+    try:
+        paths = write_verify_report(rep, out)
+    except OSError as exc:
+        raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
+    if not quiet:
+        print(render_verify_markdown(rep))
+    print(f"ip-report: {rep.records} verified plans -> {paths['verify.md'].parent}", file=sys.stderr)
+    return True
+
+
+def load_records_if_any(run_dirs: list[str]) -> list:
+    """The episode records among `run_dirs`, or none (ip-verify runs only)."""
+    from ip_runtime.report import find_episode_files
+    from ip_runtime.records import read_episode_records
+
+    files = [f for d in run_dirs for f in (sorted(Path(d).rglob("episodes.jsonl")) if Path(d).is_dir() else [])]
+    return read_episode_records(find_episode_files(files)).records if files else []
 
 
 def main(argv: list[str] | None = None) -> int:

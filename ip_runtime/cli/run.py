@@ -72,8 +72,9 @@ def _combinations(overrides: list[str]) -> list[list[str]]:
     return combos
 
 
-def preflight(overrides: list[str]) -> None:
-    """Compose and validate the config for each swept value; raise InputError with a one-line reason."""
+def preflight(overrides: list[str], config_name: str = "config", check=None) -> None:
+    """Compose and validate the config for each swept value; raise InputError with a one-line reason.
+    `check(cfg)` validates a composed config (default: ip-run's `settings_from`; ip-verify passes its own)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
@@ -87,12 +88,12 @@ def preflight(overrides: list[str]) -> None:
         GlobalHydra.instance().clear()
         try:
             with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-                cfg = compose("config", overrides=combo, return_hydra_config=True)
+                cfg = compose(config_name, overrides=combo, return_hydra_config=True)
         except Exception as exc:
             raise InputError(_one_line(exc)) from None
         finally:
             GlobalHydra.instance().clear()
-        settings_from(cfg)
+        (check or settings_from)(cfg)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -13,7 +13,9 @@ Exit status: 0 valid (every step applies and the goal holds after the last one),
 problem for another domain), always as one line on stderr.
 
 Batch mode: each manifest line is a JSON object ``{"domain": path, "problem": path, "plan": path}`` (or
-``"plan_text"`` instead of ``"plan"``; an optional ``"id"`` is echoed back); relative paths are read from
+``"plan_text"`` instead of ``"plan"``; an optional ``"id"`` is echoed back; an optional ``"task_text"`` is
+ignored here and ``"names"`` maps a benchmark's names to the domain's, see `ip_runtime.manifest`, the
+format ``ip-verify`` reads too); relative paths are read from
 the manifest's folder (the working directory for stdin). One JSON line per input is printed, in order,
 with the keys of ``--json`` plus ``id`` and ``error`` (null, or the one-line bad-input message of that
 line; the result keys are then null), and a summary on stderr. Exit 0 if every plan is valid, 1 if any is
@@ -118,7 +120,6 @@ def _summary(result) -> str:
 # ---------------------------------------------------------------------------------------------- batch
 _NULL_RESULT = {"valid": None, "first_failure": None, "steps": None, "unsatisfied_goals": None, "feedback": None,
                 "final_state": None}
-_KEYS = {"domain", "problem", "plan", "plan_text", "id"}
 
 
 def _one_line(text: str) -> str:
@@ -128,63 +129,37 @@ def _one_line(text: str) -> str:
 
 def batch(manifest: str, out=None, err=None) -> int:
     """Validate every line of a manifest; see the module docstring. Returns the exit status."""
-    from ip_runtime.validation import Validator, resolve_path
+    from ip_runtime.manifest import ManifestError, open_manifest, parse_line
+    from ip_runtime.validation import Validator
 
     out = out or sys.stdout
     err = err or sys.stderr
-    if manifest == "-":
-        stream, base = sys.stdin, None
-    else:
-        p = Path(manifest)
-        if p.is_dir():
-            raise InputError("manifest path is a directory, expected a file", source=manifest)
-        try:
-            stream = p.open(encoding="utf-8", errors="surrogateescape")
-        except OSError as exc:
-            raise InputError(f"cannot read manifest: {exc.strerror or exc}", source=manifest) from None
-        base = str(p.parent)
+    stream, base, src = open_manifest(manifest)
     v = Validator()
     counts = {"valid": 0, "invalid": 0, "bad": 0}
     t0 = time.perf_counter()
     write = out.write
-    src = "<stdin>" if manifest == "-" else manifest
     try:
         for lineno, raw in enumerate(stream, start=1):
             if not raw.strip():
                 continue
             ident = None
             try:
-                try:
-                    item = json.loads(raw)
-                except ValueError as exc:
-                    raise InputError(f"not a JSON line: {exc}", source=src, line=lineno) from None
-                if not isinstance(item, dict):
-                    raise InputError("expected a JSON object", source=src, line=lineno)
-                ident = item.get("id")
-                unknown = sorted(set(item) - _KEYS)
-                if unknown:
-                    raise InputError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(_KEYS))})",
-                                     source=src, line=lineno)
-                for k in ("domain", "problem"):
-                    if not isinstance(item.get(k), str):
-                        raise InputError(f"{k}: missing or not a string", source=src, line=lineno)
-                has_plan, has_text = "plan" in item, "plan_text" in item
-                if has_plan == has_text:
-                    raise InputError("give exactly one of plan, plan_text", source=src, line=lineno)
-                value = item["plan"] if has_plan else item["plan_text"]
-                if not isinstance(value, str):
-                    raise InputError(f"{'plan' if has_plan else 'plan_text'}: not a string", source=src, line=lineno)
-                domain = resolve_path(item["domain"], base) if "/" in item["domain"] or "." in item["domain"] else item["domain"]
-                problem = resolve_path(item["problem"], base)
-                if has_plan:
-                    result = v.validate(domain, problem, Path(resolve_path(value, base)))
+                line = parse_line(raw, src, lineno, base)  # the manifest format ip-verify reads too
+                ident = line.ident
+                if line.names:  # a benchmark's names turned into the domain's (ip_runtime.manifest.NameMap)
+                    result = v.validate(line.domain, line.problem, plan_text=line.read_plan_text(src))
+                elif line.plan is not None:
+                    result = v.validate(line.domain, line.problem, Path(line.plan))
                 else:
-                    result = v.validate(domain, problem, plan_text=value)
+                    result = v.validate(line.domain, line.problem, plan_text=line.plan_text)
                 row = result.to_json()
                 row["id"] = ident
                 row["error"] = None
                 counts["valid" if result.valid else "invalid"] += 1
             except InputError as exc:
+                if isinstance(exc, ManifestError):
+                    ident = exc.ident
                 row = {**_NULL_RESULT, "id": ident, "error": _one_line(str(exc))}
                 counts["bad"] += 1
             except Exception as exc:  # a bug must not lose the other lines

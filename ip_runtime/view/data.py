@@ -39,6 +39,11 @@ class EpisodeData:
     record: EpisodeRecord
     run_dir: Path
     calls: list[dict[str, Any]] = field(default_factory=list)
+    verification: Any = None  # a plan judged by ip-verify (its VerificationRecord), shown as one attempt
+
+    @property
+    def kind(self) -> str:
+        return "episode" if self.verification is None else "verification"
 
     @property
     def key(self) -> str:
@@ -60,13 +65,29 @@ def collect(run_dirs: Sequence[str | Path], calls: bool = True) -> ViewData:
     """Every episode under the run or sweep directories, with its calls (`calls=False`: without them, for
     `attach_calls` to read one run at a time: a sweep's transcripts can be far bigger than memory should
     hold). Bad input is an `InputError`."""
-    found = load_record_set(run_dirs)  # the report's records: the same episodes, deduplicated the same way
+    from ip_runtime.view.verify import verification_episodes
+
+    found = _episode_records(run_dirs)  # the report's records: the same episodes, deduplicated the same way
     episodes = [EpisodeData(k, rec, path.parent) for k, (rec, path) in enumerate(zip(found.records, found.files))]
-    dirs = list(dict.fromkeys(path.parent for path in found.files))
+    verified, _ = verification_episodes(run_dirs, len(episodes))  # ip-verify's plans, shown as episodes
+    if not episodes and not verified:
+        load_record_set(run_dirs)  # raises: no episode records (the report's message)
+    episodes += verified
+    dirs = list(dict.fromkeys([*(path.parent for path in found.files), *(ep.run_dir for ep in verified)]))
     if calls:
         for eps in by_run(episodes).values():
             attach_calls(eps)
     return ViewData(episodes, dirs, [str(d) for d in run_dirs], found.invalid, found.duplicates, calls_loaded=calls)
+
+
+def _episode_records(run_dirs: Sequence[str | Path]) -> Any:
+    """`load_record_set` over the directories that hold episodes (ip-verify's hold verifications only)."""
+    from ip_runtime.records import RecordSet
+    from ip_runtime.report_verify import find_verification_files
+
+    with_episodes = [d for d in run_dirs if not Path(d).is_dir() or any(Path(d).rglob("episodes.jsonl"))
+                     or not find_verification_files([d])]
+    return load_record_set(with_episodes) if with_episodes else RecordSet()
 
 
 def by_run(episodes: Sequence[EpisodeData]) -> dict[Path, list[EpisodeData]]:

@@ -166,7 +166,7 @@ def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
             "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),
             "false_accepts": false_accepts, "calls": r.lm_calls, "tokens": r.prompt_tokens + r.completion_tokens,
             "wall": round(r.wall_s, 2), "translation_ok": r.translation_ok,
-            "error": (r.error or "")[:ERROR_CHARS]}
+            "error": (r.error or "")[:ERROR_CHARS], "kind": ep.kind}
 
 
 @lru_cache(maxsize=64)
@@ -260,8 +260,15 @@ def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict
                            "goal": _diff(r.translation.get("goal") or [], truth["goal"])}
     where = align_calls(r.steps, ep.calls)
     heads = [_call_head(k, c, w) for k, (c, w) in enumerate(zip(ep.calls, where))]
+    extra = None
+    if ep.verification is not None:  # a verified plan (ip-verify): its task text is the manifest's
+        from ip_runtime.view.verify import verification_extra
+
+        extra = verification_extra(ep.verification)
+        task_text = extra.get("task_text") or task_text
     detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
-              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads}
+              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads,
+              "verification": extra}
     return detail, [_call_body(c) for c in ep.calls]
 
 
@@ -315,16 +322,19 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
                     f"IPV.callsLoaded({ep.index},{k},{_js(bodies[k:k + CALLS_CHUNK])});\n", encoding="utf-8")
             if not data.calls_loaded:
                 ep.calls = []
-    records = [ep.record for ep in data.episodes]
+    from ip_runtime.view.verify import verification_tables
+
+    records = [ep.record for ep in data.episodes if ep.kind == "episode"]
     rep = build_report(records, sources=data.sources)
+    verified = [ep.verification for ep in data.episodes if ep.verification is not None]
     payload = {
         "title": title or "InversePrompt runs",
         "files": FILES_DIR,
         "runs": [_run_label(d, out) for d in runs],
         "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
-        "models": rep.models,
-        "tables": overview_tables(rep),
+        "models": sorted({*rep.models, *(v.model for v in verified)}),
+        "tables": overview_tables(rep) + verification_tables(verified),
         "episodes": [rows[ep.index] for ep in data.episodes],
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,

@@ -295,12 +295,22 @@
       ["error", r.error || "—", r.error ? "err" : null]
     ]));
     sec.appendChild(h("p", null, h("a", { href: "#episode/" + i + "/calls", id: "all-calls" }, "all " + d.calls.length + " LM calls of this episode")));
+    var v = d.verification;  // a plan judged by ip-verify: one pass of the validator over a given plan
+    if (v) {
+      var pos = function (k) { return k === null || k === undefined ? "—" : k >= v.plan_length ? "the goal" : "step " + (k + 1); };
+      sec.appendChild(h("h3", null, "Verified plan"));
+      sec.appendChild(kv([["plan id", v.id], ["source", v.source], ["claims", v.claims + (v.all_steps ? ", every step judged" : ", judged up to the first rejected step")],
+        ["valid (simulator)", yesno(v.valid), cls(v.valid)], ["accepted (validator)", yesno(v.accepted), v.accepted === v.valid ? "ok" : "bad"],
+        ["first invalid (simulator)", pos(v.first_invalid_step)], ["first rejected (validator)", pos(v.first_rejected_step),
+          v.first_invalid_step === v.first_rejected_step ? "ok" : "bad"], ["names mapped", yesno(v.names)]]));
+    }
 
     sec.appendChild(h("h3", null, "Task"));
     sec.appendChild(h("pre", { cls: "task" }, d.task_text || "(no task text in the run directory)"));
 
-    sec.appendChild(h("h3", null, "Translation against the true problem"));
-    if (!r.translation) sec.appendChild(h("p", null, r.translation_ok === null ? "Not translated (the ground-truth PDDL was used)." : "No translation was accepted."));
+    if (!v) sec.appendChild(h("h3", null, "Translation against the true problem"));
+    if (v) { /* a given plan: nothing was translated */ }
+    else if (!r.translation) sec.appendChild(h("p", null, r.translation_ok === null ? "Not translated (the ground-truth PDDL was used)." : "No translation was accepted."));
     else if (!d.truth) sec.appendChild(h("p", { cls: "err" }, "The true problem cannot be read: " + d.truth_error));
     else {
       var td = d.translation_diff;

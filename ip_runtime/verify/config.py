@@ -1,0 +1,45 @@
+"""The config of `ip-verify` (conf/verify.yaml, which includes ip-run's config.yaml for the method, model and
+schedule): `VerifyConfig` = ip-run's episode settings + ``plans`` and the ``verify`` options."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from omegaconf import DictConfig
+from pydantic import Field
+
+from ip_runtime.configs import Strict, validated
+from ip_runtime.runner import EpisodeConfig, RunConfig
+
+__all__ = ["VerifyOptions", "VerifyConfig", "settings_from"]
+
+
+class VerifyOptions(Strict):
+    """How plans are judged (conf/verify.yaml `verify:`; docs/verify.md)."""
+
+    claims: Literal["effects", "true", "recorded"]  # the state each step claims (what the validator reads)
+    all_steps: bool  # judge every step; false: a plan's verdict is its first rejected step
+    attempts: Literal["final", "all"]  # plans=<run dir>: the final plan of each episode, or every attempt's steps
+    names: str | None  # a YAML name map (benchmark names -> the domain's); a manifest line's `names` wins
+
+
+class VerifyConfig(EpisodeConfig):
+    """ip-verify's settings: the episode settings of ip-run (method, lm, schedule ...), the plans and how
+    they are judged. Unknown keys are errors; defaults live in conf/verify.yaml and conf/config.yaml."""
+
+    plans: str | None  # a manifest (JSON lines, ip-validate --batch's format) or an ip-run run directory
+    verify: VerifyOptions
+    workers: int = Field(ge=1)
+    run_dir: str | None
+    progress: bool
+
+
+def _run_only() -> tuple[str, ...]:
+    """ip-run's keys that config.yaml brings along and ip-verify does not read (n, count, seed, problems, and
+    whatever ip-run adds later)."""
+    return tuple(sorted(set(RunConfig.model_fields) - set(VerifyConfig.model_fields)))
+
+
+def settings_from(cfg: DictConfig | dict) -> VerifyConfig:
+    """The validated config; a typo or a bad value is an InputError naming the key."""
+    return validated(VerifyConfig, cfg, drop=_run_only())

@@ -1,0 +1,339 @@
+"""The job behind ``ip-verify``: judge given plans with a method's validator into one run directory.
+
+`run(cfg, lm_factory=None)` takes a composed Hydra config, as `ip_runtime.runner.run` does, and shares the
+runner's mechanisms: the run-directory lock (`runlock.hold_run_dir`), the session (`session.open_session`:
+DSPy's cache, the adapter, the model and its transcript), whole-record appends, the config hash, the
+program builder and the run viewer. So:
+
+- a plan whose key (`records.verification_key`) is in verifications.jsonl without an infrastructure error
+  is skipped: the same command with ``hydra.run.dir=<same dir>`` resumes, none twice, and plans that hit
+  an infrastructure error are judged again; resuming with another config is refused;
+- records are appended whole; plans judged by computed steps only are appended in batches (one write and
+  one fsync per batch, at least every `FLUSH_S` seconds), a model-judged plan as soon as it is judged;
+- ``workers=k`` judges k plans at once in threads (one program per thread and domain).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, Callable
+
+import dspy
+from omegaconf import DictConfig
+from pydantic import BaseModel
+
+from ip_runtime.domains import Domain
+from ip_runtime.errors import InputError
+from ip_runtime.lm import TranscriptWriter, UsageMeter
+from ip_runtime.progress import Progress
+from ip_runtime.records import INFRASTRUCTURE, append_jsonl_many
+from ip_runtime.runlock import hold_run_dir
+from ip_runtime.runner import EpisodeConfig, _run_dir, _write_json_atomic, build_program, config_hash
+from ip_runtime.session import configure_cache, open_session
+from ip_runtime.sim.checks import require_inverse_map
+from ip_runtime.verify.config import VerifyConfig, settings_from
+from ip_runtime.verify.judge import judge_plan
+from ip_runtime.verify.plans import DomainCache, PlanItem, load_plans, problems_of
+from ip_runtime.verify.records import (VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications,
+                                       verification_key)
+from pipelines.demos import load_demos
+from pipelines.program import MethodProgram
+from signatures import vocabulary
+
+__all__ = ["run", "check_settings", "VerifySummary", "format_summary", "verify_hash"]
+
+log = logging.getLogger(__name__)
+
+TRANSCRIPTS = "transcripts.jsonl"
+SUMMARY = "summary.json"
+FLUSH_S = 0.5  # computed verdicts wait at most this long in memory before they are appended
+FLUSH_LINES = 1000
+
+
+class VerifyRow(BaseModel):
+    method: str
+    model: str
+    plans: int
+    valid: int
+    accepted: int
+    agree: int  # accepted == valid
+    false_accepts: int  # invalid plans accepted
+    false_rejects: int  # valid plans rejected
+    first_error_found: int  # invalid plans rejected at their first invalid step
+    steps_judged: int
+    lm_calls: int
+    prompt_tokens: int
+    completion_tokens: int
+    errors: int
+    infrastructure_errors: int
+    wall_s: float
+
+
+class VerifySummary(BaseModel):
+    run_dir: str
+    plans_source: str
+    method: str
+    claims: str
+    planned: int
+    done: int
+    skipped: int  # already in verifications.jsonl when the run started
+    infrastructure_errors: int = 0  # of the `done` plans, those that ended in an infrastructure error
+    rows: list[VerifyRow]
+    files: dict[str, str]
+    wall_s: float
+    judge_s: float  # the judging loop alone (reading and checking the plans, the page excluded)
+    plans_per_s: float | None
+
+
+def check_settings(s: VerifyConfig) -> None:
+    """What a config alone can get wrong, in one line (before Hydra makes a directory)."""
+    if not s.method.has_validator:
+        raise InputError(f"method {s.method.name} has no validator (steps: []): ip-verify judges plans with a "
+                         "method's validator steps; use e.g. method=inverse_prompt, self_correction or "
+                         "external_validator")
+    if not s.plans:
+        raise InputError("plans: give plans=<manifest.jsonl> (JSON lines as ip-validate --batch reads) or "
+                         "plans=<ip-run run directory>")
+
+
+def verify_hash(s: VerifyConfig, versions: dict[str, int]) -> str:
+    """The episode settings' hash (`runner.config_hash`) with the verify options and the domains' versions:
+    what can change a verdict (not the plans' path, workers, the cache)."""
+    episode = EpisodeConfig.model_validate(s.model_dump(include=set(EpisodeConfig.model_fields)))
+    data = {"episode": config_hash(episode), "verify": s.verify.model_dump(exclude={"names"}),
+            "names": _digest(s.verify.names) if s.verify.names else None, "domains": dict(sorted(versions.items()))}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _digest(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return f"missing:{path}"
+
+
+def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> VerifySummary:
+    """Judge the plans a config names into its run directory and return the summary.
+
+    `lm_factory(writer)` replaces `build_lm(cfg.lm, transcript=writer)` (tests plug in scripted models)."""
+    s = settings_from(cfg)
+    check_settings(s)
+    with hold_run_dir(_run_dir(s)):  # type: ignore[arg-type]  # one process per run directory
+        return _run(s, lm_factory)
+
+
+class _Appender:
+    """Whole records appended in batches: at once for model-judged plans, else every FLUSH_S seconds."""
+
+    def __init__(self, path: Path, immediate: bool) -> None:
+        self.path, self.immediate = path, immediate
+        self.lock = threading.Lock()
+        self.buffer: list[VerificationRecord] = []
+        self.last = time.monotonic()
+
+    def add(self, rec: VerificationRecord) -> None:
+        with self.lock:
+            self.buffer.append(rec)
+            if self.immediate or len(self.buffer) >= FLUSH_LINES or time.monotonic() - self.last >= FLUSH_S:
+                self._flush()
+
+    def flush(self) -> None:
+        with self.lock:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self.buffer:
+            batch, self.buffer = self.buffer, []
+            append_jsonl_many(self.path, batch)
+        self.last = time.monotonic()
+
+
+def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> VerifySummary:
+    started = time.perf_counter()
+    run_dir = Path(_run_dir(s))  # type: ignore[arg-type]
+    opts = s.verify
+    cache = DomainCache()
+    items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names)
+    domains: dict[int, Domain] = {}
+    for it in items:
+        domains.setdefault(id(it.domain), it.domain)
+    uses_model = any(e.spec.signature is not None for e in s.method.entries)
+    for d in domains.values():  # a wrong inverse map would misjudge steps silently (as ip-run checks)
+        first = next(it.task for it in items if it.domain is d)
+        if uses_model and any(e.step in ("invert_action", "inverse_validate") for e in s.method.entries):
+            require_inverse_map(d, first)
+    chash = verify_hash(s, {d.name: d.spec.version for d in domains.values()})
+    demos = {k: (load_demos(d, s.method.demos, s.method.max_demos, problems=problems_of(items, d)) if uses_model
+                 else {}) for k, d in domains.items()}
+    for k, d in domains.items():  # a bad saved program fails before anything is written
+        build_program(s, d, _vocab(d, next(it for it in items if it.domain is d)) if uses_model else None, demos[k])
+    path = run_dir / VERIFICATIONS
+    existing, _, _ = read_verifications([path])
+    other = sorted({r.config_hash for r in existing if r.config_hash not in ("", chash)})
+    if other:
+        raise InputError(f"{path}: holds verifications run with another config (hash {other[0]}, now {chash}); "
+                         "resume with the same settings or use a new hydra.run.dir")
+    # the model is built (keys checked) before any record is written; a method of computed steps only
+    # needs none (its transcript stays empty)
+    if uses_model:
+        session = open_session(lm=s.lm, transcripts=run_dir / TRANSCRIPTS, cache=s.cache, cache_dir=s.cache_dir,
+                               adapter=s.adapter, lm_factory=lm_factory)
+        writer = session.writer
+        model = str(s.lm.get("model") or getattr(session.lm, "model", "unknown"))
+    else:
+        configure_cache(s.cache, s.cache_dir)
+        session, writer = None, TranscriptWriter(run_dir / TRANSCRIPTS)
+        model = str(s.lm.get("model") or "unknown")
+    done = {r.key for r in existing if not is_infrastructure(r.error)}
+    todo = [it for it in items if verification_key(it.id, s.method.name, model) not in done]
+    skipped = len(items) - len(todo)
+    appender = _Appender(path, immediate=uses_model)
+    local = threading.local()
+
+    def program(d: Domain) -> MethodProgram:
+        progs = getattr(local, "programs", None)
+        if progs is None:
+            progs = local.programs = {}
+        p = progs.get(id(d))
+        if p is None:  # one program per thread and domain: predictors keep per-call history
+            p = progs[id(d)] = build_program(s, d, None, demos[id(d)])
+        return p
+
+    def one(it: PlanItem) -> VerificationRecord:
+        key = verification_key(it.id, s.method.name, model)
+        t0 = time.perf_counter()
+        error = None
+        result = None
+        vocab = _vocab(it.domain, it) if uses_model else None
+        if session is not None:
+            with session.context(episode=key, problem_id=it.id, method=s.method.name), UsageMeter() as usage:
+                progress.watch(usage)
+                try:
+                    result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps)
+                except InputError:
+                    raise
+                except Exception as exc:  # an LM failure ends this plan's judgement, not the run
+                    log.warning("%s: %s: %s", key, type(exc).__name__, exc)
+                    error = f"{INFRASTRUCTURE}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+            u = usage.as_dict()
+        else:
+            usage = None
+            try:
+                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps)
+            except InputError:
+                raise
+            except Exception as exc:
+                log.warning("%s: %s: %s", key, type(exc).__name__, exc)
+                error = f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+            u = {}
+        rec = VerificationRecord(
+            id=it.id, key=key, method=s.method.name, model=model, domain=it.domain.name,
+            n=it.domain.size_of(it.task.problem), source=it.source, claims=opts.claims, all_steps=opts.all_steps,
+            plan=[str(a) for a in it.actions],
+            valid=result.valid if result else None, goal_reached=result.goal_reached if result else None,
+            accepted=result.accepted if result else None, goal_check=result.goal_check if result else None,
+            first_invalid_step=result.first_invalid_step if result else None,
+            first_rejected_step=result.first_rejected_step if result else None,
+            steps=result.steps if result else [],
+            lm_calls=u.get("lm_calls", 0), lm_requests=u.get("lm_requests", 0),
+            lm_failed_requests=u.get("lm_failed_requests", 0), prompt_tokens=u.get("prompt_tokens", 0),
+            completion_tokens=u.get("completion_tokens", 0), wall_s=round(time.perf_counter() - t0, 4),
+            error=error, domain_file=str(it.domain.pddl_path.resolve()), problem_file=str(Path(it.task.problem.source).resolve()),
+            task_text=it.task_text, names=it.names, config_hash=chash)
+        appender.add(rec)
+        progress.episode_done(SimpleNamespace(success=rec.accepted == rec.valid, problem_id=it.id,
+                                              lm_calls=rec.lm_calls, prompt_tokens=rec.prompt_tokens,
+                                              completion_tokens=rec.completion_tokens), usage)
+        return rec
+
+    progress = Progress(len(items), skipped, s.method.name, enabled=s.progress, prog="ip-verify", unit="plans",
+                        good="agreed with the simulator", line_per_item=uses_model)
+    t_judge = time.perf_counter()
+    try:
+        if s.workers == 1:
+            for it in todo:
+                one(it)
+        else:
+            pool, futures = ThreadPoolExecutor(max_workers=s.workers), []
+            try:
+                futures = [pool.submit(one, it) for it in todo]
+                for f in as_completed(futures):
+                    f.result()
+            except BaseException:
+                # Ctrl-C or a failed plan: queued plans are cancelled (a rerun resumes them); running ones finish
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+    finally:
+        appender.flush()  # every judged plan's record is on disk, Ctrl-C or not
+        progress.close()
+        writer.close()
+    judge_s = time.perf_counter() - t_judge
+    records, _, _ = read_verifications([path])
+    run_now = {verification_key(it.id, s.method.name, model) for it in todo}
+    broken = sum(1 for r in records if r.key in run_now and is_infrastructure(r.error))
+    from ip_runtime.view import write_run_view
+
+    page = write_run_view(run_dir)
+    summary = VerifySummary(
+        run_dir=str(run_dir), plans_source=str(s.plans), method=s.method.name, claims=opts.claims,
+        planned=len(items), done=len(todo), skipped=skipped, infrastructure_errors=broken,
+        rows=summarize(records),
+        files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
+               "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
+        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4),
+        plans_per_s=round(len(todo) / judge_s, 1) if todo and judge_s > 0 else None,
+    )
+    _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
+    return summary
+
+
+def _vocab(domain: Domain, item: PlanItem) -> Any:
+    """The vocabulary of the item's problem (its objects and the domain's constants)."""
+    return vocabulary(domain, domain.size_of(item.task.problem), objects=dict(item.task.problem.objects))
+
+
+def summarize(records: list[VerificationRecord]) -> list[VerifyRow]:
+    groups: dict[tuple[str, str], list[VerificationRecord]] = {}
+    for r in records:
+        groups.setdefault((r.method, r.model), []).append(r)
+    rows = []
+    for (method, model), rs in sorted(groups.items()):
+        ok = [r for r in rs if r.valid is not None and r.accepted is not None]
+        rows.append(VerifyRow(
+            method=method, model=model, plans=len(rs), valid=sum(bool(r.valid) for r in ok),
+            accepted=sum(bool(r.accepted) for r in ok), agree=sum(r.accepted == r.valid for r in ok),
+            false_accepts=sum(r.accepted and not r.valid for r in ok),
+            false_rejects=sum(r.valid and not r.accepted for r in ok),
+            first_error_found=sum(not r.valid and r.first_rejected_step == r.first_invalid_step for r in ok),
+            steps_judged=sum(1 for r in ok for st in r.steps if st.verdict is not None),
+            lm_calls=sum(r.lm_calls for r in rs), prompt_tokens=sum(r.prompt_tokens for r in rs),
+            completion_tokens=sum(r.completion_tokens for r in rs), errors=sum(1 for r in rs if r.error),
+            infrastructure_errors=sum(1 for r in rs if is_infrastructure(r.error)),
+            wall_s=round(sum(r.wall_s for r in rs), 3)))
+    return rows
+
+
+def format_summary(summary: VerifySummary) -> str:
+    head = (f"{'method':<24} {'model':<24} {'plans':>6} {'valid':>6} {'accepted':>8} {'agree':>7} {'FA':>5} "
+            f"{'FR':>5} {'calls':>7} {'errors':>6}")
+    lines = [head, "-" * len(head)]
+    for r in summary.rows:
+        judged = r.plans - r.errors
+        agree = f"{100 * r.agree / judged:.1f}%" if judged else "-"
+        lines.append(f"{r.method:<24} {r.model[:24]:<24} {r.plans:>6} {r.valid:>6} {r.accepted:>8} {agree:>7} "
+                     f"{r.false_accepts:>5} {r.false_rejects:>5} {r.lm_calls:>7} {r.errors:>6}")
+    rate = f", {summary.plans_per_s:,.0f} plans/s" if summary.plans_per_s else ""
+    lines.append(f"{summary.done} plan(s) judged, {summary.skipped} already done (claims={summary.claims}), "
+                 f"{summary.wall_s:.1f} s{rate}")
+    lines.append(f"run directory: {summary.run_dir}  (verifications.jsonl, transcripts.jsonl, summary.json, .hydra/)")
+    if "view" in summary.files:
+        lines.append(f"viewer: {Path(summary.run_dir) / summary.files['view']}  (open it in a browser; no server needed)")
+    return "\n".join(lines)

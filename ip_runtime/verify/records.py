@@ -1,0 +1,105 @@
+"""Verification records: one JSON line per judged plan in a run's ``verifications.jsonl``.
+
+The simulator's verdict (`valid`, `first_invalid_step`) is the truth; `accepted` and `first_rejected_step`
+are the validator's. Steps are `ip_runtime.records.StepRecord`s, as in an episode: the validator's fields
+and verdict beside the simulator's truth (`applicable`, `unsatisfied`, `true_state`,
+`claimed_state_correct`), so the viewer shows a verified plan like an attempt.
+
+Step positions are 0-based; the goal counts as position ``len(plan)``: a plan whose steps all apply but
+whose goal does not hold has ``first_invalid_step == len(plan)``, and a plan whose steps were all accepted
+but whose goal check failed has ``first_rejected_step == len(plan)``.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Iterable
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ip_runtime.errors import clip
+from ip_runtime.records import INFRASTRUCTURE, StepRecord, _numbered_jsonl
+
+__all__ = ["VERIFICATIONS", "VerificationRecord", "read_verifications", "verification_key", "is_infrastructure"]
+
+log = logging.getLogger(__name__)
+
+VERIFICATIONS = "verifications.jsonl"
+RECORD_VERSION = 1
+
+
+class VerificationRecord(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    record_version: int = RECORD_VERSION
+    kind: str = "verification"
+    id: str  # the manifest line's id, or the episode key (and #a<attempt>) of a run directory's plan
+    key: str  # verification_key(id, method, model): resume skips it
+    method: str
+    model: str
+    domain: str  # the domain's name
+    n: int = 0  # the problem's size (objects of the domain's sized type)
+    source: str = ""  # manifest:line, or run dir : episode key
+    claims: str = "effects"  # the claims protocol (verify.claims)
+    all_steps: bool = False
+    plan: list[str] = Field(default_factory=list)
+    valid: bool | None = None  # the simulator's verdict: every step applies and the goal holds (None: error)
+    goal_reached: bool | None = None  # the simulator: the goal holds after the plan (None: a step failed first)
+    accepted: bool | None = None  # the validator's verdict on the plan (None: an error stopped it)
+    goal_check: bool | None = None  # the validator's goal verdict (None: not reached, or no goal step)
+    first_invalid_step: int | None = None  # the simulator: first inapplicable step (len(plan): the goal fails)
+    first_rejected_step: int | None = None  # the validator: first rejected step (len(plan): the goal check)
+    steps: list[StepRecord] = Field(default_factory=list)
+    lm_calls: int = 0
+    lm_requests: int = 0
+    lm_failed_requests: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    wall_s: float = 0.0
+    error: str | None = None
+    domain_file: str = ""  # absolute paths of the true problem (the viewer reads them)
+    problem_file: str = ""
+    task_text: str | None = None
+    names: bool = False  # a name map rewrote the plan
+    config_hash: str = ""
+
+    @property
+    def infrastructure_error(self) -> bool:
+        return is_infrastructure(self.error)
+
+
+def is_infrastructure(error: str | None) -> bool:
+    return bool(error) and str(error).startswith(INFRASTRUCTURE)
+
+
+def verification_key(ident: str, method: str, model: str) -> str:
+    return f"verify/{ident}/{method}/{model}"
+
+
+def read_verifications(paths: Iterable[str | Path]) -> tuple[list[VerificationRecord], list[Path], int]:
+    """The valid records of verifications.jsonl files, one per key: a later record of a key replaces an
+    earlier one only when the earlier ended in an infrastructure error (a rerun retried it). Returns
+    (records, the file of each, invalid lines skipped)."""
+    by_key: dict[str, tuple[VerificationRecord, Path]] = {}
+    invalid = 0
+    for path in paths:
+        p = Path(path)
+        bad = 0
+        for lineno, obj in _numbered_jsonl(p):
+            try:
+                rec = VerificationRecord.model_validate(obj)
+            except ValidationError as exc:
+                bad += 1
+                if bad <= 5:
+                    err = exc.errors()[0]
+                    where = ".".join(str(x) for x in err.get("loc", ())) or "record"
+                    log.warning("%s:%d: skipping a line that is not a valid verification record (%s: %s)", p,
+                                lineno, where, clip(err.get("msg", ""), 80))
+                continue
+            old = by_key.get(rec.key)
+            if old is None or (old[0].infrastructure_error and not rec.infrastructure_error):
+                by_key[rec.key] = (rec, p)
+        invalid += bad
+    items = list(by_key.values())
+    return [r for r, _ in items], [p for _, p in items], invalid
