@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Literal
 
 from omegaconf import DictConfig
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ip_runtime.configs import Strict, validated
 from ip_runtime.runner import EpisodeConfig, RunConfig
@@ -21,6 +21,11 @@ class VerifyOptions(Strict):
     all_steps: bool  # judge every step; false: a plan's verdict is its first rejected step
     attempts: Literal["final", "all"]  # plans=<run dir>: the final plan of each episode, or every attempt's steps
     names: str | None  # a YAML name map (benchmark names -> the domain's); a manifest line's `names` wins
+
+    @field_validator("claims", mode="before")
+    @classmethod
+    def _true_is_a_word(cls, v: object) -> object:
+        return "true" if v is True else v  # `verify.claims=true` on a command line arrives as YAML's true
 
 
 class VerifyConfig(EpisodeConfig):
