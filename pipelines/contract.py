@@ -155,6 +155,30 @@ def computed_verdict(x: dict[str, Any]) -> dict[str, Any]:
     return {"feasible": False, "reason": why}
 
 
+_PREFIX_MEMO = 4096  # prefixes remembered per task
+
+
+def _prefix_state(task: Any, prefix: tuple[str, ...]) -> Any:
+    """The state `task.simulate` reaches after the actions `prefix` (None if one of them fails), from the
+    state after ``prefix[:-1]`` when that is remembered: a plan's steps are checked in order, so each check
+    applies one action instead of simulating the whole prefix again."""
+    memo = task.__dict__.setdefault("_prefix_states", {})
+    state = memo.get(prefix)
+    if state is not None or prefix in memo:
+        return state
+    if prefix and prefix[:-1] in memo:
+        start = memo[prefix[:-1]]
+        state = None if start is None else task.simulate([task.parse_action(prefix[-1])], start)
+    else:
+        state = task.simulate([task.parse_action(a) for a in prefix])
+    if state is not None:
+        state = state.final if state.ok else None
+    if len(memo) >= _PREFIX_MEMO:
+        memo.clear()
+    memo[prefix] = state
+    return state
+
+
 def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
     """Rule-based (ISR-LLM style): simulate the plan's actions on the external task, check the step's
     preconditions, and give the domain's fixed message for the error type."""
@@ -164,17 +188,16 @@ def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
     domain = x["domain_spec"]
     index = len(x["previous_actions"])
     try:
-        actions = [task.parse_action(a) for a in [*x["previous_actions"], x["action"]]]
+        action = task.parse_action(x["action"])
+        before = _prefix_state(task, tuple(x["previous_actions"]))
     except Exception as exc:  # the belief's objects need not be the external task's
         return {"feasible": False, "reason": "unknown action", "feedback": f"Step {index + 1} {x['action']}: {exc}"}
-    trace = task.simulate(actions[:-1])
-    if not trace.ok:  # cannot happen: an earlier failing step stops the plan
+    if before is None:  # cannot happen in an episode: an earlier failing step stops the plan
         return {"feasible": False, "reason": "follows a failed step",
                 "feedback": f"Step {index + 1} follows a failed step."}
-    action = actions[-1]
-    if action.applicable(trace.final):
+    if action.applicable(before):
         return {"feasible": True, "reason": "ok"}
-    message = external_validator.step_feedback(domain, task, trace.final, action, index)
+    message = external_validator.step_feedback(domain, task, before, action, index)
     return {"feasible": False, "reason": "preconditions do not hold", "feedback": message}
 
 

@@ -195,6 +195,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     todo = [it for it in items if verification_key(it.id, s.method.name, model) not in done]
     skipped = len(items) - len(todo)
     appender = _Appender(path, immediate=uses_model)
+    produced: list[VerificationRecord] = []  # this run's records (list.append is atomic across threads)
     local = threading.local()
 
     def program(d: Domain) -> MethodProgram:
@@ -245,9 +246,10 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
             lm_calls=u.get("lm_calls", 0), lm_requests=u.get("lm_requests", 0),
             lm_failed_requests=u.get("lm_failed_requests", 0), prompt_tokens=u.get("prompt_tokens", 0),
             completion_tokens=u.get("completion_tokens", 0), wall_s=round(time.perf_counter() - t0, 4),
-            error=error, domain_file=str(it.domain.pddl_path.resolve()), problem_file=str(Path(it.task.problem.source).resolve()),
+            error=error, domain_file=it.domain_file, problem_file=it.problem_file,
             task_text=it.task_text, names=it.names, config_hash=chash)
         appender.add(rec)
+        produced.append(rec)
         progress.episode_done(SimpleNamespace(success=rec.accepted == rec.valid, problem_id=it.id,
                                               lm_calls=rec.lm_calls, prompt_tokens=rec.prompt_tokens,
                                               completion_tokens=rec.completion_tokens), usage)
@@ -276,7 +278,9 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         progress.close()
         writer.close()
     judge_s = time.perf_counter() - t_judge
-    records, _, _ = read_verifications([path])
+    by_key = {r.key: r for r in existing}
+    by_key.update((r.key, r) for r in produced)  # a plan judged again (after an infrastructure error) replaces
+    records = list(by_key.values())
     run_now = {verification_key(it.id, s.method.name, model) for it in todo}
     broken = sum(1 for r in records if r.key in run_now and is_infrastructure(r.error))
     from ip_runtime.view import write_run_view

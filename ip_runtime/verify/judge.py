@@ -72,10 +72,12 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
             correct = (claimed == true_next) if applicable else False
             if not applicable and first_invalid is None:
                 first_invalid = k
-        step = StepRecord(attempt=1, index=k, action=str(ga), claimed_state=sorted(claimed),
-                          applicable=applicable, unsatisfied=unsat,
-                          true_state=sorted(true_next) if true_next is not None else None,
-                          claimed_state_correct=correct)
+        # built without re-validation (every value is of its field's type here): thousands of computed
+        # verdicts a second spend no time checking what this loop wrote
+        step = StepRecord.model_construct(attempt=1, index=k, action=str(ga), claimed_state=sorted(claimed),
+                                          applicable=applicable, unsatisfied=list(unsat),
+                                          true_state=sorted(true_next) if true_next is not None else None,
+                                          claimed_state_correct=correct)
         if all_steps or first_rejected is None:
             with transcript_context(attempt=1, step_index=k):  # one pass, as the viewer shows it
                 verdict, fb, fields, perr = program.check_step(base, vocab, k, shown, ga, claimed, prev,

@@ -9,6 +9,7 @@ manifest's file and line and the field. Each domain file is parsed once, each pr
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +45,20 @@ class PlanItem:
     attempt: int = 1  # a run's own attempt number (its id says it too: <episode key>#a<attempt>)
     refinement: int = 0  # the schedule's refinement index (a run's attempt k was judged at k - 1)
     names: bool = False
+
+    @property
+    def domain_file(self) -> str:
+        return _resolved(self.domain.pddl_path)
+
+    @property
+    def problem_file(self) -> str:
+        return _resolved(self.task.problem.source)
+
+
+@functools.lru_cache(maxsize=4096)
+def _resolved(path: Any) -> str:
+    """The absolute path a record names (resolved once per file, not once per plan)."""
+    return str(Path(path).resolve())
 
 
 class DomainCache:

@@ -176,15 +176,31 @@ def _domain_model(path: str) -> Any:
     return DomainModel.load(path)
 
 
-def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
-    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
+def _task(domain_file: str, problem_file: str) -> Any:
+    """The task of two files, parsed once per page build for the files as they are now (thousands of
+    verified plans share a few problem files)."""
+    try:
+        st = os.stat(problem_file)
+        version = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = None
+    return _task_cached(domain_file, problem_file, version)
+
+
+@lru_cache(maxsize=256)
+def _task_cached(domain_file: str, problem_file: str, version: Any) -> Any:
     from ip_runtime.sim.model import ProblemModel, Task
 
+    return Task(_domain_model(domain_file), ProblemModel.load(problem_file))
+
+
+def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
+    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
     r = ep.record
     if not r.domain_file or not r.problem_file:
         return None, "the record names no problem files"
     try:
-        return Task(_domain_model(str(ep.run_dir / r.domain_file)), ProblemModel.load(ep.run_dir / r.problem_file)), None
+        return _task(str(ep.run_dir / r.domain_file), str(ep.run_dir / r.problem_file)), None
     except InputError as exc:
         return None, str(exc)
     except OSError as exc:
