@@ -4,7 +4,7 @@
 
 Makes a manifest of `--plans` plans (blocksworld n=4..6 from the generator, a quarter of them with renamed
 objects and actions and a `names` map, as an obfuscated benchmark ships them; IPC logistics from
-tests/data/ipc), valid and broken: reference plans, reference plans with a step deleted, swapped, replaced
+tests/data/ipc), valid and broken: reference plans, detours (an action and its inverse inserted), reference plans with a step deleted, swapped, replaced
 or repeated, truncated ones, random walks on the simulator with and without a random tail. Then runs
 
     ip-verify plans=<manifest> method=external_validator     (a process, as a user runs it)
@@ -42,15 +42,22 @@ COLOURS = ["red", "blue", "orange", "yellow", "white", "magenta", "black", "cyan
 MYSTERY = {"pickup": "attack", "putdown": "succumb", "stack": "overcome", "unstack": "feast"}
 
 
-def variants(task, reference: list[str], rng: random.Random, k: int) -> list[list[str]]:
-    """k plans: the reference, mutations of it, truncations, and walks on the simulator."""
+def variants(domain, task, reference: list[str], rng: random.Random, k: int) -> list[list[str]]:
+    """k plans: the reference, detours (an action and its inverse inserted: still valid), mutations of it,
+    truncations, and walks on the simulator."""
     acts = [str(a) for a in task.ground_actions]
+    states = list(task.simulate([task.parse_action(a) for a in reference]).states)
     out = [list(reference)]
     while len(out) < k:
-        kind = rng.randrange(7)
+        kind = rng.randrange(10)
         p = list(reference)
         i = rng.randrange(len(p)) if p else 0
-        if kind == 0 and p:
+        if kind >= 7:  # a detour: valid
+            succ = list(task.successors(states[i]))
+            if succ:
+                ga, _ = rng.choice(succ)
+                p[i:i] = [str(ga), str(domain.inverse(ga))]
+        elif kind == 0 and p:
             del p[i]
         elif kind == 1 and len(p) > 1:
             j = rng.randrange(len(p))
@@ -90,7 +97,7 @@ def make_manifest(folder: Path, total: int, seed: int = 0) -> Path:
             prob = folder / f"bw{n}-{p.problem_id}.pddl"
             prob.write_text(p.pddl)
             task = p.task(bw)
-            for k, plan in enumerate(variants(task, list(p.plan), rng, per)):
+            for k, plan in enumerate(variants(bw, task, list(p.plan), rng, per)):
                 if len(rows) >= n_bw:
                     break
                 row = {"id": f"bw{n}-{p.problem_id}-{k}", "domain": "blocksworld", "problem": prob.name}
@@ -107,7 +114,7 @@ def make_manifest(folder: Path, total: int, seed: int = 0) -> Path:
     per_lg = -(-(total - len(rows)) // len(lg_problems))
     for p in lg_problems:
         task = p.task(lg)
-        for k, plan in enumerate(variants(task, list(p.plan), rng, per_lg)):
+        for k, plan in enumerate(variants(lg, task, list(p.plan), rng, per_lg)):
             if len(rows) >= total:
                 break
             rows.append({"id": f"logistics-{p.problem_id}-{k}", "domain": str(lg_folder / "domain.pddl"),

@@ -436,3 +436,29 @@ def test_a_benchmark_s_names_are_mapped_to_the_domain_s(tmp_path):
         batch(str(tmp_path / "own.jsonl"), out=fh, err=open(os.devnull, "w"))
     got = {r["id"]: r for r in read_jsonl(out)}
     assert {k: (g["error"], g["valid"]) for k, g in got.items()} == {k: (None, r.valid) for k, r in pl.items()}
+
+
+# ------------------------------------------------------------------- every method with a validator
+VALIDATING = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml")
+                    if p.stem not in ("no_validator",) and "steps: []" not in p.read_text())
+
+
+@pytest.mark.parametrize("method", VALIDATING)
+def test_every_method_with_a_validator_judges_plans(tmp_path, method):
+    d = load_domain("blocksworld")
+    problems = generate(d, 3, 1, seed=9)
+    p = problems[0]
+    (tmp_path / "p.pddl").write_text(p.pddl)
+    plan = list(p.plan)
+    plans = {"ref": plan, "reversed": plan[::-1], "short": plan[:-1]}
+    (tmp_path / "m.jsonl").write_text("".join(
+        json.dumps({"id": k, "domain": "blocksworld", "problem": "p.pddl", "plan_text": "\n".join(v)}) + "\n"
+        for k, v in plans.items()))
+    run(composed([f"plans={tmp_path / 'm.jsonl'}", f"method={method}", f"run_dir={tmp_path / 'r'}",
+                  "progress=false"]), lm_factory=factory(oracle_for(d, problems)))
+    recs = records(tmp_path / "r")
+    task = p.task(d)
+    for k, r in recs.items():  # a correct model (or the rule-based check) agrees with the simulator
+        assert (r.valid, r.first_invalid_step) == truth(task, plans[k]) and r.error is None
+        assert r.accepted == r.valid and r.first_rejected_step == r.first_invalid_step, (method, k)
+        assert r.method == method
