@@ -174,7 +174,7 @@ def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
             "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),
             "false_accepts": false_accepts, "calls": r.lm_calls, "tokens": r.prompt_tokens + r.completion_tokens,
             "wall": round(r.wall_s, 2), "translation_ok": r.translation_ok,
-            "error": (r.error or "")[:ERROR_CHARS], "not_run": r.not_run, "retry": r.retry}
+            "error": (r.error or "")[:ERROR_CHARS], "not_run": r.not_run, "retry": r.retry, "kind": ep.kind}
 
 
 @lru_cache(maxsize=64)
@@ -184,15 +184,31 @@ def _domain_model(path: str) -> Any:
     return DomainModel.load(path)
 
 
-def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
-    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
+def _task(domain_file: str, problem_file: str) -> Any:
+    """The task of two files, parsed once per page build for the files as they are now (thousands of
+    verified plans share a few problem files)."""
+    try:
+        st = os.stat(problem_file)
+        version = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = None
+    return _task_cached(domain_file, problem_file, version)
+
+
+@lru_cache(maxsize=256)
+def _task_cached(domain_file: str, problem_file: str, version: Any) -> Any:
     from ip_runtime.sim.model import ProblemModel, Task
 
+    return Task(_domain_model(domain_file), ProblemModel.load(problem_file))
+
+
+def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
+    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
     r = ep.record
     if not r.domain_file or not r.problem_file:
         return None, "the record names no problem files"
     try:
-        return Task(_domain_model(str(ep.run_dir / r.domain_file)), ProblemModel.load(ep.run_dir / r.problem_file)), None
+        return _task(str(ep.run_dir / r.domain_file), str(ep.run_dir / r.problem_file)), None
     except InputError as exc:
         return None, str(exc)
     except OSError as exc:
@@ -268,8 +284,15 @@ def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict
                            "goal": _diff(r.translation.get("goal") or [], truth["goal"])}
     where = align_calls(r.steps, ep.calls)
     heads = [_call_head(k, c, w) for k, (c, w) in enumerate(zip(ep.calls, where))]
+    extra = None
+    if ep.verification is not None:  # a verified plan (ip-verify): its task text is the manifest's
+        from ip_runtime.view.verify import verification_extra
+
+        extra = verification_extra(ep.verification)
+        task_text = extra.get("task_text") or task_text
     detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
-              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads}
+              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads,
+              "verification": extra}
     return detail, [_call_body(c) for c in ep.calls]
 
 
@@ -323,16 +346,19 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
                     f"IPV.callsLoaded({ep.index},{k},{_js(bodies[k:k + CALLS_CHUNK])});\n", encoding="utf-8")
             if not data.calls_loaded:
                 ep.calls = []
-    records = [ep.record for ep in data.episodes]
+    from ip_runtime.view.verify import verification_tables
+
+    records = [ep.record for ep in data.episodes if ep.kind == "episode"]
     rep = build_report(records, sources=data.sources)
+    verified = [ep.verification for ep in data.episodes if ep.verification is not None]
     payload = {
         "title": title or "InversePrompt runs",
         "files": FILES_DIR,
         "runs": [_run_label(d, out) for d in runs],
         "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
-        "models": rep.models,
-        "tables": overview_tables(rep),
+        "models": sorted({*rep.models, *(v.model for v in verified)}),
+        "tables": overview_tables(rep) + verification_tables(verified),
         "episodes": [rows[ep.index] for ep in data.episodes],
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
