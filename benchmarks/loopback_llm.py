@@ -12,7 +12,9 @@ It speaks three wire formats, so one recorder checks what every conf/lm/*.yaml s
 ``/v1beta/models/<model>:generateContent``. Every request body is kept in ``requests_seen`` (path, body),
 and ``faults`` scripts failures in order: ``"500"`` answers HTTP 500, ``"hang"`` holds the request for
 ``hang_s`` seconds before answering (a client with a shorter timeout gives up while the server "computes"),
-``"garbage"`` answers text that is no JSON at all.
+``"garbage"`` answers text that is no JSON at all. ``hold(body)``, when given, is asked about every request
+(after it is counted and kept): a request it returns True for is held, ``holding`` set, until
+``release()`` (or `stop()`), so a test can act at a known point while the client waits for an answer.
 
 Safety: binds 127.0.0.1 on a free port, serves at most ``max_requests`` requests, and shuts itself down
 after ``lifetime_s`` seconds whatever happens (a daemon timer), so a forgotten server cannot linger.
@@ -29,7 +31,7 @@ import re
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Any
+from typing import Any, Callable
 
 __all__ = ["LlamaCppServer", "LoopbackLLM", "answer_for", "free_port"]
 
@@ -221,8 +223,12 @@ class LoopbackLLM:
     """A threaded HTTP server on 127.0.0.1 answering ``/v1/chat/completions`` after `delay_s`."""
 
     def __init__(self, delay_s: float = 0.2, max_requests: int = 10_000, lifetime_s: float = 600.0,
-                 plan_length: int = 3, faults: list[str | None] | None = None, hang_s: float = 2.0) -> None:
+                 plan_length: int = 3, faults: list[str | None] | None = None, hang_s: float = 2.0,
+                 hold: Callable[[dict], bool] | None = None) -> None:
         self.delay_s = delay_s
+        self.hold = hold
+        self.holding = threading.Event()  # set when a request is held
+        self._released = threading.Event()
         self.plan_length = plan_length
         self.faults = list(faults or [])
         self.hang_s = hang_s
@@ -301,6 +307,9 @@ class LoopbackLLM:
                         return
                     with srv._lock:
                         srv.requests_seen.append((path, body))
+                    if srv.hold is not None and not srv._released.is_set() and srv.hold(body):
+                        srv.holding.set()
+                        srv._released.wait(srv.lifetime_s)
                     if fault == "500":
                         self._send(500, {"error": {"message": "loopback: scripted server error"}})
                         return
@@ -326,7 +335,12 @@ class LoopbackLLM:
         self._timer.start()
         return self
 
+    def release(self) -> None:
+        """Answer the held requests, and hold no more."""
+        self._released.set()
+
     def stop(self) -> None:
+        self.release()
         if self._timer is not None:
             self._timer.cancel()
         if self._server is not None:

@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -84,9 +85,10 @@ def test_lock_refuses_a_second_holder_and_names_the_owner(tmp_path: Path) -> Non
 
 
 def test_kill_9_releases_the_lock(tmp_path: Path) -> None:
-    code = ("import sys, time; from ip_runtime.runlock import hold_run_dir\n"
-            "with hold_run_dir(sys.argv[1]):\n    print('held', flush=True); time.sleep(60)")
-    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True, env=ENV)
+    code = ("import sys; from ip_runtime.runlock import hold_run_dir\n"
+            "with hold_run_dir(sys.argv[1]):\n    print('held', flush=True); sys.stdin.read()")  # until killed
+    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True, env=ENV)
     try:
         assert proc.stdout.readline().strip() == "held"
         with pytest.raises(RunDirBusy, match=f"process {proc.pid}"):
@@ -101,20 +103,23 @@ def test_kill_9_releases_the_lock(tmp_path: Path) -> None:
 
 def test_two_ip_runs_into_one_directory(tmp_path: Path) -> None:
     """The second exits 2 naming the directory and the first's PID; after a kill -9 of the first, a rerun
-    completes the planned episodes, each once (main: both ran every episode, 6 records for 3)."""
+    completes the planned episodes, each once (main: both ran every episode, 6 records for 3).
+
+    Decided by events: the first run holds at the first model call of its second episode (run_driver's
+    DRIVER_HOLD_PROBLEM) until it is killed, so it is certainly running, with one record written, while
+    the second starts, however slow the machine."""
     run_dir = tmp_path / "run"
     episodes = run_dir / "episodes.jsonl"
+    held = tmp_path / "held"
     first = subprocess.Popen([*DRIVER, *run_args(run_dir, count=3)], cwd=tmp_path, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE, text=True, env={**ENV, "DRIVER_DELAY_S": "2"})
+                             stderr=subprocess.PIPE, text=True,
+                             env={**ENV, "DRIVER_HOLD_PROBLEM": "p02", "DRIVER_HELD": str(held)})
     try:
-        deadline = time.monotonic() + 60
-        while not (run_dir / LOCK_FILE).exists() or not (run_dir / LOCK_FILE).read_text().strip():
-            assert first.poll() is None, first.stderr.read()[-2000:]
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_for_marker(held, first)
+        assert (run_dir / LOCK_FILE).read_text().strip() == str(first.pid)
         second = subprocess.run([*DRIVER, *run_args(run_dir, count=3)], cwd=tmp_path, capture_output=True,
-                                text=True, env=ENV, timeout=120)
-        assert first.poll() is None, "the first run ended before the second was refused: make it slower"
+                                text=True, env=ENV, timeout=300)
+        assert first.poll() is None, "the first run ended while held"
         assert second.returncode == 2, second.stderr[-2000:]
         line = one_line_error(second.stderr, "ip-run")
         assert str(run_dir) in line and f"process {first.pid}" in line and "workers=" in line
@@ -122,15 +127,28 @@ def test_two_ip_runs_into_one_directory(tmp_path: Path) -> None:
         first.kill()
         first.wait()
     before = keys(episodes)
-    assert len(before) < 3
+    assert len(before) == 1 and before[0].split("/")[2] == "p01", before  # the second did not write either
     from ip_runtime.runner import run  # the rerun in this process: the lock died with the first
 
     summary = run(composed(run_args(run_dir, count=3)[:-1] + [f"run_dir={run_dir}"]),
                   lm_factory=oracle_factory(count=3))
-    assert summary.done == 3 - len(before)
+    assert summary.done == 3 - len(before) == 2
     after = keys(episodes)
-    assert len(after) == 3 and len(set(after)) == 3
+    assert len(after) == 3 and len(set(after)) == 3 and after[0] == before[0]
     assert json.loads((run_dir / "summary.json").read_text())["rows"][0]["episodes"] == 3
+
+
+def wait_for_marker(marker: Path, proc: subprocess.Popen, limit_s: float = 300) -> str:
+    """Wait until `proc` creates `marker` (it holds there); fail with its stderr if it ends first.
+    The limit only bounds a broken run: the wait ends at the event, however long it takes."""
+    deadline = time.monotonic() + limit_s
+    while not marker.exists():
+        if proc.poll() is not None:
+            err = proc.stderr.read() if proc.stderr else ""
+            raise AssertionError(f"the run ended (exit {proc.returncode}) before it reached its hold: {err[-3000:]}")
+        assert time.monotonic() < deadline, f"the run did not reach its hold within {limit_s:.0f} s"
+        time.sleep(0.02)
+    return marker.read_text().strip()
 
 
 # --------------------------------------------------------------------------- 2. invalid UTF-8 in records
@@ -567,38 +585,91 @@ def test_the_sweep_callback_is_configured() -> None:
     assert full.hydra.callbacks.sweep_outcome._target_ == "ip_runtime.cli.run.SweepOutcome"
 
 
-def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None:
-    """workers=2, 10 episodes, Ctrl-C after the first record: the running episodes finish their records,
-    the queued ones are not started (main ran the whole queue before it stopped), and a rerun completes
-    exactly the rest."""
-    import _thread
-    import threading
-    import time
+def _main_thread_joins_a_thread() -> bool:
+    """Whether the main thread is blocked in `Thread.join` (the runner waiting for its workers)."""
+    frame = sys._current_frames().get(threading.main_thread().ident)
+    while frame is not None:
+        if frame.f_code is threading.Thread.join.__code__:
+            return True
+        frame = frame.f_back
+    return False
 
+
+def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None:
+    """workers=2, 10 episodes, Ctrl-C after the first record while two episodes run: the running episodes
+    finish their records, the queued ones are not started (main ran the whole queue before it stopped),
+    and a rerun completes exactly the rest.
+
+    Decided by events, not by timing: the first episode's calls are answered at once; every call of any
+    other episode waits on a gate. Once two episodes wait (so the first one's record is written and the
+    queue holds the other 7), a real SIGINT goes to the main thread; the gate opens only when the main
+    thread waits for its workers to finish, i.e. after it had its chance to cancel the queue."""
+    import signal
+
+    from ip_runtime.lm import current_tags
     from ip_runtime.runner import run
 
     domain = load_domain("blocksworld")
     oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, 3, 10, 0)})
+    cond = threading.Condition()
+    gate = threading.Event()
+    started: list[str] = []  # problem ids, in the order of their episodes' first model calls
+    waiting: set[str] = set()
 
-    def slow(step, inputs):
-        time.sleep(0.05)
+    def gated(step, inputs):
+        problem = current_tags()["problem_id"]
+        with cond:
+            if problem not in started:
+                started.append(problem)
+            if problem != started[0]:
+                waiting.add(problem)
+                cond.notify_all()
+        if problem != started[0] and not gate.wait(300):
+            raise RuntimeError("the gate never opened")
         return oracle(step, inputs)
 
     run_dir = tmp_path / "run"
+    path = run_dir / "episodes.jsonl"
     cfg = composed(["method=no_validator", "count=10", "translate=false", "cache=false", "progress=false",
                     "workers=2", f"run_dir={run_dir}"])
+    failures: list[str] = []
+    at_interrupt: list[list[str]] = []
 
-    def interrupt_after_first_record() -> None:
-        path = run_dir / "episodes.jsonl"
-        while not (path.exists() and path.read_bytes().count(b"\n") >= 1):
-            time.sleep(0.01)
-        _thread.interrupt_main()
+    def interrupt_then_open_the_gate() -> None:
+        try:
+            with cond:
+                if not cond.wait_for(lambda: len(waiting) == 2, timeout=300):
+                    failures.append(f"two episodes never waited at the gate: {started}")
+                    return
+            at_interrupt.append(keys(path))
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)  # Ctrl-C
+            deadline = time.monotonic() + 300
+            while not _main_thread_joins_a_thread():
+                if time.monotonic() > deadline:
+                    failures.append("after the SIGINT the main thread never waited for its workers")
+                    return
+                time.sleep(0.01)
+        finally:
+            gate.set()
 
-    threading.Thread(target=interrupt_after_first_record, daemon=True).start()
-    with pytest.raises(KeyboardInterrupt):
-        run(cfg, lm_factory=lambda writer: scripted_lm(slow, writer)[0])
-    first = keys(run_dir / "episodes.jsonl")
-    assert 1 <= len(first) <= 4, len(first)  # the first, the running ones; never the queue
-    summary = run(cfg, lm_factory=lambda writer: scripted_lm(slow, writer)[0])
-    after = keys(run_dir / "episodes.jsonl")
-    assert summary.done == 10 - len(first) and len(after) == len(set(after)) == 10
+    # Python's own Ctrl-C handler for the test: a suite started in the background by a shell without job
+    # control inherits SIGINT ignored, and then no Ctrl-C reaches the run (the earlier version's
+    # `_thread.interrupt_main()` silently did nothing: "DID NOT RAISE KeyboardInterrupt", issue 18)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    interrupter = threading.Thread(target=interrupt_then_open_the_gate, daemon=True)
+    try:
+        interrupter.start()
+        with pytest.raises(KeyboardInterrupt):
+            run(cfg, lm_factory=lambda writer: scripted_lm(gated, writer)[0])
+        interrupter.join(60)
+    finally:
+        gate.set()
+        signal.signal(signal.SIGINT, previous)
+    assert not failures, failures
+    assert len(at_interrupt) == 1 and len(at_interrupt[0]) == 1, at_interrupt  # the first episode's record
+    first = keys(path)
+    # the first and the two running ones, each once; no queued episode had a single model call
+    assert len(started) == 3 and sorted(k.split("/")[2] for k in first) == sorted(started), (started, first)
+    summary = run(cfg, lm_factory=lambda writer: scripted_lm(oracle, writer)[0])
+    after = keys(path)
+    assert summary.done == 10 - len(first) == 7 and len(after) == len(set(after)) == 10

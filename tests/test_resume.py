@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from ip_runtime.records import read_jsonl
+from procutil import default_sigint
 from ip_runtime.report import load_records
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,27 +37,39 @@ def _keys(path: Path) -> list[str]:
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill-9", "ctrl-c"])
 def test_kill_midway_then_resume(sig: signal.Signals, tmp_path: Path) -> None:
+    """Decided by events: the loopback server holds the first request that comes after the first episode
+    record is on disk (the first model call of the second episode) until the test has killed `ip-run`, so
+    the kill lands midway however busy the machine is; a Ctrl-C there (waiting for an answer) exits 130."""
     run_dir = tmp_path / "run"
     episodes = run_dir / "episodes.jsonl"
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
-    # 4 calls an episode at 0.4 s each: an episode takes about 1.6 s, the run about 10 s
-    with LoopbackLLM(delay_s=0.4, max_requests=500, lifetime_s=300) as srv:
+
+    def after_the_first_record(body: dict) -> bool:
+        return episodes.exists() and bool(_keys(episodes))
+
+    with LoopbackLLM(delay_s=0.0, max_requests=500, lifetime_s=300, hold=after_the_first_record) as srv:
         proc = subprocess.Popen(_ip_run(srv.api_base, run_dir), cwd=tmp_path, env=env, start_new_session=True,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=default_sigint)
         try:
-            deadline = time.monotonic() + 120
-            while not (episodes.exists() and _keys(episodes)):
+            deadline = time.monotonic() + 300  # bounds a broken run only: the wait ends at the event
+            while not srv.holding.wait(0.05):
                 assert proc.poll() is None, f"ip-run ended early: {proc.stderr.read()[-2000:]}"
-                assert time.monotonic() < deadline, "no episode record within 120 s"
-                time.sleep(0.05)
+                assert time.monotonic() < deadline, "no request after the first episode record within 300 s"
             os.killpg(proc.pid, sig)
-            proc.wait(timeout=60)
+            _, err = proc.communicate(timeout=120)
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
+        srv.hold = None
+        srv.release()
+        if sig == signal.SIGINT:
+            assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err, err[-3000:]
+        else:
+            assert proc.returncode == -signal.SIGKILL
         before = _keys(episodes)
-        assert 1 <= len(before) < PLANNED, before
+        assert len(before) == 1, before  # the first episode; the second was waiting for its first answer
         # a write torn by the kill: half a record, no newline
         whole = episodes.read_bytes().splitlines(keepends=True)[0]
         with episodes.open("ab") as fh:
