@@ -143,7 +143,7 @@ def test_joblib_multirun_then_report(tmp_path: Path) -> None:
 
     out = tmp_path / "report"
     rep = subprocess.run([str(BIN / "ip-report"), str(sweep), "--out", str(out), "-q"],
-                         capture_output=True, text=True, timeout=120, env=env)
+                         capture_output=True, text=True, timeout=600, env=env)
     assert rep.returncode == 0, rep.stderr
     for name in ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv"):
         assert (out / name).is_file()
@@ -156,17 +156,31 @@ def test_joblib_multirun_then_report(tmp_path: Path) -> None:
 def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     """8 workers keep 8 requests in flight at once, and every episode is recorded once.
 
-    Nothing here is timed, so a busy machine cannot fail it; the speed-up itself (about 7x against a 0.2 s
-    endpoint) is measured by benchmarks/bench_harness.py.
+    Nothing here is timed, so a busy machine cannot fail it: the server holds the first requests until 8
+    are in flight at once (then answers everything at once); if the workers did not overlap, 8 would
+    never be in flight and the test fails when the wait gives up. The speed-up itself (about 7x against a
+    0.2 s endpoint) is measured by benchmarks/bench_harness.py.
     """
+    import threading
+    import time
+
     from ip_runtime.runner import run
 
     run_dir = tmp_path / "w8"
-    # a 1 s round trip: the 8 first requests overlap unless a thread is held up for a whole second
-    with LoopbackLLM(delay_s=1.0, max_requests=1000, lifetime_s=300) as srv:
+    with LoopbackLLM(delay_s=0.0, max_requests=1000, lifetime_s=900, hold=lambda body: True) as srv:
+
+        def release_when_8_wait() -> None:
+            deadline = time.monotonic() + 300  # bounds a broken run only: the wait ends at the event
+            while srv.concurrent < 8 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            srv.release()
+
+        releaser = threading.Thread(target=release_when_8_wait, daemon=True)
+        releaser.start()
         job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
                         "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}"])
         summary = run(job)
+        releaser.join()
         assert summary.done == 8
         assert srv.max_concurrent == 8  # one request per worker at once: no more (none lost), no fewer
     keys = [r["key"] for r in read_jsonl(run_dir / "episodes.jsonl")]

@@ -285,7 +285,7 @@ def _probe(lm) -> Any:
 
 
 def test_a_timed_out_request_is_not_sent_again_while_the_server_computes_it(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=3.0, lifetime_s=60) as srv:
+    with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=3.0, lifetime_s=600) as srv:
         path = tmp_path / "t.jsonl"
         lm = build_lm("vllm", transcript=TranscriptWriter(path), api_base=srv.api_base, cache=False,
                       timeout_s=1, num_retries=3, retry_timeouts=False)
@@ -298,15 +298,23 @@ def test_a_timed_out_request_is_not_sent_again_while_the_server_computes_it(tmp_
 
 
 def test_retry_timeouts_re_sends_and_every_request_is_counted(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=3.0, lifetime_s=60) as srv:
-        lm = build_lm("vllm", api_base=srv.api_base, cache=False, timeout_s=1, num_retries=1, retry_timeouts=True)
+    # the first request is held until the end, so the client times out on it however slow the machine; the
+    # re-sent one is answered at once, with 3 s to arrive on a busy machine (was: a 3 s hang, a 1 s timeout)
+    seen: list[dict] = []
+
+    def the_first(body: dict) -> bool:
+        seen.append(body)
+        return len(seen) == 1
+
+    with LoopbackLLM(delay_s=0.0, hold=the_first, lifetime_s=120) as srv:
+        lm = build_lm("vllm", api_base=srv.api_base, cache=False, timeout_s=3, num_retries=1, retry_timeouts=True)
         usage, error = _probe(lm)
-        assert error is None and srv.requests == 2
+        assert error is None and srv.requests == 2 and srv.holding.is_set()
     assert (usage["lm_calls"], usage["lm_requests"], usage["lm_failed_requests"], usage["lm_errors"]) == (1, 2, 1, 0)
 
 
 def test_server_errors_are_retried_one_transcript_line_per_request(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["500", "500"], lifetime_s=60) as srv:
+    with LoopbackLLM(delay_s=0.0, faults=["500", "500"], lifetime_s=600) as srv:
         path = tmp_path / "t.jsonl"
         lm = build_lm("vllm", transcript=TranscriptWriter(path), api_base=srv.api_base, cache=False, num_retries=2)
         usage, error = _probe(lm)
@@ -318,7 +326,7 @@ def test_server_errors_are_retried_one_transcript_line_per_request(tmp_path):
 
 
 def test_when_every_request_fails_the_calls_and_requests_are_still_counted(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["500"] * 10, lifetime_s=60) as srv:
+    with LoopbackLLM(delay_s=0.0, faults=["500"] * 10, lifetime_s=600) as srv:
         lm = build_lm("vllm", api_base=srv.api_base, cache=False, num_retries=3)
         usage, error = _probe(lm)
         sent = srv.requests
@@ -329,7 +337,7 @@ def test_when_every_request_fails_the_calls_and_requests_are_still_counted(tmp_p
 # --- repair ---------------------------------------------------------------------------------------------
 
 def test_repair_re_asks_once_quoting_the_parse_error(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=60) as srv:
+    with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=600) as srv:
         path = tmp_path / "t.jsonl"
         lm = build_lm("vllm", transcript=TranscriptWriter(path), api_base=srv.api_base, cache=False, repair=1)
         usage, error = _probe(lm)
@@ -344,7 +352,7 @@ def test_repair_re_asks_once_quoting_the_parse_error(tmp_path):
 
 
 def test_without_repair_an_unreadable_answer_fails_the_step(tmp_path):
-    with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=60) as srv:
+    with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=600) as srv:
         lm = build_lm("vllm", api_base=srv.api_base, cache=False)
         usage, error = _probe(lm)
         assert srv.requests == 1

@@ -49,7 +49,7 @@ def test_heartbeat_counts_the_calls_of_a_running_episode() -> None:
     p.watch(meter)
     meter.add(prompt_tokens=300, completion_tokens=20)
     meter.add(prompt_tokens=300, completion_tokens=20)
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + 120  # bounds a broken heartbeat only: the wait ends at the first beat
     while "2 LM calls" not in out.getvalue() and time.monotonic() < deadline:
         time.sleep(0.02)
     p.episode_done(rec("p01", False, 2, 640), meter)
