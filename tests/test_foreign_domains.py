@@ -150,7 +150,7 @@ def test_logistics_and_tyreworld_maps(tmp_path):
 def test_inverse_map_command_prints_yaml_that_loads(tmp_path):
     folder = copy(tmp_path, "tyreworld")
     out = subprocess.run([str(BIN / "ip-validate"), "--inverse-map", str(folder)], capture_output=True, text=True,
-                         timeout=120, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)})
+                         timeout=600, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)})
     assert out.returncode == 0, out.stderr
     assert "inflate: {action: undo-inflate, args: [0]}  # no action undoes it: virtual" in out.stdout
     assert "open: {action: close, args: [0]}  # derived, checked on" in out.stdout

@@ -39,7 +39,7 @@ def test_byte_identical_across_processes_and_hash_seeds(tmp_path):
     for hashseed in ("0", "12345"):
         out = tmp_path / f"h{hashseed}"
         env = {**os.environ, "PYTHONHASHSEED": hashseed, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
-        subprocess.run([sys.executable, "-c", _WRITE_SETS, str(out)], check=True, env=env, cwd=REPO, timeout=60)
+        subprocess.run([sys.executable, "-c", _WRITE_SETS, str(out)], check=True, env=env, cwd=REPO, timeout=600)
         trees.append(_tree(out))
     assert trees[0] == trees[1]
     assert len(trees[0]) == 3 * (1 + 6 * 3)

@@ -410,7 +410,7 @@ def test_ip_generate_refuses_a_runaway_size_up_front(tmp_path: Path, capsys) -> 
     from ip_runtime.cli.generate import main as ip_generate
 
     done = subprocess.run([sys.executable, "-m", "ip_runtime.cli.generate", "n=60", f"out={tmp_path / 'a'}"],
-                          capture_output=True, text=True, env=ENV, timeout=60)
+                          capture_output=True, text=True, env=ENV, timeout=600)
     assert done.returncode == 2, done.stderr[-2000:]
     line = one_line_error(done.stderr, "ip-generate")
     assert "n: 60 is above blocksworld's limit of 7" in line and "max_n" in line

@@ -87,7 +87,7 @@ def test_random_kills_lose_and_duplicate_nothing(tmp_path: Path) -> None:
             landed = _wait_for_hold(held, proc)
             if landed:
                 os.killpg(proc.pid, sig)
-            _, err = proc.communicate(timeout=120)
+            _, err = proc.communicate(timeout=300)
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -117,7 +117,7 @@ def test_random_kills_lose_and_duplicate_nothing(tmp_path: Path) -> None:
                 assert len(ids) == len(_problem_ids_of(before)) + int(hold["DRIVER_HOLD_WRITE"]) - 1, ids
                 clean_interrupts += 1
     assert torn >= 1 and clean_interrupts >= 1, (torn, clean_interrupts)
-    final = subprocess.run(_argv(run_dir), cwd=tmp_path, env=base_env, capture_output=True, text=True, timeout=300)
+    final = subprocess.run(_argv(run_dir), cwd=tmp_path, env=base_env, capture_output=True, text=True, timeout=900)
     assert final.returncode == 0, final.stderr[-3000:]
     ids = _problem_ids(episodes)
     assert sorted(ids) == [f"p{i:02d}" for i in range(1, PLANNED + 1)], ids

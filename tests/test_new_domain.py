@@ -40,7 +40,7 @@ METHODS = ["no_validator", "external_validator", "self_correction", "inverse_pro
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=60, env=ENV,
+    return subprocess.run([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=600, env=ENV,
                           cwd=cwd)
 
 

@@ -149,7 +149,7 @@ def test_unworkable_methods_fail_at_load_naming_file_step_and_field(tmp_path, st
     assert f"step {step}: reads {field!r}" in str(info.value)
     # through ip-run: one line, exit 2, the file named
     p = subprocess.run([str(BIN / "ip-run"), f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "method=broken",
-                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
+                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=600,
                        env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip()

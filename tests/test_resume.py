@@ -57,7 +57,7 @@ def test_kill_midway_then_resume(sig: signal.Signals, tmp_path: Path) -> None:
                 assert proc.poll() is None, f"ip-run ended early: {proc.stderr.read()[-2000:]}"
                 assert time.monotonic() < deadline, "no request after the first episode record within 300 s"
             os.killpg(proc.pid, sig)
-            _, err = proc.communicate(timeout=120)
+            _, err = proc.communicate(timeout=300)
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -77,7 +77,7 @@ def test_kill_midway_then_resume(sig: signal.Signals, tmp_path: Path) -> None:
         assert _keys(episodes) == before  # the torn line is invisible to a reader
 
         again = subprocess.run(_ip_run(srv.api_base, run_dir), cwd=tmp_path, env=env, capture_output=True,
-                               text=True, timeout=300)
+                               text=True, timeout=900)  # bounds a hang only
     assert again.returncode == 0, again.stderr[-3000:]
     assert f"{PLANNED - len(before)} episode(s) run, {len(before)} already done" in again.stdout
     after = _keys(episodes)

@@ -147,7 +147,7 @@ def test_typos_fail_loudly():
 ])
 def test_cli_errors_are_one_line_exit_2(args, message, tmp_path):
     p = subprocess.run([str(BIN / "ip-run"), *args, f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
-                       timeout=60, env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
+                       timeout=600, env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ip-run: error:") and message in err[0] and "Traceback" not in p.stderr

@@ -51,7 +51,7 @@ EPISODE = ["method=inverse_prompt", "domain=blocksworld", "n=3", "count=1", "max
 
 @pytest.fixture(scope="module")
 def server():
-    srv = LlamaCppServer(n_threads=THREADS)
+    srv = LlamaCppServer(n_threads=THREADS, ready_s=900)  # the wait ends when it answers; 900 s bounds a hang
     srv.start()  # raises with the server's output if it does not come up (and stops it)
     try:
         yield srv

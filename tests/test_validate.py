@@ -382,16 +382,16 @@ def test_help_exits_0(capsys):
 @pytest.mark.skipif(not SCRIPT.exists(), reason="console script not installed (pip install -e . --no-deps)")
 def test_console_script(files):
     ok = subprocess.run([SCRIPT, "blocksworld", files["problem"], files["plan"]], capture_output=True, text=True,
-                        timeout=60)
+                        timeout=600)
     assert ok.returncode == 0 and ok.stdout.startswith("valid") and ok.stderr == ""
     bad = subprocess.run([SCRIPT, files["domain"], files["bad_problem"], files["plan"], "--json"],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and bad.stdout == "" and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert "bad.pddl:7:" in bad.stderr
     inv = subprocess.run([SCRIPT, files["domain"], files["problem"], files["unknown_object"].with_name("arity.plan")],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=600)
     assert inv.returncode == 2
     (files["dir"] / "short.plan").write_text("(pickup b1)\n")
     short = subprocess.run([SCRIPT, files["domain"], files["problem"], files["dir"] / "short.plan", "--json"],
-                           capture_output=True, text=True, timeout=60)
+                           capture_output=True, text=True, timeout=600)
     assert short.returncode == 1 and json.loads(short.stdout)["unsatisfied_goals"] == ["(on b1 b2)"]

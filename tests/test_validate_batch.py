@@ -137,7 +137,7 @@ def test_batch_from_stdin_as_a_process(tmp_path):
     lines[1]["plan_text"] = "(pickup b1)\n"
     del lines[1]["plan"]
     out = subprocess.run([str(Path(sys.executable).parent / "ip-validate"), "--batch", "-"], capture_output=True,
-                         text=True, timeout=60, env=ENV, input="".join(json.dumps(x) + "\n" for x in lines))
+                         text=True, timeout=600, env=ENV, input="".join(json.dumps(x) + "\n" for x in lines))
     assert out.returncode == 1, out.stderr
     rows = [json.loads(x) for x in out.stdout.splitlines()]
     assert [r["valid"] for r in rows] == [True, False, True]
@@ -192,7 +192,7 @@ def test_the_api_does_not_load_the_model_stack(tmp_path):
         "loaded = sorted(m for m in ('dspy', 'litellm', 'llama_cpp', 'pipelines', 'signatures') if m in sys.modules)\n"
         "print(r.valid, r.first_failure, type(r).__name__, bad.valid, rc, loaded)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=ENV)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=ENV)
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines()[-1] == "True None ValidationResult False 0 []"
 

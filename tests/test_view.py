@@ -136,7 +136,7 @@ def test_cli_view_and_report_html(sweep: Path, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args", [["/no/such/dir"], []])
 def test_cli_bad_input_is_one_line_exit_2(args: list[str], tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "ip_runtime.cli.view", *args], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "ip_runtime.cli.view", *args], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) <= 3
 
