@@ -110,6 +110,11 @@ def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_anoth
         healthy_seen = healthy.requests
     assert (healed.done, healed.retried, healed.skipped, healed.infrastructure_errors) == (infra, infra, count - infra, 0)
     assert healed.superseded == infra
+    from ip_runtime.runner import format_summary
+
+    printed = format_summary(healed)
+    assert f"{infra} episode(s) run ({infra} retried after an infrastructure error), {count - infra} already done" in printed
+    assert json.loads((run_dir / "summary.json").read_text())["retried"] == infra
     every = lines(run_dir)
     assert len(every) == count + infra  # nothing deleted: the superseded records stay
     assert sum(r["lm_requests"] for r in every) == flaky_seen + healthy_seen
@@ -290,6 +295,23 @@ def test_the_breaker_stops_a_job_on_an_endpoint_that_refuses_every_connection(tm
     assert (s.done, s.retried, s.skipped, s.stopped) == (count, breaker, 0, None)
     latest = read_episode_records([run_dir / "episodes.jsonl"])
     assert len(latest) == count and latest.not_run == 0
+
+
+def test_a_sweep_exits_3_for_a_job_the_breaker_stopped(tmp_path: Path, monkeypatch) -> None:
+    from omegaconf import OmegaConf
+
+    import ip_runtime.cli.run as cli_run
+
+    monkeypatch.setattr(cli_run, "_broken_jobs", [])
+    callback = cli_run.SweepOutcome()
+    config = OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}})
+    callback.on_multirun_start(config)
+    for job, data in enumerate([{"done": 7, "infrastructure_errors": 5, "stopped": "stopped: 5 consecutive ..."},
+                                {"done": 7, "infrastructure_errors": 5, "stopped": None}]):
+        (tmp_path / str(job)).mkdir()
+        (tmp_path / str(job) / "summary.json").write_text(json.dumps({**data, "run_dir": str(tmp_path / str(job))}))
+    callback.on_multirun_end(config)
+    assert cli_run._broken_jobs == [str(tmp_path / "0")]
 
 
 def test_the_breaker_counts_in_completion_order_and_resets_on_an_episode_that_ran() -> None:
