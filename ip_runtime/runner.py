@@ -362,9 +362,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
         progress.close()
         writer.close()
     found = read_episode_records([episodes_path])  # the latest record of each episode
-    stopped = breaker.message(len(queue)) if breaker.tripped else None
-    if stopped:
-        log.warning("%s", stopped)
+    stopped = breaker.message(len(queue)) if breaker.tripped else None  # ip-run prints it as its error line
     page = write_run_view(run_dir)  # the run viewer (view.html); never fails the run
     summary = Summary(
         run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(written), skipped=skipped,
