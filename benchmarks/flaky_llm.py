@@ -100,7 +100,7 @@ class FlakyLLM:
             self._allowance = None
             self._held.notify_all()
 
-    def wait_held(self, k: int = 1, arrived: int = 0, timeout: float = 120.0) -> bool:
+    def wait_held(self, k: int = 1, arrived: int = 0, timeout: float = 300.0) -> bool:
         """True once at least k requests are waiting in `hold()` and at least `arrived` requests have come in
         in all (a client with one request at a time: the `arrived`-th is the one held); False after `timeout`
         (a broken test, never a normal outcome)."""

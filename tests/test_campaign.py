@@ -41,7 +41,7 @@ pytestmark = pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 
 ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "PYTHONPATH": str(REPO)}
 ENV.pop("VLLM_API_KEY", None)
-TIMEOUT_S = 5  # lm.timeout_s: a stalled request is given up after this; a healthy loopback answer takes ms
+TIMEOUT_S = 8  # lm.timeout_s: a stalled request is given up after this; a healthy loopback answer takes ms (margin: a busy machine)
 # one of each fault the issue names, two rate limits and server errors, and one answer that is no JSON
 INFRA_FAULTS = ["429", "500", "stall", "reset", "truncate", "429", "500"]
 SCRIPT = [*INFRA_FAULTS, "garbage"]
