@@ -193,10 +193,12 @@ def run_batch(rows: list[dict], repo: str | None) -> tuple[list[dict], str, floa
         env = dict(os.environ, LITELLM_LOCAL_MODEL_COST_MAP="True")
         if repo:
             env["PYTHONPATH"] = str(Path(repo).resolve())
+            env["PYTHONDONTWRITEBYTECODE"] = "1"  # read another checkout, never write into it
         code = "import sys; from ip_runtime.cli.validate import main; sys.exit(main(sys.argv[1:]))"
         t0 = time.perf_counter()
+        # cwd: the temporary folder, so that `python -c` does not import the checkout it was started in
         proc = subprocess.run([sys.executable, "-c", code, "--batch", str(manifest)], capture_output=True,
-                              text=True, env=env, timeout=3600)
+                              text=True, env=env, timeout=3600, cwd=tmp)
         dt = time.perf_counter() - t0
     out = []
     for line in proc.stdout.splitlines():
