@@ -1,10 +1,11 @@
 """Random walks in every shipped IPC domain, each state compared with unified-planning's simulator.
 
 For every problem of every folder under ``tests/data/ipc/`` (unedited public files): seeded random walks
-choose among the ground actions our simulator finds applicable; at every state unified-planning's
-``SequentialSimulator`` must agree that the chosen action applies, must agree on some type-correct actions
-drawn at random (applicable or not), and after the step both must hold the same atoms (compared on the
-fluents some action can change, names case-insensitive; the static ones are compared once, at the start)
+take, at each state, the first ground action our simulator applies in a random order of all of them; at
+every state unified-planning's ``SequentialSimulator`` must agree that the chosen action applies and that a
+few of the ones passed over do not, must agree on some type-correct actions drawn at random (applicable or
+not), and after the step both must hold the same atoms (compared on the fluents some action can change,
+names case-insensitive; the static ones are compared once, at the start)
 and agree whether the goal holds. Derived predicates: the basic fluents are compared (unified-planning 1.3
 does not expose derived values). Where unified-planning cannot read a file (``(either ...)`` types,
 ``:derived``), the reference is our compiled path (`CompiledTask`) instead, and the test says so in its id.
@@ -51,15 +52,21 @@ class UPSide:
         for a in problem.actions:
             for e in a.effects:
                 changing.add(e.fluent.fluent().name)
-        self.fluents, self.static = [], []
+        self.fluents = []
         for f in problem.fluents:
-            if not f.type.is_bool_type():
-                continue  # total-cost and other numeric fluents: not part of the state we compare
+            if not f.type.is_bool_type() or f.name not in changing:
+                continue  # numeric fluents (total-cost) are not state; static ones: see static_init
             pools = [list(problem.objects(p.type)) for p in f.signature]
-            ground = [(f(*objs), _atom(f.name, [o.name for o in objs])) for objs in product(*pools)]
-            (self.fluents if f.name in changing else self.static).extend(ground)
+            self.fluents.extend((f(*objs), _atom(f.name, [o.name for o in objs])) for objs in product(*pools))
         assert len(self.fluents) <= MAX_GROUND_FLUENTS, f"{len(self.fluents)} ground fluents: too many to compare"
         self.changing = {f.name.lower() for f in problem.fluents if f.name in changing}
+        # the static atoms that hold initially: the file's explicit initial values (closed world)
+        self.static_init = frozenset(
+            _atom(k.fluent().name, [a.object().name for a in k.args])
+            for k, v in problem.explicit_initial_values.items()
+            if k.is_fluent_exp() and k.fluent().type.is_bool_type() and k.fluent().name not in changing
+            and v.is_true()
+        )
 
     def init(self):
         return self.sim.get_initial_state()
@@ -72,12 +79,18 @@ class UPSide:
         return self.actions[name.lower()], tuple(self.objects[a.lower()] for a in args)
 
     def applicable(self, state, text: str) -> bool:
-        from unified_planning.exceptions import UPInvalidActionError
+        from unified_planning.exceptions import UPInvalidActionError, UPUsageError
 
         action, params = self.instance(text)
         try:
             return bool(self.sim.is_applicable(state, action, params))
         except UPInvalidActionError:  # its grounding simplified a static precondition to false
+            return False
+        except UPUsageError:
+            # not type-correct in unified-planning's reading: `object` listed among the types (LLM+P's
+            # gripper) is a type of its own there, the root type for us and Fast Downward; such an action
+            # does not exist for unified-planning, so it does not apply (if ours applied it, the walk's
+            # check of the chosen action fails)
             return False
 
     def apply(self, state, text: str):
@@ -151,9 +164,8 @@ def test_random_walks_agree_with_unified_planning(folder, problem):
             assert basic == frozenset(a for a in ref.state(theirs) if parse_atom(a)[0] not in derived)
     else:
         ref = UPSide(up)
-        theirs0 = ref.init()
         ours_static = frozenset(a for a in task.init if parse_atom(a)[0] not in ref.changing | derived)
-        assert ours_static == ref.atoms(theirs0, ref.static), "static atoms of the initial state differ"
+        assert ours_static == ref.static_init, "static atoms of the initial state differ"
 
         def same(ours, theirs):
             mine = frozenset(a for a in ours if parse_atom(a)[0] in ref.changing and parse_atom(a)[0] not in derived)
@@ -166,22 +178,33 @@ def test_random_walks_agree_with_unified_planning(folder, problem):
         for _ in range(STEPS):
             if time.perf_counter() > deadline:
                 break
-            succ = list(task.successors(ours))
             assert task.is_goal(ours) == ref.is_goal(theirs)
             for _ in range(PROBES):
                 text = ref.random_action(rng)
                 if text is not None:
                     assert _ours(task, ours, text) == ref.applicable(theirs, text), text
                     probes += 1
-            if not succ:
+            # the first applicable action, ours deciding, in a random order of all ground actions; the
+            # inapplicable ones passed over on the way are checked against the reference too (a few)
+            order = list(task.ground_actions)
+            rng.shuffle(order)
+            chosen, passed = None, 0
+            for ga in order:
+                trace = task.simulate([ga], ours)
+                if trace.ok:
+                    chosen = ga
+                    break
+                if passed < PROBES:
+                    assert not ref.applicable(theirs, str(ga)), f"the reference applies {ga}, we do not"
+                    passed += 1
+                    probes += 1
+            if chosen is None:
                 break
-            ga, nxt = rng.choice(succ)
-            text = str(ga)
+            text = str(chosen)
             assert ref.applicable(theirs, text), f"we apply {text}, the reference does not"
-            assert _ours(task, ours, text)
-            ours, theirs = nxt, ref.apply(theirs, text)
+            ours, theirs = trace.final, ref.apply(theirs, text)
             assert theirs is not None, text
             same(ours, theirs)
             compared += 1
-    assert compared >= 1 or not list(task.successors(task.init)), "no step compared"
+    assert compared >= 1 or not any(task.simulate([ga]).ok for ga in task.ground_actions), "no step compared"
     assert probes >= 1
