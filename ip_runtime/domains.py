@@ -81,12 +81,15 @@ class NoInverseSpec(_Strict):
 
 
 class VirtualAction(_Strict):
-    """An action that exists only in the validator's reasoning (never in a plan)."""
+    """An action that exists only in the validator's reasoning (never in a plan): its parameters and
+    literal lists, or (for conditions and conditional or universal effects) ``pddl``, one ``(:action
+    <name> ...)`` text read as the domain file's actions are (``ip-validate --inverse-map`` writes it)."""
 
-    parameters: list[str]  # "?i - ingredient"
+    parameters: list[str] = []  # "?i - ingredient"
     precondition: list[str] = []
     add: list[str] = []
     delete: list[str] = []
+    pddl: str | None = None
     description: str = ""
 
 
@@ -221,6 +224,32 @@ class DomainSpec(_Strict):
         return v
 
 
+def _virtual_from_pddl(model: DomainModel, name: str, v: VirtualAction, src: str) -> Schema:
+    """``virtual_actions.<name>.pddl``: the action read within the domain file (its types, constants and
+    predicates), as a virtual schema named ``name``."""
+    import dataclasses
+
+    key = f"virtual_actions.{name}"
+    if v.parameters or v.precondition or v.add or v.delete:
+        raise InputError(f"{key}: give either pddl or parameters/precondition/add/delete, not both", source=src)
+    m = re.match(r"\s*\(\s*:action\s+([^\s()]+)", v.pddl, flags=re.I)
+    if not m:
+        raise InputError(f"{key}.pddl: expected '(:action {name} :parameters (...) ...)', got {v.pddl[:60]!r}",
+                         source=src)
+    if m.group(1).lower() != name.lower():
+        raise InputError(f"{key}.pddl: the action is named {m.group(1)!r}, expected {name!r}", source=src)
+    raw = model.text_raw or model.text
+    end = raw.rstrip().rfind(")")
+    try:
+        parsed = DomainModel.parse(raw[:end] + "\n" + v.pddl + "\n)", source=model.source)
+    except InputError as exc:
+        raise InputError(f"{key}.pddl: {str(exc).split(': ', 1)[-1]}", source=src) from None
+    schema = parsed.schemas.get(name.lower())
+    if schema is None:  # pragma: no cover - the name was checked above
+        raise InputError(f"{key}.pddl: no action {name!r} in it", source=src)
+    return dataclasses.replace(schema, virtual=True)
+
+
 def _validation_message(exc: ValidationError) -> str:
     parts = []
     for err in exc.errors()[:3]:
@@ -246,6 +275,9 @@ class Domain:
         self.pddl_path = folder / spec.pddl
         self.virtual: dict[str, Schema] = {}
         for vname, v in spec.virtual_actions.items():
+            if v.pddl is not None:
+                self.virtual[vname] = _virtual_from_pddl(model, vname, v, str(spec_path))
+                continue
             params = []
             for p in v.parameters:
                 m = re.fullmatch(r"\s*\??([\w-]+)\s*-\s*([\w-]+)\s*", p)
@@ -304,6 +336,8 @@ class Domain:
         if not self.needs_derivation and not force:
             return self.inverse_entries
         tasks = [tasks] if isinstance(tasks, Task) else list(tasks)
+        # a derivation again (force) starts from domain.yaml's virtual actions, not the last derivation's
+        self.virtual = {n: v for n, v in self.virtual.items() if n in self.spec.virtual_actions}
         plain = [Task(self.model, t.problem, self.virtual.values()) for t in tasks]
         given = {n: (e.action, e.args) if e.exists else e.reason for n, e in self.inverse_entries.items() if e.given
                  or e.kind == "given"}
@@ -357,10 +391,12 @@ class Domain:
         e = self._entry(action_name)
         return self.model.schemas.get(e.action) or self.virtual[e.action]
 
-    def inverse(self, ga: GroundAction) -> GroundAction:
-        """The inverse of a ground action: applied right after it, it restores the state."""
+    def inverse(self, ga: GroundAction, task: Task | None = None) -> GroundAction:
+        """The inverse of a ground action: applied right after it, it restores the state. ``task`` gives
+        the objects a universal effect ranges over (and the derived predicates); a STRIPS inverse needs
+        none. An action without inverse raises `NoInverseError` (`no_inverse` says so first)."""
         e = self._entry(ga.name)
-        return self.inverse_schema(ga.name).ground([ga.args[i] for i in e.args])
+        return self.inverse_schema(ga.name).ground([ga.args[i] for i in e.args], task)
 
     def inverse_descriptions(self) -> list[str]:
         """One line per action for prompts: ``pickup ?ob <-> putdown ?ob`` and the virtual ones' meaning."""

@@ -145,14 +145,14 @@ class Oracle:
             out["state_correct"] = ok and sorted(x["claimed_state"]) == result
             if step == "verify_state":
                 return out
-            inv = self.domain.inverse(a)
+            inv = self.domain.inverse(a, t)
             inverted = sorted(inv.apply(a.apply(before))) if ok else sorted(before | a.add)
             only_a, only_b = diff_states(inverted, before)
             return {**out, "inverse_action": str(inv), "inverted_state": inverted, "difference": only_a + only_b,
                     "feasible": ok and out["state_correct"], "reason": "ok" if ok else "preconditions do not hold"}
         if step == "invert_action":
             a = t.parse_action(x["action"])
-            inv = self.domain.inverse(a)
+            inv = self.domain.inverse(a, t)
             return {"inverse_action": str(inv), "inverted_state": sorted(inv.apply(frozenset(x["resulting_state"])))}
         if step == "diff_states":
             only_a, only_b = diff_states(x["current_state"], x["inverted_state"])

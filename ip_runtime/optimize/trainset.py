@@ -119,11 +119,12 @@ def _unsatisfied(case: Case) -> str:
     return "the preconditions do not hold: " + " & ".join(case.action.unsatisfied(case.state))
 
 
-def _validation_fields(step: str, case: Case, domain: Domain, ctx: dict[str, str]) -> dict[str, Any]:
+def _validation_fields(step: str, case: Case, domain: Domain, ctx: dict[str, str], task: Task | None = None
+                       ) -> dict[str, Any]:
     before, a = case.state, case.action
     naive = a.apply(before)  # effects applied whether or not the preconditions hold
     if domain.no_inverse(a.name) is None:
-        inverse = domain.inverse(a)
+        inverse = domain.inverse(a, task)
         inverted = inverse.apply(naive)
         only_a, only_b = diff_states(inverted, before)
         difference = sorted(only_a + only_b)
@@ -162,7 +163,7 @@ def _problem_examples(step: str, domain: Domain, problem: Problem, k: int, rng: 
         spec = contract.STEPS.get(step)
         if spec is not None and {"inverse_action", "inverted_state", "difference"} & set(spec.inputs + spec.outputs):
             cases = [c for c in cases if domain.no_inverse(c.action.name) is None]  # nothing to undo them with
-        return [_validation_fields(step, c, domain, ctx) for c in cases]
+        return [_validation_fields(step, c, domain, ctx, task) for c in cases]
     states, actions = path_states(task, problem.plan)
     goal = task.goal_list()
     out = []

@@ -40,7 +40,7 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
                 continue
             if getattr(domain, "no_inverse", lambda _: None)(ga.name) is not None:
                 continue  # declared or derived without inverse: the method's no_inverse setting judges its steps
-            inv = domain.inverse(ga)
+            inv = domain.inverse(ga, task)
             bad = inv.unsatisfied(after)
             if bad:
                 yield ga, (
@@ -94,9 +94,11 @@ def sample_states(task: Task, walks: int = 20, length: int = 30, seed: int = 0) 
     for _ in range(walks):
         state = task.init
         for _ in range(length):
-            succ = [t for _, t in task.successors(state)]
-            if not succ:
+            # the same choice as among the successors, applying only the chosen action (applying costs
+            # most in a domain with derived predicates)
+            acts = [ga for ga in task.ground_actions if ga.applicable(state)]
+            if not acts:
                 break
-            state = rng.choice(succ)
+            state = rng.choice(acts).apply(state)
             seen.setdefault(state, None)
     return list(seen)

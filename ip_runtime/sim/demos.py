@@ -84,7 +84,7 @@ def _wrong_action(domain, task: Task, state: State) -> GroundAction | None:
     for ga in task.ground_actions:
         if not ga.applicable(state) and domain.no_inverse(ga.name) is None:
             claimed = ga.apply(state)
-            if claimed != state and domain.inverse(ga).apply(claimed) != state:
+            if claimed != state and domain.inverse(ga, task).apply(claimed) != state:
                 return ga
     return None
 
@@ -99,7 +99,7 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
     # the inverse demos show the first step whose action has an inverse (none: no inverse demos)
     k = next((i for i, a in enumerate(plan) if domain.no_inverse(a.name) is None), None)
     ak, sk, sk1 = (plan[k], states[k], states[k + 1]) if k is not None else (None, None, None)
-    invk = domain.inverse(ak) if ak is not None else None
+    invk = domain.inverse(ak, task) if ak is not None else None
     # the wrong step: from the state after the first action, an action that does not apply there
     wrong = _wrong_action(domain, task, s1)
     out: dict[str, list[dict[str, Any]]] = {
@@ -130,7 +130,7 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
     from ip_runtime.external_validator import step_feedback
 
     claimed = wrong.apply(s1)
-    inv = domain.inverse(wrong)
+    inv = domain.inverse(wrong, task)
     inverted = inv.apply(claimed)
     only_a, only_b = diff_states(inverted, s1)
     difference = only_a + only_b
