@@ -72,28 +72,23 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
             correct = (claimed == true_next) if applicable else False
             if not applicable and first_invalid is None:
                 first_invalid = k
-        # built without re-validation (every value is of its field's type here): thousands of computed
-        # verdicts a second spend no time checking what this loop wrote
-        step = StepRecord.model_construct(attempt=1, index=k, action=str(ga), claimed_state=sorted(claimed),
-                                          applicable=applicable, unsatisfied=list(unsat),
-                                          true_state=sorted(true_next) if true_next is not None else None,
-                                          claimed_state_correct=correct)
+        step: dict[str, Any] = dict(attempt=1, index=k, action=str(ga), claimed_state=sorted(claimed),
+                                    applicable=applicable, unsatisfied=unsat,
+                                    true_state=sorted(true_next) if true_next is not None else None,
+                                    claimed_state_correct=correct)
         if all_steps or first_rejected is None:
             with transcript_context(attempt=1, step_index=k):  # one pass, as the viewer shows it
                 verdict, fb, fields, perr = program.check_step(base, vocab, k, shown, ga, claimed, prev,
                                                                item.refinement)
-            step.verdict, step.feedback, step.parse_error = verdict, fb, perr
-            step.inverse_action = fields.get("inverse_action")
-            step.inverted_state = fields.get("inverted_state")
-            step.difference = fields.get("difference")
-            step.validator_state = fields.get("resulting_state")
-            step.validator_state_correct = fields.get("state_correct")
-            step.reason = fields.get("reason")
+            step.update(verdict=verdict, feedback=fb, parse_error=perr, inverse_action=fields.get("inverse_action"),
+                        inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
+                        validator_state=fields.get("resulting_state"),
+                        validator_state_correct=fields.get("state_correct"), reason=fields.get("reason"))
             if verdict is False and first_rejected is None:
                 first_rejected = k
         else:
-            step.feedback = NOT_JUDGED
-        steps.append(step)
+            step["feedback"] = NOT_JUDGED
+        steps.append(StepRecord(**step))
         prev.append(ga)
         shown = claimed
         true = true_next
