@@ -79,22 +79,23 @@ class NameMap:
                              f"got {type(data).__name__}")
 
         def pairs(m: Any, key: str) -> tuple[tuple[str, str], ...]:
+            here = f"{where}.{key}" if key else where
             if not isinstance(m, dict):
-                raise InputError(f"{where}.{key}: expected a mapping from the benchmark's name to the domain's")
+                raise InputError(f"{here}: expected a mapping from the benchmark's name to the domain's")
             out = []
             for k, v in m.items():
                 if not isinstance(k, (str, int)) or not isinstance(v, (str, int)) or not str(k).strip() \
                         or not str(v).strip() or any(c in f"{k}{v}" for c in "() \t\n"):
-                    raise InputError(f"{where}.{key}: {k!r}: {v!r}: names must be single words")
+                    raise InputError(f"{here}: {k!r}: {v!r}: names must be single words")
                 out.append((str(k).lower(), str(v).lower()))
             return tuple(out)
 
-        if any(k in _SECTIONS for k in data):
+        if any(k in _SECTIONS for k in data) or any(isinstance(v, dict) for v in data.values()):
             unknown = sorted(str(k) for k in data if k not in _SECTIONS)
             if unknown:
                 raise InputError(f"{where}: unknown section {unknown[0]!r} (known: {', '.join(_SECTIONS)})")
             return cls(**{k: pairs(data[k] or {}, k) for k in _SECTIONS if k in data})
-        return cls(flat=pairs(data, "names"))
+        return cls(flat=pairs(data, ""))
 
     def merged(self, other: "NameMap") -> "NameMap":
         """This map with `other`'s entries on top (a manifest line's over the file's)."""
