@@ -36,24 +36,25 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def report_main(argv: list[str]) -> int:
-    from ip_runtime.report import build_report, load_records
+    from ip_runtime.report import build_report, load_record_set
     from ip_runtime.report_render import render_markdown, write_report
 
     args = _parser().parse_args(argv)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
     if report_verifications(args.run_dirs, out, args.quiet):  # ip-verify runs (ip_runtime.report_verify)
-        records = load_records_if_any(args.run_dirs)
+        found = load_record_set_if_any(args.run_dirs)
     else:
-        records = load_records(args.run_dirs)
-    if records:
-        rep = build_report(records, sources=args.run_dirs)
+        found = load_record_set(args.run_dirs)
+    if found is not None and found.records:
+        rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded)
         try:
             paths = write_report(rep, out)
         except OSError as exc:  # --out an existing file, a read-only place, a full disk
             raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
         if not args.quiet:
             print(render_markdown(rep, image=None))
-        print(f"ip-report: {rep.episodes} episodes -> {paths['report.md'].parent}", file=sys.stderr)
+        not_run = f" ({rep.not_run} not run: infrastructure errors)" if rep.not_run else ""
+        print(f"ip-report: {rep.episodes} episodes{not_run} -> {paths['report.md'].parent}", file=sys.stderr)
     if args.html:
         from ip_runtime.view import build_view
 
@@ -88,13 +89,13 @@ def report_verifications(run_dirs: list[str], out: Path, quiet: bool) -> bool:
     return True
 
 
-def load_records_if_any(run_dirs: list[str]) -> list:
-    """The episode records among `run_dirs`, or none (ip-verify runs only)."""
+def load_record_set_if_any(run_dirs: list[str]):
+    """The episode records among `run_dirs` (a `records.RecordSet`), or None (ip-verify runs only)."""
     from ip_runtime.report import find_episode_files
     from ip_runtime.records import read_episode_records
 
     files = [f for d in run_dirs for f in (sorted(Path(d).rglob("episodes.jsonl")) if Path(d).is_dir() else [])]
-    return read_episode_records(find_episode_files(files)).records if files else []
+    return read_episode_records(find_episode_files(files)) if files else None
 
 
 def main(argv: list[str] | None = None) -> int:
