@@ -31,6 +31,13 @@ max_tokens: 192           # completion cap per LM call
 adapter: json             # json: typed answers with a JSON schema (constrained decoding); chat: DSPy's ChatAdapter
 program: null            # a saved whole program (ip-optimize target=program): its demos and instructions for
                           # every step of the method, loaded over the method's defaults
+planner:                  # reference plans (ip-generate, ip-run on a folder without .plan files) and LLM+P's planner
+  kind: auto              # auto: the built-in optimal A* up to builtin_max_actions ground actions, else Fast Downward
+                          # (up-fast-downward) | fast_downward | builtin
+  time_limit_s: 30        # per problem: Fast Downward (and the built-in search on a problem folder); then no plan
+  optimal: false          # true: Fast Downward's optimal alias (seq-opt-lmcut) instead of lama-first
+  alias: null             # any Fast Downward alias (e.g. seq-sat-lama-2011); null: lama-first / seq-opt-lmcut
+  builtin_max_actions: 500  # auto: the built-in search for problems with at most this many ground actions
 run_dir: null             # null: Hydra's run directory
 progress: true
 

@@ -25,7 +25,7 @@ from ip_runtime.domains import (
     TowersGenerator,
 )
 from ip_runtime.errors import InputError, OutputError
-from ip_runtime.planner import PlanningError, optimal_plan
+from ip_runtime.planner import PlannerConfig, ReferencePlan, plan_task
 from ip_runtime.plans import read_plan
 from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom, read_text
 
@@ -51,6 +51,8 @@ class Problem:
     text: str
     plan: tuple[str, ...] | None
     length_hint: int = 0
+    planner: str | None = None  # what produced the plan: "builtin A* (optimal)", "fast-downward 26.6 lama-first", "given"
+    plan_comment: str = ""  # the first line of the written pNN.plan (`ReferencePlan.comment`)
 
     def task(self, domain: Domain) -> Task:
         return _task_of(domain, self.pddl, self.problem_id)
@@ -198,8 +200,10 @@ def check_size(domain: Domain, n: int, count: int) -> None:
         )
 
 
-def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress | None = None) -> list[Problem]:
-    """`count` distinct non-trivial problems of size `n`, each with an optimal reference plan.
+def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress | None = None,
+             planner: PlannerConfig | None = None) -> list[Problem]:
+    """`count` distinct non-trivial problems of size `n`, each with a reference plan (`planner`, default
+    conf/config.yaml's: the built-in optimal search for the paper's domains, whose problems are small).
 
     `progress(done, count, elapsed_s)` is called after each problem (ip-generate shows it on stderr).
     """
@@ -242,7 +246,7 @@ def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress |
         pid = f"p{len(out) + 1:0{width}d}"
         pddl = domain.problem_pddl(f"{domain.name}-n{n}-{pid}", n, init, goal, neg, objects=objects)
         task = domain.task(ProblemModel.parse(pddl, source=f"{pid}.pddl"))
-        plan = _reference_plan(task, f"{domain.name} n={n} {pid}")
+        ref = _reference_plan(domain, task, pddl, f"{domain.name} n={n} {pid}", planner)
         out.append(
             Problem(
                 problem_id=pid,
@@ -252,7 +256,9 @@ def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress |
                 goal_neg=tuple(neg),
                 pddl=pddl,
                 text=domain.task_text(n, init, goal, neg, objects=objects),
-                plan=tuple(str(a) for a in plan),
+                plan=tuple(str(a) for a in ref.actions),
+                planner=ref.planner,
+                plan_comment=ref.comment(),
             )
         )
         if progress is not None:
@@ -260,15 +266,29 @@ def generate(domain: Domain, n: int, count: int, seed: int, progress: Progress |
     return out
 
 
-def _reference_plan(task: Task, what: str) -> list[GroundAction]:
-    try:
-        return optimal_plan(task)
-    except PlanningError as exc:
-        raise InputError(f"{what}: no reference plan: {exc}") from None
+def _reference_plan(domain: Domain, task: Task, pddl: str, what: str, planner: PlannerConfig | None) -> ReferencePlan:
+    # not bounded by time: a generated set is the same on every machine (generator.max_n bounds the search)
+    ref = plan_task(task, domain_text(domain), pddl, planner, time_bound=False)
+    if not ref.solved:
+        raise InputError(f"{what}: no reference plan: {ref.message}")
+    log.info("%s: reference plan of %d steps by %s in %.2f s", what, len(ref.actions), ref.planner, ref.seconds)
+    return ref
 
 
-def plan_text(plan: list[str] | tuple[str, ...] | list[GroundAction]) -> str:
-    return "".join(f"{a}\n" for a in plan)
+@functools.lru_cache(maxsize=64)
+def _domain_file_text(path: Path, mtime_ns: int) -> str:
+    return path.read_text(encoding="utf-8")
+
+
+def domain_text(domain: Domain) -> str:
+    """The domain file as published (what Fast Downward reads)."""
+    p = domain.pddl_path
+    return _domain_file_text(p, p.stat().st_mtime_ns)
+
+
+def plan_text(plan: list[str] | tuple[str, ...] | list[GroundAction], comment: str = "") -> str:
+    head = f"{comment}\n" if comment else ""
+    return head + "".join(f"{a}\n" for a in plan)
 
 
 def write_problem_set(domain: Domain, problems: list[Problem], out: str | Path) -> Path:
@@ -292,7 +312,7 @@ def write_problem_set(domain: Domain, problems: list[Problem], out: str | Path) 
         _write(d / f"{p.problem_id}.pddl", p.pddl)
         _write(d / f"{p.problem_id}.txt", p.text + "\n")
         if p.plan is not None:
-            _write(d / f"{p.problem_id}.plan", plan_text(p.plan))
+            _write(d / f"{p.problem_id}.plan", plan_text(p.plan, p.plan_comment))
     return d
 
 
@@ -343,11 +363,15 @@ def problem_set_objects(domain: Domain, problems: list[Problem]) -> dict[str, st
     return out
 
 
-def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | None = None) -> list[Problem]:
+def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | None = None,
+                     planner: PlannerConfig | None = None) -> list[Problem]:
     """Load a problem set: every problem file of the folder (`problem_files`), named freely, with an
     optional task text beside it (``<stem>.txt`` or ``<stem>.nl``, used as is) and reference plan
-    (``<stem>.plan``). Without a plan, an optimal one is searched for with at most ``max_expansions``
-    A* expansions (default: the domain's ``reference_search``); when that gives up, one line says so and the problem has no reference plan."""
+    (``<stem>.plan``). Without a plan, one comes from `planner` (default: conf/config.yaml's `planner`:
+    the built-in A* with at most ``max_expansions`` expansions, default the domain's ``reference_search``,
+    for a small problem; Fast Downward within ``planner.time_limit_s`` for a larger one). When none is
+    found, one line says so, the problem has no reference plan, and ``max_steps`` is sized from an
+    estimate of the plan length (a relaxed plan's)."""
     d = Path(folder)
     if not d.is_dir():
         raise InputError("problem set folder not found", source=str(d))
@@ -369,22 +393,24 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
             else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
         )
         hint = 0
+        source = read_text(pf, "problem")
         if plan is not None:
             steps: tuple[str, ...] | None = tuple(str(a) for a in read_plan(task, plan))
+            ref = ReferencePlan(None, "given", "solved")
         else:
-            try:
-                if task.grounding_size() > MAX_GROUNDING:
-                    raise PlanningError(f"{task.grounding_size()} ground actions, more than {MAX_GROUNDING} to search")
-                steps = tuple(str(a) for a in optimal_plan(task, max_expansions=max_expansions))
-            except PlanningError as exc:
+            ref = plan_task(task, domain_text(domain), source, planner, max_expansions=max_expansions)
+            steps = tuple(str(a) for a in ref.actions) if ref.solved else None
+            if ref.solved:
+                log.info("%s: reference plan of %d steps by %s in %.2f s", pf, len(steps), ref.planner, ref.seconds)
+            else:
                 from ip_runtime.sim.compiled import estimate_plan_length
 
-                steps = None
                 hint = estimate_plan_length(task) if task.grounding_size() <= MAX_GROUNDING else 2 * len(pm.goal_pos)
-                log.warning("%s: no reference plan (%s); max_steps sized from an estimated length of %d",
-                            pf, exc, hint)
-        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, read_text(pf, "problem"), text, steps,
-                           hint))
+                log.warning("%s: no reference plan (%s, %s: %s); max_steps sized from an estimated length of %d",
+                            pf, ref.planner, ref.status, ref.message, hint)
+        out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, source, text, steps, hint,
+                           planner=ref.planner if steps is not None else None,
+                           plan_comment=ref.comment() if steps is not None else ""))
     if not out:
         raise InputError("no problem files (*.pddl) in the folder", source=str(d))
     return out

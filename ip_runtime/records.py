@@ -124,6 +124,11 @@ class EpisodeRecord(BaseModel):
     domain_file: str = ""
     problem_file: str = ""
     reference_plan_length: int | None = None
+    reference_planner: str | None = None  # what produced the reference plan: "builtin A* (optimal)", "fast-downward 26.6 lama-first", "given"
+    # plan_mode: classical (LLM+P): the classical planner on the translated problem. With translation_ok it
+    # attributes a failure: translation_ok false -> the translation; planner_status not solved -> the planner
+    planner_status: str | None = None  # solved | unsolvable | timeout | error; None: no classical planner ran
+    planner_run: dict | None = None  # planner_status, planner, planner_seconds, planner_cost, planner_message
     config_hash: str = ""
     translation: dict | None = None  # the model's translation: init, goal, attempts
     key: str = ""  # episode_key(...) of this record

@@ -50,12 +50,14 @@ log = logging.getLogger(__name__)
 EPISODES_FILE = "episodes.jsonl"
 
 # The paper's column order (Table I); any other method (an ablation) follows, alphabetically.
-METHOD_ORDER: tuple[str, ...] = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
+METHOD_ORDER: tuple[str, ...] = ("no_validator", "external_validator", "self_correction", "inverse_prompt",
+                                 "llm_plus_p")
 METHOD_LABELS: dict[str, str] = {
     "no_validator": "No validator",
     "external_validator": "External validator",
     "self_correction": "Self-corr. w/o IP",
     "inverse_prompt": "InversePrompt",
+    "llm_plus_p": "LLM+P",
 }
 
 Z95 = 1.959963984540054

@@ -33,6 +33,7 @@ from ip_runtime.errors import InputError
 from ip_runtime.execution import direct_frames, execution_record
 from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
+from ip_runtime.planner import PlannerConfig
 from ip_runtime.progress import Progress
 from ip_runtime.records import INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, read_jsonl, read_records
 from ip_runtime.runlock import hold_run_dir
@@ -84,11 +85,12 @@ class EpisodeConfig(Strict):
     max_tokens: int | None  # per LM call
     adapter: Literal["json", "chat"]
     program: str | None  # a saved whole program (ip-optimize target=program), loaded over the method's steps
+    planner: PlannerConfig  # reference plans, and the classical planner of plan_mode: classical (LLM+P)
 
     def program_settings(self) -> ProgramSettings:
         return ProgramSettings(max_refinements=self.max_refinements, translate=self.translate,
                                translation_attempts=self.translation_attempts, execute=self.execute,
-                               max_tokens=self.max_tokens)
+                               max_tokens=self.max_tokens, planner=self.planner)
 
     def max_steps_for(self, reference_length: int) -> int:
         return self.max_steps or max(self.min_steps, int(round(self.max_steps_factor * max(1, reference_length))))
@@ -151,8 +153,8 @@ def _run_dir(settings: RunConfig) -> Path:
 
 def _problems(domain: Domain, s: RunConfig) -> list[Problem]:
     if s.problems:
-        return read_problem_set(domain, s.problems)
-    return generate(domain, s.n, s.count, s.seed)
+        return read_problem_set(domain, s.problems, planner=s.planner)
+    return generate(domain, s.n, s.count, s.seed, planner=s.planner)
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
@@ -262,7 +264,9 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             wall_s=round(time.perf_counter() - t0, 3),
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
-            reference_plan_length=problem.reference_length,
+            reference_plan_length=problem.reference_length, reference_planner=problem.planner,
+            planner_status=result.planner["planner_status"] if result and result.planner else None,
+            planner_run=result.planner if result else None,
             translation=result.translation if result else None, key=key, config_hash=chash,
         )
         with write_lock:

@@ -157,7 +157,9 @@ class MethodConfig(Strict):
     difference: Literal["model", "computed"] = "model"  # computed: diff_states becomes diff_states_computed
     verdict: Literal["model", "computed"] = "model"  # computed: verdict becomes verdict_computed
     replan_from: Literal["scratch", "prefix"] = "scratch"  # after a rejection: from s0, or keep accepted steps
-    plan_mode: Literal["stepwise", "whole"] = "stepwise"
+    # stepwise: the model plans the next action; whole: the model writes a whole plan; classical: the run's
+    # classical planner (planner.*) plans on the model's translation (LLM+P; no model planning step)
+    plan_mode: Literal["stepwise", "whole", "classical"] = "stepwise"
     demos: str = "default"  # default (the domain's demos.yaml) | none | a path to a demos file
     max_demos: int = 1  # per step
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
@@ -184,6 +186,9 @@ class MethodConfig(Strict):
                 raise ValueError(f"{where}: step {e.alias} is listed twice; give the second one another name: "
                                  f"- {e.step}: {{as: {e.alias}2}}")
             seen[e.alias] = 1
+        if self.plan_mode == "classical" and entries:
+            raise ValueError(f"{where}: plan_mode: classical takes no validator steps (steps: []): the planner's "
+                             "plan is judged by the simulator, and re-planning from feedback would give the same plan")
         check_flow(entries, where)
         known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
         unknown = sorted(set(self.programs) - known)

@@ -28,8 +28,9 @@ from ip_runtime.records import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
+from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
 from pipelines.config import MethodConfig, Schedule
-from pipelines.contract import Context
+from pipelines.contract import STEPS, Context
 from pipelines.demos import Demos
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
@@ -48,6 +49,7 @@ class ProgramSettings:
     translation_attempts: int
     execute: bool
     max_tokens: int | None  # per call; None: the LM's default
+    planner: Any = None  # ip_runtime.planner.PlannerConfig of plan_mode: classical (None: conf/config.yaml's)
 
 
 @dataclass
@@ -62,6 +64,7 @@ class LoopResult:
     execution_replans: int = 0
     execution: list[ExecutedStep] = field(default_factory=list)  # every action sent to the runtime, in order
     error: str | None = None
+    planner: dict[str, Any] | None = None  # plan_mode: classical: the planner's status, name, seconds, cost, message
 
 
 @dataclass
@@ -121,9 +124,12 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
-        self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
-        self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
+        if method.plan_mode == "classical":  # LLM+P: the classical planner plans; no model planning step
+            self.planner = self.replanner = None
+        else:
+            plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+            self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
+            self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
         for e in method.entries:
             if e.spec.signature is not None:
                 setattr(self, self._attr(e.alias),
@@ -138,8 +144,8 @@ class MethodProgram(dspy.Module):
 
     def model_steps(self) -> list[str]:
         """The aliases of the method's model steps, in order, after translate, plan and replan."""
-        return ["translate", self.planner.step, self.replanner.step] + [
-            e.alias for e in self.method.entries if e.spec.signature is not None]
+        planning = [] if self.planner is None else [self.planner.step, self.replanner.step]
+        return ["translate", *planning] + [e.alias for e in self.method.entries if e.spec.signature is not None]
 
     # ------------------------------------------------------------------------------------ translate
     def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
@@ -287,6 +293,8 @@ class MethodProgram(dspy.Module):
     # ------------------------------------------------------------------------------------- attempt
     def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
                  base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
+        if self.method.plan_mode == "classical":
+            return self._classical(res, belief, start, base, max_steps)
         temperature = self.schedule.planning.at(refinement)
         planner = self.replanner if feedback else self.planner
         extra = {"feedback": feedback} if feedback else {}
@@ -349,6 +357,33 @@ class MethodProgram(dspy.Module):
         if gv is False:
             return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
         return _Outcome(True, accepted, [a for a, _ in accepted])
+
+    def _classical(self, res: LoopResult, belief: Task, start: State, base: list[GroundAction],
+                   max_steps: int) -> _Outcome:
+        """LLM+P: the classical planner plans on the belief task (from `start`), one pass. Each planned
+        action is recorded with the state the belief reaches (the scorer labels it with the truth). The
+        plan is not cut at max_steps, which bounds a model that loops: a planner's plan is finite."""
+        task = belief
+        if start != belief.init:  # after an executed prefix: plan from the observed state
+            pm = belief.problem
+            task = self.domain.task(ProblemModel(pm.name, pm.domain_name, dict(pm.objects), frozenset(start),
+                                                 pm.goal_pos, pm.goal_neg, source="observed state"))
+        spec = STEPS["classical_plan"]
+        out = spec.fn({"belief_task": task, "domain_spec": self.domain, "planner": self.settings.planner})
+        res.planner = {k: out[k] for k in ("planner_status", "planner", "planner_seconds", "planner_cost",
+                                           "planner_message")}
+        if out["planner_status"] != "solved":
+            res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
+            return _Outcome(False, [], [], res.error)
+        steps: list[tuple[GroundAction, State]] = []
+        state = start
+        for index, text in enumerate(out["plan"], start=len(base)):
+            ga = task.parse_action(text)
+            state = ga.apply(state)
+            steps.append((ga, state))
+            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
+            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
+        return _Outcome(True, steps, [a for a, _ in steps])
 
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:

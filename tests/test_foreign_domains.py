@@ -30,6 +30,7 @@ from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import DOMAINS_DIR, load_domain
 from ip_runtime.errors import InputError
 from ip_runtime.generators import generate, read_problem_set
+from ip_runtime.planner import default_planner
 from ip_runtime.records import read_jsonl
 from ip_runtime.runner import run
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
@@ -216,8 +217,9 @@ def test_reference_plans_only_where_cheap(tmp_path, caplog):
     folder = copy(tmp_path, "logistics")
     (folder / "domain.yaml").write_text("name: logistics\nreference_search: 2\n")
     d = load_domain(folder)
+    builtin = default_planner().model_copy(update={"kind": "builtin"})  # no Fast Downward to take over
     with caplog.at_level(logging.WARNING):
-        problems = read_problem_set(d, folder)
+        problems = read_problem_set(d, folder, planner=builtin)
     assert [p.plan is None for p in problems] == [True, True, True]
     assert [p.steps_hint for p in problems] == [p.length_hint for p in problems]
     assert all(2 <= p.length_hint <= 12 for p in problems)
@@ -225,7 +227,8 @@ def test_reference_plans_only_where_cheap(tmp_path, caplog):
     assert len(notes) == 3 and all("\n" not in n for n in notes) and "exceeded 2 expansions" in notes[0]
     # a given .plan is used as is
     (folder / "prob02.plan").write_text("0: (LOAD-TRUCK obj11 tru1 apt1) [1]\n; cost = 1 (unit cost)\n")
-    assert read_problem_set(d, folder)[1].plan == ("(load-truck obj11 tru1 apt1)",)
+    assert read_problem_set(d, folder, planner=builtin)[1].plan == ("(load-truck obj11 tru1 apt1)",)
+    assert read_problem_set(d, folder, planner=builtin)[1].planner == "given"
 
 
 # ------------------------------------------------------------------------------------------ generator
@@ -303,7 +306,7 @@ def test_a_run_without_reference_plans(tmp_path):
     keep.mkdir()
     shutil.copy(folder / "p01.pddl", keep / "p01.pddl")
     cfg = composed([f"domain.path={folder}", f"problems={keep}", "method=external_validator", "progress=false",
-                    f"run_dir={tmp_path / 'run'}", "cache=false"])
+                    f"run_dir={tmp_path / 'run'}", "cache=false", "planner.kind=builtin"])
     run(cfg, lm_factory=_oracle_factory(d, problems))
     (r,) = read_jsonl(tmp_path / "run" / "episodes.jsonl")
     assert r["reference_plan_length"] is None and r["success"]

@@ -1,7 +1,8 @@
 """``ip-generate domain=<d> n=<N> count=<k> seed=<s> out=<dir>``: write a problem set.
 
 Writes ``domain.pddl`` and per problem ``pNN.pddl``, ``pNN.txt`` (the task in natural language) and
-``pNN.plan`` (an optimal reference plan), then prints the mean reference plan length.
+``pNN.plan`` (a reference plan whose first line names the planner that produced it), then prints the mean
+reference plan length. ``planner.<key>=<value>`` sets the reference planner as in ip-run (conf/config.yaml).
 """
 
 from __future__ import annotations
@@ -13,12 +14,13 @@ from ip_runtime.cli._common import cli_main
 from ip_runtime.errors import InputError
 
 DEFAULTS = {"domain": "blocksworld", "n": 3, "count": 20, "seed": 0, "out": None}
-USAGE = "usage: ip-generate [domain=NAME|PATH] [n=N] [count=K] [seed=S] [out=DIR]"
+USAGE = "usage: ip-generate [domain=NAME|PATH] [n=N] [count=K] [seed=S] [out=DIR] [planner.KEY=VALUE ...]"
 
 
 def parse_overrides(argv: list[str], defaults: dict) -> dict:
     """Hydra-style ``key=value`` overrides onto `defaults`; unknown keys and bad integers are errors."""
     cfg = dict(defaults)
+    planner: dict = {}
     for arg in argv:
         if arg in ("-h", "--help"):
             raise SystemExit(print(USAGE) or 0)
@@ -26,6 +28,9 @@ def parse_overrides(argv: list[str], defaults: dict) -> dict:
         key = key.lstrip("+")
         if not sep or not key:
             raise InputError(f"expected key=value, got {arg!r} ({USAGE})")
+        if key.startswith("planner."):
+            planner[key.removeprefix("planner.")] = value
+            continue
         if key not in cfg:
             raise InputError(f"unknown key {key!r} (known: {', '.join(cfg)})")
         if isinstance(defaults[key], int):
@@ -35,7 +40,27 @@ def parse_overrides(argv: list[str], defaults: dict) -> dict:
                 raise InputError(f"{key}: expected an integer, got {value!r}") from None
         else:
             cfg[key] = value
+    cfg["planner"] = _planner(planner)
     return cfg
+
+
+def _planner(overrides: dict[str, str]):
+    """conf/config.yaml's `planner` with ``planner.KEY=VALUE`` overrides, checked like ip-run's."""
+    import yaml
+    from pydantic import ValidationError
+
+    from ip_runtime.planner import PlannerConfig, default_planner
+
+    data = default_planner().model_dump()
+    for key, value in overrides.items():
+        if key not in data:
+            raise InputError(f"unknown key 'planner.{key}' (known: {', '.join('planner.' + k for k in data)})")
+        data[key] = yaml.safe_load(value) if value.strip() else None
+    try:
+        return PlannerConfig.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise InputError(f"planner.{'.'.join(str(x) for x in err['loc'])}: {err['msg']}") from None
 
 
 def generate_main(argv: list[str]) -> int:
@@ -48,13 +73,15 @@ def generate_main(argv: list[str]) -> int:
         raise InputError("out: must name a folder, got an empty value (leave out= off for the default)")
     domain = load_domain(cfg["domain"])
     out = cfg["out"] or f"outputs/problems/{domain.name}-n{cfg['n']}-s{cfg['seed']}"
-    problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"], progress=_Progress(domain.name, cfg["n"]))
+    problems = generate(domain, cfg["n"], cfg["count"], cfg["seed"], progress=_Progress(domain.name, cfg["n"]),
+                        planner=cfg["planner"])
     require_inverse_map(domain, problems[0].task(domain))
     write_problem_set(domain, problems, out)
     lengths = [len(p.plan) for p in problems]
+    by = ", ".join(sorted({p.planner for p in problems if p.planner}))
     print(
         f"{domain.name} n={cfg['n']}: {len(problems)} problems in {out}; "
-        f"mean reference plan length {mean(lengths):.2f} (min {min(lengths)}, max {max(lengths)})"
+        f"mean reference plan length {mean(lengths):.2f} (min {min(lengths)}, max {max(lengths)}); planner: {by}"
     )
     return 0
 
