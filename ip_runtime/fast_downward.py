@@ -40,7 +40,7 @@ MAX_MESSAGE = 240
 _PLAN_FOUND = {0, 1, 2, 3}  # 1-3: a plan was found, then an anytime search ran out of memory or time
 _UNSOLVABLE = {10, 11}  # proved unsolvable by the translator or the search
 _INCOMPLETE = 12  # the search space was exhausted by an incomplete search: no plan, no proof
-_OUT_OF_TIME = {21, 23, 24}
+_OUT_OF_TIME = {21, 23, 24, 256 - signal.SIGXCPU, -signal.SIGXCPU}  # also a component killed by its CPU limit
 _OUT_OF_MEMORY = {20, 22}
 
 
@@ -104,7 +104,9 @@ def fd_plan(domain_text: str, problem_text: str, *, time_limit_s: float, alias: 
     version = fd_version() if driver == fd_driver() else ""
     if driver is None:
         return FDResult("error", alias=alias, message="Fast Downward is not installed (pip install up-fast-downward)")
-    limit = max(1, math.ceil(time_limit_s))
+    # Fast Downward's own limit (CPU seconds, split between translator and search) is a backstop one second
+    # past ours; the wall clock below is the limit that counts
+    limit = math.ceil(time_limit_s) + 1
     tmp = Path(tempfile.mkdtemp(prefix="ip-fd-"))
     started = time.perf_counter()
     try:
@@ -169,6 +171,27 @@ def _kill_group(proc: subprocess.Popen) -> None:
         proc.wait(timeout=5)
     except subprocess.TimeoutExpired:  # pragma: no cover - SIGKILL is not refused
         pass
+    # SIGKILL is delivered at once but acted on when the process next runs: return only when no member
+    # of the group is still alive (a zombie waiting to be reaped by init is not), at most 5 s
+    deadline = time.monotonic() + 5
+    while _alive_in_group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
+def _alive_in_group(pgid: int) -> bool:
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:  # no /proc: SIGKILL has to do
+        return False
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()  # after "pid (comm) ": state ppid pgrp ...
+        if len(fields) > 2 and fields[2] == str(pgid) and fields[0] not in ("Z", "X"):
+            return True
+    return False
 
 
 def _last_plan(tmp: Path) -> Path | None:
