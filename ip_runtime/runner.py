@@ -157,6 +157,16 @@ def _problems(domain: Domain, s: RunConfig) -> list[Problem]:
     return generate(domain, s.n, s.count, s.seed, planner=s.planner)
 
 
+def _static_atoms(domain: Domain, problems: list[Problem]) -> int:
+    """The most atoms of static predicates in a problem's initial state (the state bound of the answers)."""
+    most = 0
+    for p in problems:
+        task = p.task(domain)
+        static = task.static_predicates
+        most = max(most, sum(1 for a in task.init if a[1:-1].split(maxsplit=1)[0] in static))
+    return most
+
+
 def _write_json_atomic(path: Path, data: Any) -> None:
     write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
@@ -188,7 +198,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     chash = config_hash(s, domain.spec.version)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     n = problems[0].n
-    vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems))
+    vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems), static_atoms=_static_atoms(domain, problems))
     demos = load_demos(domain, s.method.demos, s.method.max_demos, problems=problems)
     build_program(s, domain, vocab, demos)  # a bad saved program fails before anything is written
     # the model is built (keys checked) before anything is written: bad input leaves no half result

@@ -72,6 +72,7 @@ class Vocabulary:
 
     predicates: tuple[str, ...] = ()
     max_arity: int = 2
+    static_atoms: int = 0  # the most atoms of static predicates (that no action changes) in a problem's :init
 
     def _atom_regex(self) -> str:
         # names are [a-z0-9_-]: no escaping; plain groups, as llama.cpp's regex converter reads them
@@ -90,8 +91,9 @@ class Vocabulary:
 
     @functools.cached_property
     def max_state_atoms(self) -> int:
-        """A loose bound on the atoms of one state: twice the objects, plus four."""
-        return 2 * len(self.objects) + 4
+        """A loose bound on the atoms of one state: twice the objects, plus four, plus the static facts (a
+        grid's adjacency, a recipe book: published domains list them in every state)."""
+        return 2 * len(self.objects) + 4 + self.static_atoms
 
     @functools.cached_property
     def state_type(self) -> Any:
@@ -135,7 +137,7 @@ class Vocabulary:
 
 
 @functools.cache
-def _vocab(domain: Domain, n: int, given: tuple[tuple[str, str], ...] | None = None) -> Vocabulary:
+def _vocab(domain: Domain, n: int, given: tuple[tuple[str, str], ...] | None = None, static_atoms: int = 0) -> Vocabulary:
     model = domain.model
     objects = dict(model.constants)
     if given is None:
@@ -160,10 +162,11 @@ def _vocab(domain: Domain, n: int, given: tuple[tuple[str, str], ...] | None = N
     targets = {domain.inverse_schema(a).name: domain.inverse_schema(a) for a in domain.inverse_entries}
     inverse = ground(targets[name] for name in sorted(targets))
     arity = max((len(t) for t in model.predicates.values()), default=0)
-    return Vocabulary(objects, atoms, actions, inverse, tuple(model.predicates), arity)
+    return Vocabulary(objects, atoms, actions, inverse, tuple(model.predicates), arity, static_atoms)
 
 
-def vocabulary(domain: Domain, n: int, objects: dict[str, str] | None = None) -> Vocabulary:
+def vocabulary(domain: Domain, n: int, objects: dict[str, str] | None = None, static_atoms: int = 0) -> Vocabulary:
     """The vocabulary of `domain` with `n` objects of each sized type, or with the given ``objects``
-    (object -> type: a problem set's objects, for a domain whose objects come from its problem files)."""
-    return _vocab(domain, n, None if objects is None else tuple(sorted(objects.items())))
+    (object -> type: a problem set's objects, for a domain whose objects come from its problem files);
+    ``static_atoms``: the most static facts a problem's :init holds (widens the bound on a state's atoms)."""
+    return _vocab(domain, n, None if objects is None else tuple(sorted(objects.items())), static_atoms)

@@ -1,1 +1,1 @@
-name: floortile
+name: floor-tile

@@ -1,1 +1,1 @@
-name: grippers
+name: gripper-strips
