@@ -18,6 +18,7 @@ import functools
 import heapq
 import logging
 import math
+import re
 import time
 from dataclasses import dataclass
 from typing import Literal
@@ -197,6 +198,7 @@ def _builtin(task: Task, max_expansions: int, deadline_s: float | None) -> Refer
 def _fast_downward(task: Task, domain_text: str, problem_text: str, planner: PlannerConfig) -> ReferencePlan:
     from ip_runtime.fast_downward import fd_plan
 
+    domain_text, problem_text = _fd_inputs(task, domain_text, problem_text)
     res = fd_plan(domain_text, problem_text, time_limit_s=planner.time_limit_s, alias=planner.fd_alias)
     optimal = res.alias.startswith("seq-opt")
     if res.status != "solved":
@@ -212,6 +214,33 @@ def _fast_downward(task: Task, domain_text: str, problem_text: str, planner: Pla
         return ReferencePlan(None, res.planner, "error", res.seconds,
                              message=f"fast-downward: the simulator rejects its plan ({where})")
     return ReferencePlan(tuple(actions), res.planner, "solved", res.seconds, res.cost, optimal)
+
+
+_PREDICATES = re.compile(r"\(\s*:predicates\b", re.I)
+
+
+def _fd_inputs(task: Task, domain_text: str, problem_text: str) -> tuple[str, str]:
+    """The PDDL texts Fast Downward reads: as given, except for a domain whose actions name objects that
+    only its problems declare (tyreworld as LLM+P publishes it; Fast Downward refuses "Undefined object"):
+    then those become the domain's constants and leave the problem's objects."""
+    implicit = getattr(task.domain, "implicit_constants", ())
+    if not implicit or task.goal_formula is not None or not _PREDICATES.search(domain_text):
+        return domain_text, problem_text
+    by_type: dict[str, list[str]] = {}
+    for c in implicit:
+        by_type.setdefault(task.objects.get(c, "object"), []).append(c)
+    decl = "(:constants " + " ".join(f"{' '.join(cs)} - {t}" for t, cs in by_type.items()) + ")\n"
+    m = _PREDICATES.search(domain_text)
+    domain_text = domain_text[: m.start()] + decl + domain_text[m.start():]
+    objects = {o: t for o, t in task.problem.objects.items() if o not in implicit and o not in task.domain.constants}
+    lines = [f"(define (problem {task.problem.name})", f"  (:domain {task.domain.name})", "  (:objects"]
+    by: dict[str, list[str]] = {}
+    for o, t in objects.items():
+        by.setdefault(t, []).append(o)
+    lines += [f"    {' '.join(os_)} - {t}" for t, os_ in by.items()]
+    lines += ["  )", "  (:init", *(f"    {a}" for a in sorted(task.init)), "  )", "  (:goal (and",
+              *(f"    {a}" for a in task.problem.goal_pos), *(f"    (not {a})" for a in task.problem.goal_neg), "  ))", ")"]
+    return domain_text, "\n".join(lines) + "\n"
 
 
 def optimal_plan(task: Task, max_expansions: int = 2_000_000, deadline: float | None = None) -> list[GroundAction]:

@@ -111,6 +111,18 @@ def test_input_it_refuses_is_one_line(private_tmp):
     assert list(private_tmp.iterdir()) == []
 
 
+def test_constants_only_the_problems_declare_are_handed_over_as_constants():
+    # tyreworld as published: Fast Downward refuses the files as they are (above); the planner hands it the
+    # tools as domain constants, and the simulator accepts the plan on the problem as published
+    d = DATA / "tyreworld"
+    dom = load_domain(d)
+    task = dom.task(ProblemModel.load(d / "p02.pddl"))
+    res = plan_task(task, text(d / "domain.pddl"), text(d / "p02.pddl"), planner(kind="fast_downward"))
+    assert res.solved and res.planner.endswith("lama-first") and len(res.actions) > 100
+    trace = task.simulate(list(res.actions))
+    assert trace.ok and task.is_goal(trace.final)
+
+
 def test_not_installed(monkeypatch):
     monkeypatch.setattr(fast_downward, "fd_driver", lambda: None)
     res = fd_plan(LAMPS, NEVER, time_limit_s=1)
