@@ -26,8 +26,10 @@ __all__ = ["INFRASTRUCTURE", "not_run", "StepRecord", "ExecutedStep", "Execution
            "read_jsonl", "read_records", "read_episode_records", "record_identity", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
-# `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
-# throughout, a key refused, a runtime crash), not because the model planned badly
+# `error` starts with this when the episode ended because the way to the model failed (a timeout, a rate
+# limit, HTTP 5xx, a refused or reset connection, a truncated body, a key refused:
+# `ip_runtime.lm.errors.is_infrastructure`), not because the model planned badly. Any other exception that
+# ends an episode is recorded as "episode error: ..." and is a result
 INFRASTRUCTURE = "infrastructure error: "
 
 
