@@ -332,14 +332,17 @@ def load_method(path: str | Path) -> MethodConfig:
     try:
         return MethodConfig(**data)
     except Exception as exc:
-        raise InputError(_first_error(exc)) from None
+        raise InputError(_first_error(exc, str(p))) from None
 
 
-def _first_error(exc: Exception) -> str:
+def _first_error(exc: Exception, source: str = "") -> str:
     errors = getattr(exc, "errors", None)
     if callable(errors):
         err = errors()[0]
         msg = str(err.get("msg", exc))
+        if err.get("type") != "value_error" and source:  # a field's type or value: name the file and field
+            loc = ".".join(str(x) for x in err.get("loc", ()))
+            return f"{source}: {loc}: {'unknown key' if err.get('type') == 'extra_forbidden' else msg}"
         return msg.removeprefix("Value error, ")
     return str(exc)
 

@@ -234,3 +234,38 @@ def test_maintenance_has_no_inverse_for_its_universal_effect():
     why = d.no_inverse("workat")
     assert why.startswith("workat's effect forall (?plane - plane) when (at ?plane ?day ?airport) adds (done ?plane)"
                           " without requiring it false: whether it held before is lost")
+
+
+# ------------------------------------------------------------------------------------------ episode
+def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_back(tmp_path):
+    """The scripted model (the oracle of tests/fakes.py) plays inverse_prompt on the workshop: heat is
+    checked with its conditional virtual inverse, clean-all (no inverse) by the state check alone."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from fakes import Oracle, scripted_lm
+    from ip_runtime.cli.run import CONF_DIR
+    from ip_runtime.generators import read_problem_set
+    from ip_runtime.records import read_jsonl
+    from ip_runtime.runner import run
+
+    problem = WORKSHOP_P.replace("(:goal (and (hot c1) (not (on l1))))",
+                                 "(:goal (and (hot c2) (not (dirty c1)) (not (on l1))))")
+    assert problem != WORKSHOP_P
+    d, _ = domain(tmp_path, "workshop", WORKSHOP, problem)
+    folder = tmp_path / "workshop"
+    problems = read_problem_set(d, folder)
+    oracle = Oracle(d, {p.text: p.task(d) for p in problems})
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose("config", overrides=[f"domain.path={folder}", f"problems={folder}", "method=inverse_prompt",
+                                           "progress=false", f"run_dir={tmp_path / 'run'}", "cache=false"])
+    run(cfg, lm_factory=lambda writer: scripted_lm(oracle, writer)[0])
+    (rec,) = list(read_jsonl(tmp_path / "run" / "episodes.jsonl"))
+    assert rec["error"] is None and rec["success"] is True, rec["error"]
+    by_name = {s["action"].strip("()").split()[0]: s for s in rec["steps"]}
+    heat, clean = by_name["heat"], by_name["clean-all"]
+    assert heat["inverse_action"] == "(undo-heat c2)" and heat["difference"] == [] and heat["fallback"] is None
+    assert "(cracked c2)" not in heat["inverted_state"] and "(cracked c2)" in heat["claimed_state"]
+    assert clean["fallback"] == "state_check" and clean["no_inverse"] == d.no_inverse("clean-all")
+    assert clean["inverse_action"] is None and clean["verdict"] is True and clean["applicable"] is True

@@ -158,15 +158,32 @@ def test_a_misdeclared_fallback_is_one_line_naming_file_step_and_field(tmp_path,
     assert "\n" not in msg and f"no_inverse: step {step}" in msg and field in msg, msg
 
 
-def test_an_unknown_fallback_value_is_one_line(tmp_path):
+@pytest.mark.parametrize("line, expected", [
+    ("no_inverse: accept", "no_inverse: expected state_check, reject, skip or a list of steps, got 'accept'"),
+    ("no_state_check: accept", "broken.yaml: no_state_check: Input should be 'reject' or 'skip'"),
+])
+def test_an_unknown_fallback_value_is_one_line(tmp_path, line, expected):
     path = tmp_path / "broken.yaml"
-    path.write_text("name: broken\nsteps: [verify_state, invert_action, diff_states, verdict, check_goal]\n"
-                    "no_inverse: accept\n")
+    path.write_text(f"name: broken\nsteps: [verify_state, invert_action, diff_states, verdict, check_goal]\n{line}\n")
     with pytest.raises(InputError) as ei:
         load_method(path)
     msg = str(ei.value)
-    assert "\n" not in msg and "no_inverse: expected state_check, reject, skip or a list of steps" in msg
-    assert "'accept'" in msg
+    assert "\n" not in msg and expected in msg, msg
+
+
+def test_a_misdeclared_fallback_stops_ip_run_in_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    p = subprocess.run([str(Path(sys.executable).parent / "ip-run"), "method.no_inverse=[verify_state]",
+                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
+    err = p.stderr.strip()
+    assert p.returncode == 2 and err.count("\n") == 0, p.stderr
+    assert "conf/method/inverse_prompt.yaml: no_inverse: step verify_state: the fallback must end in a step " \
+           "that writes 'feasible' (e.g. verdict_state)" in err
+    assert not (tmp_path / "run" / "episodes.jsonl").exists()
 
 
 # -------------------------------------------------------------------------------------- the episode

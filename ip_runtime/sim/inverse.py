@@ -6,14 +6,27 @@ from every sampled reachable state where A applies and changes something (the sa
 `checks.check_inverse_map` tests for a hand-written map). Candidates are enumerated in a fixed order
 (actions by name, mappings lexicographically), first pruned by a lifted test on the schemas (B's
 preconditions are guaranteed after A, B deletes what A added and adds back what A deleted, and touches
-nothing else), then checked on the states; the first survivor wins, so the map is the same in every
+nothing else; for conditional and universal effects the test covers the unconditional parts and the
+predicates touched), then checked on the states; the first survivor wins, so the map is the same in every
 process.
 
-An action without an inverse gets a *virtual* one, ``undo-<action>``: its preconditions are A's effects
-(the added atoms true, the deleted ones false), its effects their reversal. It exists only in the
-validator's reasoning, like the hand-written virtual actions of cooking. A virtual inverse is exact when A
-deletes only atoms it requires (true of STRIPS domains as written); it is checked on the same states,
-and one that does not restore them is reported.
+An action without such a B gets a *virtual* one, ``undo-<action>``: its preconditions are A's
+unconditional effects (the added atoms true, the deleted ones false), its effects their reversal, and each
+``when``/``forall`` effect of A mirrored: the same variables, a condition read in the state after A (the
+parts of A's condition over predicates A does not change, and the effect's own result) and the reversed
+atoms. It exists only in the validator's reasoning, like the hand-written virtual actions of cooking, and
+is checked on the same states.
+
+When neither restores every sampled state, the action has **no inverse** (kind ``none``) and the entry
+says why in one line: the atom whose value before the action is lost (deleted without being required,
+added without being required false), the effect whose condition or whose set of affected objects cannot
+be read back from the result, and, when two sampled states lead to the same successor, that pair (the
+action is not injective: no inverse can exist). The inverse-prompt method then judges such steps by its
+``no_inverse`` setting (`pipelines.config`).
+
+In a domain with derived predicates, the derived atoms are a function of the basic ones: states are
+compared on their basic atoms, and an inverse that reads no derived predicate is applied without
+recomputing them (the costly part of applying an action there).
 """
 
 from __future__ import annotations
@@ -242,8 +255,12 @@ def _undoes(ground: _Grounder, task: Task, inv_schema: Schema, args: Sequence[in
 
 def _effect_text(e: LiftedEffect) -> str:
     head = f"forall ({' '.join(f'{v} - {t}' for v, t in e.variables)})" if e.variables else ""
-    cond = f"when {logic.render_lifted(e.condition)}" if e.condition is not None else ""
+    cond = f"when {_clip(logic.render_lifted(e.condition), 90)}" if e.condition is not None else ""
     return " ".join(x for x in (head, cond) if x)
+
+
+def _clip(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 def _why_not(a: Schema, ga, task: Task, state: State, back: State | None, collision: State | None) -> str:
@@ -287,13 +304,11 @@ def _why_not(a: Schema, ga, task: Task, state: State, back: State | None, collis
                 causes.append(f"{who}: whether its condition held before cannot be read from the state after it")
     if not causes:
         causes.append(f"the state after {a.name} does not determine the state before it")
-    why = "; ".join(list(dict.fromkeys(causes))[:2])
+    why = _clip("; ".join(list(dict.fromkeys(causes))[:2]), 300)
     if collision is not None:
-        diff = " ".join(sorted(state ^ collision))
-        if len(diff) > 160:
-            diff = diff[:157] + "..."
+        diff = _clip(" ".join(sorted(state ^ collision)), 120)
         return f"{why} (not injective: {ga} takes two sampled states, differing in {diff}, to the same state)"
-    return f"{why} (no action or virtual inverse restores the state in {ga}'s sampled applications)"
+    return f"{why} (no action or virtual inverse restores the state before {ga} in a sampled application)"
 
 
 def derive_inverse_map(
