@@ -133,6 +133,11 @@ class EpisodeRecord(BaseModel):
     domain_file: str = ""
     problem_file: str = ""
     reference_plan_length: int | None = None
+    reference_planner: str | None = None  # what produced the reference plan: "builtin A* (optimal)", "fast-downward 26.6 lama-first", "given"
+    # plan_mode: classical (LLM+P): the classical planner on the translated problem. With translation_ok it
+    # attributes a failure: translation_ok false -> the translation; planner_status not solved -> the planner
+    planner_status: str | None = None  # solved | unsolvable | timeout | error; None: no classical planner ran
+    planner_run: dict | None = None  # planner_status, planner, planner_seconds, planner_cost, planner_message
     config_hash: str = ""
     translation: dict | None = None  # the model's translation: init, goal, attempts
     key: str = ""  # episode_key(...) of this record
@@ -284,6 +289,7 @@ class RecordSet:
     invalid: int = 0  # lines that are JSON objects but not valid episode records
     duplicates: int = 0  # records of an episode already read from another file (see `read_episode_records`)
     superseded: int = 0  # earlier records of an episode in the same file (a rerun retried it): not counted
+    superseded_records: list[EpisodeRecord] = field(default_factory=list)  # those records (what they spent)
 
     def __iter__(self) -> Iterator[EpisodeRecord]:
         return iter(self.records)
@@ -343,6 +349,7 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
                 if k is not None:
                     if ident in mine:  # a later record of the same file supersedes
                         out.superseded += 1
+                        out.superseded_records.append(out.records[k])
                         out.records[k], out.files[k] = rec, p
                     else:
                         out.duplicates += 1
