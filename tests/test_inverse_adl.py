@@ -269,3 +269,18 @@ def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_
     assert "(cracked c2)" not in heat["inverted_state"] and "(cracked c2)" in heat["claimed_state"]
     assert clean["fallback"] == "state_check" and clean["no_inverse"] == d.no_inverse("clean-all")
     assert clean["inverse_action"] is None and clean["verdict"] is True and clean["applicable"] is True
+
+
+def test_the_prompt_describes_conditional_effects_and_derived_predicates(tmp_path):
+    from pipelines.program import describe_domain
+
+    d, _ = domain(tmp_path, "workshop", WORKSHOP, WORKSHOP_P)
+    text = describe_domain(d)
+    assert ("(clean-all): needs (exists (?c - cell) (dirty ?c)); adds nothing; deletes nothing; for every ?c - cell "
+            "when (dirty ?c) holds before: adds nothing; deletes (dirty ?c)") in text.splitlines()
+    assert ("(heat ?c): needs (cold ?c) (not (cracked ?c)); adds (hot ?c); deletes (cold ?c); when (fragile ?c) "
+            "holds before: adds (cracked ?c); deletes nothing") in text.splitlines()
+    assert "(cool ?c): needs (hot ?c); adds (cold ?c); deletes (hot ?c)" in text.splitlines()  # STRIPS as before
+    d2, _ = domain(tmp_path, "lit", LIT, LIT_P)
+    assert ("(lit ?r) is derived: after every action it holds exactly when (exists (?l - lamp) (and (in ?l ?r) "
+            "(on ?l)))") in describe_domain(d2).splitlines()
