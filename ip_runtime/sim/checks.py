@@ -31,16 +31,27 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
 
 
 def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[GroundAction, str]]:
+    from dataclasses import replace
+
+    from ip_runtime.sim.inverse import _reads, _Step
+
+    derived = set(task.domain.derived) if task.axioms is not None else set()
+    no_inverse = getattr(domain, "no_inverse", lambda _: None)
     for state in states:
         for ga in task.ground_actions:
             if not ga.applicable(state):
                 continue
-            after = ga.apply(state)
-            if after == state:  # nothing changed: nothing to undo
-                continue
-            if getattr(domain, "no_inverse", lambda _: None)(ga.name) is not None:
+            if no_inverse(ga.name) is not None:
                 continue  # declared or derived without inverse: the method's no_inverse setting judges its steps
+            step = _Step(ga, state, task)
+            if not step.changes:  # nothing changed: nothing to undo
+                continue
             inv = domain.inverse(ga, task)
+            # derived atoms follow from the basic ones: an inverse that reads none is applied without them
+            raw = not (derived and _reads(domain.inverse_schema(ga.name)) & derived)
+            if raw and inv.axioms is not None:
+                inv = replace(inv, axioms=None)
+            after = step.raw if raw else step.full
             bad = inv.unsatisfied(after)
             if bad:
                 yield ga, (
@@ -48,9 +59,9 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
                     f"in state {format_state(state)}"
                 )
                 continue
-            back = inv.apply(after)
-            if back != state:
-                extra, missing = diff_states(back, state)
+            back, before = step.basic(inv.apply(after)), step.basic(state)
+            if back != before:
+                extra, missing = diff_states(back, before)
                 yield ga, (
                     f"{ga} then {inv}: state not restored (extra {extra}, missing {missing}) "
                     f"from state {format_state(state)}"
@@ -89,6 +100,10 @@ def sample_states(task: Task, walks: int = 20, length: int = 30, seed: int = 0) 
     Each step picks uniformly among the applicable ground actions (in the task's stable order), so the
     result depends only on the task and ``seed``.
     """
+    key = (id(task.domain), id(task.problem), walks, length, seed)
+    hit = _SAMPLED.get(key)
+    if hit is not None and hit[0] is task.domain and hit[1] is task.problem:
+        return list(hit[2])
     rng = random.Random(seed)
     seen: dict[State, None] = {task.init: None}
     for _ in range(walks):
@@ -101,4 +116,13 @@ def sample_states(task: Task, walks: int = 20, length: int = 30, seed: int = 0) 
                 break
             state = rng.choice(acts).apply(state)
             seen.setdefault(state, None)
-    return list(seen)
+    out = list(seen)
+    # the derivation and the map check of one run sample the same walks: kept for a few (domain, problem)
+    # pairs, which the entry holds, so that an id is not reused while it is cached
+    if len(_SAMPLED) >= 16:
+        _SAMPLED.pop(next(iter(_SAMPLED)))
+    _SAMPLED[key] = (task.domain, task.problem, tuple(out))
+    return out
+
+
+_SAMPLED: dict[tuple, tuple] = {}

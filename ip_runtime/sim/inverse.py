@@ -321,8 +321,8 @@ def derive_inverse_map(
     """The inverse of every action of ``model``: ``given`` entries kept, the others derived, virtual or none.
 
     ``states_by_task`` are reachable states (with their task) to check candidates on; ``more_states(k)``,
-    if given, yields further such pairs (round ``k`` = 1, 2, ...) while some action has not been applied
-    in any state yet. An action never applied takes a candidate only if it is proven on the schemas alone,
+    if given, yields further such pairs (round ``k`` = 1, 2, 3) while some action has not been applied
+    in any state yet and the last round applied one of them. An action never applied takes a candidate only if it is proven on the schemas alone,
     else the virtual inverse. An action that neither a real action nor its virtual inverse undoes in every
     sampled application has none (kind ``none``, with the reason). A ``given`` value that is a string
     declares that the action has no inverse, for that reason. Returns the map (in action order) and the virtual schemas it used.
@@ -374,9 +374,14 @@ def derive_inverse_map(
 
     check(states_by_task)
     k = 1
-    while more_states is not None and k <= 3 and any(checked[a] == 0 for a in alive):
+    unapplied = {a for a in alive if checked[a] == 0}
+    while more_states is not None and k <= 3 and unapplied:
         check(more_states(k))
         k += 1
+        now = {a for a in alive if checked[a] == 0}
+        if now == unapplied:  # a round that applied none of them: the next ones (same length) would not either
+            break
+        unapplied = now
     out: dict[str, InverseEntry] = {}
     used: dict[str, Schema] = {}
     for a in schemas:
