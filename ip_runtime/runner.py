@@ -433,7 +433,7 @@ RUN_NOT_HASHED = frozenset({"workers", "progress", "run_dir", "count", "cache", 
 # top-level keys that are: with the domain's version (domain.yaml) and the content of saved programs
 RUN_HASHED = frozenset({"domain", "method", "schedule", "lm", "runtime", "max_refinements", "translate",
                         "translation_attempts", "execute", "max_steps", "max_steps_factor", "min_steps", "max_tokens",
-                        "adapter", "program", "n", "seed"})
+                        "adapter", "program", "n", "seed", "planner"})
 # the model's identity and everything it is asked with (validated, defaults filled in: a key left out and the
 # same key at its default hash alike). `api_base` counts only through the schema dialect it implies
 # (`dialect`: OpenAI's own endpoint takes a strict subset); the embedded model by its file's name, a
@@ -479,7 +479,7 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
     """The hash records carried before HASH_VERSION 2 (it held every `lm` key but three, `api_base`
     included): a directory of an older version resumes with the settings it was run with."""
     data = s.model_dump(exclude={"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems",
-                                 "retry_errors"} | (set() if s.program else {"program"}))
+                                 "retry_errors", "planner"} | (set() if s.program else {"program"}))
     data["domain_version"] = domain_version
     data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
     if s.program:

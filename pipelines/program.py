@@ -377,10 +377,11 @@ class MethodProgram(dspy.Module):
             res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
             return _Outcome(False, [], [], res.error)
         steps: list[tuple[GroundAction, State]] = []
-        state = start
-        for index, text in enumerate(out["plan"], start=len(base)):
-            ga = task.parse_action(text)
-            state = ga.apply(state)
+        actions = [task.parse_action(text) for text in out["plan"]]
+        trace = task.simulate(actions, start)  # the planner's plan applies on the task it planned
+        for k, ga in enumerate(actions):
+            index = len(base) + k
+            state = trace.states[k + 1] if k + 1 < len(trace.states) else trace.final
             steps.append((ga, state))
             res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
             res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])

@@ -256,9 +256,19 @@ def test_reject_and_skip_are_recorded(tmp_path, override, verdict, mode):
 
 
 def test_fused_method_without_state_check_rejects_and_says_why(tmp_path):
+    """`no_inverse: state_check` in a method with no step that writes state_correct: `no_state_check` decides
+    (the shipped fused ablation declares its own fallback, [verify_state, verdict_state], tested below)."""
     folder = lamps(tmp_path)
-    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1")
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1", "method.no_inverse=state_check")
     smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
     assert smash and all(s["fallback"] == "reject" and s["verdict"] is False for s in smash)
     assert "no state check to fall back on (no_state_check)" in smash[0]["reason"]
     assert rec["success"] is False and rec["error"] is None
+
+
+def test_shipped_fused_method_judges_a_step_without_inverse_by_the_state_check(tmp_path):
+    folder = lamps(tmp_path)
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1")
+    smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
+    assert smash and all(s["fallback"] == "steps" and s["no_inverse"] for s in smash), [s["fallback"] for s in smash]
+    assert all(s["verdict"] is s["validator_state_correct"] is s["claimed_state_correct"] for s in smash)  # the scripted model judges right
