@@ -289,3 +289,29 @@ def test_shipped_fused_method_judges_a_step_without_inverse_by_the_state_check(t
     smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
     assert smash and all(s["fallback"] == "steps" and s["no_inverse"] for s in smash), [s["fallback"] for s in smash]
     assert all(s["verdict"] is s["validator_state_correct"] is s["claimed_state_correct"] for s in smash)  # the scripted model judges right
+
+
+def test_the_viewer_step_card_says_no_inverse_and_how_the_step_was_judged(tmp_path):
+    import shutil
+    import subprocess
+
+    from ip_runtime.view import build_view
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("no chromium on PATH (scripts/setup.sh installs Debian's package as root)")
+    folder = lamps(tmp_path)
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt")
+    page = build_view([tmp_path / "run-inverse_prompt-0"])
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                           "--no-first-run", "--user-data-dir=" + str(tmp_path / ".chromium-profile"),
+                           "--virtual-time-budget=4000", "--dump-dom", page.resolve().as_uri() + "#episode/0"],
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    html = proc.stdout
+    assert 'data-view="episode"' in html and 'data-ready="1"' in html
+    reason = load_domain(folder).no_inverse("smash")
+    smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
+    assert len(smash) == 2
+    assert html.count("none: " + reason[:40]) == 2  # the inverse row of each smash card
+    assert html.count(" — judged by the state check alone") == 2

@@ -12,4 +12,4 @@ max_demos: 1
 no_inverse: state_check   # a step whose action has no inverse (ip-validate --inverse-map): state_check: judged by
                           # verify_state alone (feasible = state_correct); reject; skip (accepted unchecked); or a
                           # list of steps. The step record says so (fallback, no_inverse). docs/pipeline.md
-no_state_check: reject    # state_check in a method without one (inverse_prompt_fused): reject | skip
+no_state_check: reject    # state_check in a method without one (no step writes state_correct): reject | skip
