@@ -405,8 +405,9 @@ class Domain:
         for name, e in self.inverse_entries.items():
             s = self.model.schemas[name]
             args = [v for v, _ in s.params]
-            if not e.exists:
-                out.append(f"({name} {' '.join(args)}) has no inverse: {e.reason}")
+            if not e.exists:  # the cause, without the sampled witness (prompts stay short)
+                why = re.split(r" \((?:not injective|no action or virtual inverse)", e.reason)[0]
+                out.append(f"({name} {' '.join(args)}) has no inverse: {why}")
                 continue
             target = self.inverse_schema(name)
             line = f"({name} {' '.join(args)}) is undone by ({e.action} {' '.join(args[i] for i in e.args)})"

@@ -77,7 +77,7 @@ def test_an_action_that_loses_what_it_deletes_has_no_inverse(tmp_path):
         d.inverse(task.parse_action("(smash x)"))
     assert "smash" not in d.inverse_actions
     line = next(x for x in d.inverse_descriptions() if x.startswith("(smash"))
-    assert line.startswith("(smash ?l) has no inverse: smash deletes (on ?l)")
+    assert line == "(smash ?l) has no inverse: smash deletes (on ?l) without requiring it: whether it held before is lost"
 
 
 def test_an_action_whose_precondition_fixes_what_it_deletes_keeps_its_virtual_inverse(tmp_path):
