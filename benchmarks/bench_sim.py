@@ -11,6 +11,14 @@ Target: compiled >= 200,000 applications/s and >= 20x unified-planning.
 
 Uniform draws over all ground actions mostly hit inapplicable ones (a cheap failed check), so the script
 also times a second walk in which every draw is applicable (each step a check and an apply).
+
+Then the same on conditional-effects domains (``--adl DOMAIN PROBLEM``, repeatable; default: the published
+IPC ADL domains ``assembly`` and ``maintenance`` of ``tests/data/ipc`` and the toy ``rooms`` of
+``tests/data/adl``, which has forall/when effects, or/imply/exists/forall preconditions): a seeded random
+walk over applicable actions (restarting at the initial state at a dead end), timed on the compiled
+path (``CompiledAction.applicable``/``apply``: precompiled condition masks per effect), on `model.Task`
+and on unified-planning's SequentialSimulator, which must end in the same state. Target: compiled >= 100x
+unified-planning.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import os
 import random
 import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
@@ -31,6 +40,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model-steps", type=int, default=200_000, help="draws for the model.Task path")
     ap.add_argument("--up-steps", type=int, default=5_000, help="draws for unified-planning")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--adl", nargs=2, action="append", metavar=("DOMAIN", "PROBLEM"),
+                    help="a conditional-effects domain and problem (repeatable; default: assembly, maintenance, rooms)")
+    ap.add_argument("--adl-steps", type=int, default=100_000, help="draws for the compiled path on ADL domains")
+    ap.add_argument("--adl-up-steps", type=int, default=2_000, help="draws for unified-planning on ADL domains")
     args = ap.parse_args(argv)
 
     from ip_runtime.domains import load_domain
@@ -73,7 +86,117 @@ def main(argv: list[str] | None = None) -> int:
               f"(model.Task / unified-planning: {r['model'] / r['up']:,.0f}x)")
         ok = ok and r["compiled"] >= 200_000 and r["compiled"] / r["up"] >= 20
     print(f"target (>= 200,000/s and >= 20x unified-planning): {'met' if ok else 'NOT met'}")
-    return 0 if ok else 1
+    root = Path(__file__).resolve().parent.parent / "tests" / "data"
+    pairs = args.adl or [(root / "ipc" / "assembly" / "domain.pddl", root / "ipc" / "assembly" / "prob02.pddl"),
+                         (root / "ipc" / "maintenance" / "domain.pddl", root / "ipc" / "maintenance" / "instance-1.pddl"),
+                         (root / "adl" / "rooms-domain.pddl", root / "adl" / "rooms-p01.pddl")]
+    adl_ok = True
+    for dom, prob in pairs:
+        r = _bench_adl(Path(dom), Path(prob), args)
+        adl_ok = adl_ok and r >= 100
+    print(f"target (conditional effects: compiled >= 100x unified-planning): {'met' if adl_ok else 'NOT met'}")
+    return 0 if ok and adl_ok else 1
+
+
+def _bench_adl(dom: Path, prob: Path, args) -> float:
+    """One conditional-effects domain: compiled, model.Task and unified-planning on the same walk."""
+    import logging
+
+    from unified_planning.io import PDDLReader
+    from unified_planning.plans import ActionInstance
+    from unified_planning.shortcuts import SequentialSimulator, get_environment
+
+    from ip_runtime.sim.compiled import CompiledTask
+    from ip_runtime.sim.model import Task
+
+    logging.getLogger("ip_runtime.sim.model").setLevel(logging.ERROR)  # quirk warnings of published files
+    t0 = time.perf_counter()
+    task = Task.load(dom, prob)
+    ct = CompiledTask(task)
+    t_ground = time.perf_counter() - t0
+    cacts = ct.actions
+    n_cond = sum(1 for ca in cacts if ca.effs)
+    rng = random.Random(args.seed)
+    total = max(args.adl_steps, args.adl_up_steps)
+    draws: list[int] = []  # -1: back to the initial state
+    s = ct.init
+    while len(draws) < total:
+        options = [ca.index for ca in cacts if ca.applicable(s)]
+        if not options:
+            draws.append(-1)
+            s = ct.init
+            continue
+        j = options[rng.randrange(len(options))]
+        draws.append(j)
+        s = cacts[j].apply(s)
+    fired = sum(1 for j in draws if j >= 0 and cacts[j].effs)
+    print(f"-- {dom.parent.name}/{dom.name} {prob.name}: {len(cacts)} ground actions ({n_cond} with conditional "
+          f"effects), {len(ct.atoms)} atoms, grounded and compiled in {t_ground:.2f} s; "
+          f"{fired / len(draws):.0%} of the walk's steps have conditional effects")
+
+    def run_compiled(seq):
+        s = ct.init
+        for j in seq:
+            if j < 0:
+                s = ct.init
+                continue
+            ca = cacts[j]
+            if ca.applicable(s):
+                s = ca.apply(s)
+        return s
+
+    walk = draws[: args.adl_steps]
+    t0 = time.perf_counter()
+    final_c = run_compiled(walk)
+    rate_c = len(walk) / (time.perf_counter() - t0)
+    actions = task.ground_actions
+    walk_m = draws[: min(args.adl_steps, 20_000)]
+    t0 = time.perf_counter()
+    st = task.init
+    for j in walk_m:
+        if j < 0:
+            st = task.init
+            continue
+        ga = actions[j]
+        if ga.applicable(st):
+            st = ga.apply(st)
+    rate_m = len(walk_m) / (time.perf_counter() - t0)
+    if ct.decode(run_compiled(walk_m)) != st:
+        raise SystemExit(f"{dom}: model.Task path diverged from the compiled path")
+    get_environment().credits_stream = None
+    problem = PDDLReader().parse_problem(str(dom), str(prob))
+    objects = {o.name.lower(): o for o in problem.all_objects}
+    by_name = {a.name.lower(): a for a in problem.actions}
+    instances = [ActionInstance(by_name[ga.name], [objects[a] for a in ga.args]) for ga in actions]
+    walk_u = draws[: args.adl_up_steps]
+    with SequentialSimulator(problem, name="sequential_simulator") as sim:
+        init = sim.get_initial_state()
+        state = init
+        t0 = time.perf_counter()
+        for j in walk_u:
+            if j < 0:
+                state = init
+                continue
+            nxt = sim.apply(state, instances[j])
+            if nxt is not None:
+                state = nxt
+        rate_u = len(walk_u) / (time.perf_counter() - t0)
+        mine = ct.decode(run_compiled(walk_u))
+        fluents = {f.name.lower(): f for f in problem.fluents}
+        theirs = set()
+        for a in ct.atoms:
+            name, *fargs = a[1:-1].split()
+            expr = fluents[name](*[objects[x] for x in fargs]) if fargs else fluents[name]()
+            if state.get_value(expr).bool_constant_value():
+                theirs.add(a)
+    if mine != theirs:
+        raise SystemExit(f"{dom}: unified-planning's final state differs from the compiled path's")
+    print(f"compiled (method calls):   {rate_c:12,.0f} checked applications/s  (final state {len(final_c and ct.decode(final_c))} atoms)")
+    print(f"model.Task (frozensets):   {rate_m:12,.0f} checked applications/s")
+    print(f"unified-planning 1.3.0:    {rate_u:12,.0f} checked applications/s  ({len(walk_u):,} draws, same final state)")
+    ratio = rate_c / rate_u
+    print(f"ratio compiled / unified-planning: {ratio:,.0f}x   (model.Task / unified-planning: {rate_m / rate_u:,.0f}x)")
+    return ratio
 
 
 def _bench_all(task, ct, domain, problem_text, draws, args) -> dict[str, float]:

@@ -273,8 +273,10 @@ def test_goal_feedback_names_the_unmet_condition_of_a_conditional_effect():
 def test_grounding_prunes_by_static_facts_like_planners():
     task = Task.load(*ROOMS)
     moves = [ga for ga in task.ground_actions if ga.name == "move"]
-    # (not (= ?from ?to)) is decided at grounding; the road (connected, static) is inside an or: kept
-    assert all(ga.args[1] != ga.args[2] for ga in moves) and len(moves) == 6
+    # (not (= ?from ?to)) is decided at grounding, and so is the or over the static roads (connected)
+    assert sorted(ga.args[1:] for ga in moves) == [("attic", "kitchen"), ("hall", "kitchen"), ("kitchen", "attic"),
+                                                   ("kitchen", "hall")]
+    assert all(ga.pre is None for ga in moves)  # what is left is a conjunction of literals
     paints = [ga for ga in task.ground_actions if ga.name == "paint-all"]
     assert [ga.args for ga in paints] == [("r1", "hall")]  # (= ?x hall)
     # a pruned action is still grounded on demand, with its reason

@@ -69,16 +69,37 @@ class CompiledTask:
 
     def __init__(self, task: Task) -> None:
         self.task = task
-        atoms: set[Atom] = set(task.init) | set(task.goal_pos) | set(task.goal_neg)
+        init = task.init
+        static = task.static_predicates
+
+        def fixed(a: str) -> bool | None:  # a static atom is what :init says, forever
+            sp = a.find(" ")
+            return (a in init) if (a[1:sp] if sp > 0 else a[1:-1]) in static else None
+
+        # formulas with static atoms decided: a domain such as assembly mentions thousands of static atoms
+        # in its effect conditions, which would otherwise all become bits of every state
+        prepared = []
+        atoms: set[Atom] = set(init) | set(task.goal_pos) | set(task.goal_neg)
         if task.goal_formula is not None:
             logic.atoms_of(task.goal_formula, atoms)
         for ga in task.ground_actions:
             atoms |= ga.pre_pos | ga.pre_neg | ga.add | ga.delete
-            if ga.pre is not None:
-                logic.atoms_of(ga.pre, atoms)
+            if ga.is_strips:
+                prepared.append(None)
+                continue
+            pre = None if ga.pre is None else logic.simplify(ga.pre, fixed)
+            if pre is not None and pre is not True and pre is not False:
+                logic.atoms_of(pre, atoms)
+            effs = []
             for c, a, d in ga.cond_effects:
-                logic.atoms_of(c, atoms)
+                c = logic.simplify(c, fixed)
+                if c is False:
+                    continue
+                if c is not True:
+                    logic.atoms_of(c, atoms)
                 atoms |= a | d
+                effs.append((c, a, d))
+            prepared.append((pre, effs))
         axioms = task.axioms
         if axioms is not None:
             atoms |= axioms.heads
@@ -90,23 +111,25 @@ class CompiledTask:
         full = self.full = (1 << len(self.atoms)) - 1
         self.derive = self._compile_axioms(axioms) if axioms is not None else None
         actions = []
-        for i, ga in enumerate(task.ground_actions):
+        for i, (ga, prep) in enumerate(zip(task.ground_actions, prepared)):
             add, dele = self.mask(ga.add), self.mask(ga.delete)
-            if ga.is_strips:
+            if prep is None:
                 actions.append(CompiledAction(i, self.mask(ga.pre_pos), self.mask(ga.pre_neg), add, full & ~dele, ga,
                                               self.derive is None, None, (), self.derive, add, dele))
                 continue
+            pre, cond = prep
             effs = []
             add_any, del_any = add, dele
-            for c, a, d in ga.cond_effects:
-                cp, cn, ct = self._condition(c)
+            for c, a, d in cond:
                 am, dm = self.mask(a), self.mask(d)
+                if c is True:
+                    cp, cn, ct = 0, 0, None
+                else:
+                    cp, cn, ct = self._condition(c)
                 effs.append((cp, cn, ct, am, dm))
                 add_any |= am
                 del_any |= dm
-            test = None
-            if ga.pre is not None:
-                test = self.compile(ga.pre)
+            test = None if pre is None or pre is True else (lambda s: False) if pre is False else self.compile(pre)
             actions.append(CompiledAction(i, self.mask(ga.pre_pos), self.mask(ga.pre_neg), add, full & ~dele, ga,
                                           False, test, tuple(effs), self.derive, add_any, del_any))
         self.actions: tuple[CompiledAction, ...] = tuple(actions)
@@ -124,26 +147,35 @@ class CompiledTask:
         return m
 
     # ---- formulas as code
-    def _expr(self, g: Any) -> str:
+    def _expr(self, g: Any, consts: dict[int, str]) -> str:
+        """Python source for ground formula ``g`` over the state ``s``; masks are named ``m0, m1, ...``
+        (``consts``: mask -> name), not written as literals (they can have thousands of digits)."""
+
+        def name(mask: int) -> str:
+            n = consts.get(mask)
+            if n is None:
+                n = consts[mask] = f"m{len(consts)}"
+            return n
+
         if g.__class__ is str:
-            return f"(s & {self.bit[g]})"
+            return f"(s & {name(self.bit[g])})"
         op = g[0]
         if op == "and":
-            return "(" + " and ".join(self._expr(x) for x in g[1]) + ")" if g[1] else "True"
+            return "(" + " and ".join(self._expr(x, consts) for x in g[1]) + ")" if g[1] else "True"
         if op == "or":
-            return "(" + " or ".join(self._expr(x) for x in g[1]) + ")" if g[1] else "False"
+            return "(" + " or ".join(self._expr(x, consts) for x in g[1]) + ")" if g[1] else "False"
         if op == "not":
-            return f"(not {self._expr(g[1])})"
+            return f"(not {self._expr(g[1], consts)})"
         if op == "imply":
-            return f"((not {self._expr(g[1])}) or {self._expr(g[2])})"
+            return f"((not {self._expr(g[1], consts)}) or {self._expr(g[2], consts)})"
         if op in ("forall", "exists"):
             items = [x for _, x in g[2]]
             lits = logic.conjunction_of_literals(("and", tuple(items))) if op == "forall" else None
             if lits is not None:  # a forall over literals: two mask tests
-                pos, neg = self.mask(lits[0]), self.mask(lits[1])
+                pos, neg = name(self.mask(lits[0])), name(self.mask(lits[1]))
                 return f"(s & {pos} == {pos} and not s & {neg})"
             joiner = " and " if op == "forall" else " or "
-            return "(" + joiner.join(self._expr(x) for x in items) + ")" if items else (
+            return "(" + joiner.join(self._expr(x, consts) for x in items) + ")" if items else (
                 "True" if op == "forall" else "False")
         if op == "=":
             return "True" if g[1] == g[2] else "False"
@@ -155,7 +187,9 @@ class CompiledTask:
         if lits is not None:
             pos, neg = self.mask(lits[0]), self.mask(lits[1])
             return lambda s: s & pos == pos and not s & neg
-        return eval(f"lambda s: bool({self._expr(g)})", {})  # noqa: S307 - our own expression of ints
+        consts: dict[int, str] = {}
+        source = f"lambda s: bool({self._expr(g, consts)})"
+        return eval(source, {n: m for m, n in consts.items()})  # noqa: S307 - our own expression of ints
 
     def _condition(self, g: Any) -> tuple[int, int, Callable[[int], bool] | None]:
         lits = logic.conjunction_of_literals(g)

@@ -133,19 +133,80 @@ def render_lifted(f, binding: dict[str, str] | None = None) -> str:
 
 
 # ------------------------------------------------------------------------------------------- ground
-def ground(f, binding: dict[str, str], objects_of: Callable[[str], Sequence[str]]) -> Cond:
-    """The ground formula of lifted ``f`` under ``binding``; quantifiers expand over ``objects_of(type)``."""
+def ground(f, binding: dict[str, str], objects_of: Callable[[str], Sequence[str]],
+           fixed: Callable[[str], bool | None] | None = None):
+    """The ground formula of lifted ``f`` under ``binding``; quantifiers expand over ``objects_of(type)``.
+
+    With ``fixed`` (an atom's truth where it is fixed, i.e. a static atom; None elsewhere) the formula is
+    simplified while it is grounded, as planners do: static atoms and (in)equalities are decided, an
+    implication with a false antecedent is not expanded, a quantifier keeps only its undecided instances
+    (with their bindings). The result is then True, False or a ground formula."""
+    if fixed is None:
+        return _ground_full(f, binding, objects_of)
+    op = f[0]
+    if op == "atom":
+        a = _atom(f[1], [binding.get(t, t) for t in f[2]])
+        v = fixed(a)
+        return a if v is None else v
+    if op == "=":
+        return binding.get(f[1], f[1]) == binding.get(f[2], f[2])
+    if op == "not":
+        x = ground(f[1], binding, objects_of, fixed)
+        return (not x) if x is True or x is False else ("not", x)
+    if op in ("and", "or"):
+        absorbing = op == "or"
+        out = []
+        for y in f[1]:
+            x = ground(y, binding, objects_of, fixed)
+            if x is absorbing:
+                return absorbing
+            if x is not (not absorbing):
+                out.append(x)
+        if not out:
+            return not absorbing
+        return out[0] if len(out) == 1 else (op, tuple(out))
+    if op == "imply":
+        a = ground(f[1], binding, objects_of, fixed)
+        if a is False:
+            return True
+        b = ground(f[2], binding, objects_of, fixed)
+        if a is True or b is False:
+            return b if a is True else (("not", a) if a is not False else True)
+        if b is True:
+            return True
+        return ("imply", a, b)
+    if op in ("forall", "exists"):
+        variables = f[1]
+        absorbing = op == "exists"
+        pools = [objects_of(t) for _, t in variables]
+        inst = []
+        b = dict(binding)
+        for combo in product(*pools):
+            for (v, _), o in zip(variables, combo):
+                b[v] = o
+            x = ground(f[2], b, objects_of, fixed)
+            if x is absorbing:
+                return absorbing
+            if x is not (not absorbing):
+                inst.append((", ".join(f"{v} = {o}" for (v, _), o in zip(variables, combo)), x))
+        if not inst:
+            return not absorbing
+        return (op, render_lifted(f, binding), tuple(inst))
+    raise ValueError(f"not a lifted formula: {f!r}")  # pragma: no cover
+
+
+def _ground_full(f, binding: dict[str, str], objects_of: Callable[[str], Sequence[str]]) -> Cond:
     op = f[0]
     if op == "atom":
         return _atom(f[1], (binding.get(t, t) for t in f[2]))
     if op == "=":
         return ("=", binding.get(f[1], f[1]), binding.get(f[2], f[2]))
     if op == "not":
-        return ("not", ground(f[1], binding, objects_of))
+        return ("not", _ground_full(f[1], binding, objects_of))
     if op in ("and", "or"):
-        return (op, tuple(ground(x, binding, objects_of) for x in f[1]))
+        return (op, tuple(_ground_full(x, binding, objects_of) for x in f[1]))
     if op == "imply":
-        return ("imply", ground(f[1], binding, objects_of), ground(f[2], binding, objects_of))
+        return ("imply", _ground_full(f[1], binding, objects_of), _ground_full(f[2], binding, objects_of))
     if op in ("forall", "exists"):
         variables = f[1]
         label = render_lifted(f, binding)
@@ -155,7 +216,7 @@ def ground(f, binding: dict[str, str], objects_of: Callable[[str], Sequence[str]
             b = dict(binding)
             b.update({v: o for (v, _), o in zip(variables, combo)})
             text = ", ".join(f"{v} = {o}" for (v, _), o in zip(variables, combo))
-            inst.append((text, ground(f[2], b, objects_of)))
+            inst.append((text, _ground_full(f[2], b, objects_of)))
         return (op, label, tuple(inst))
     raise ValueError(f"not a lifted formula: {f!r}")  # pragma: no cover
 
@@ -275,33 +336,43 @@ def failures(g: Cond, s) -> list[Failure]:
     return [Failure("not", render(g), render(g))]  # pragma: no cover
 
 
-def simplify(g: Cond):
-    """``g`` with its (in)equalities decided: True, False, or a ground formula without them."""
+def simplify(g: Cond, fixed: Callable[[str], bool | None] | None = None):
+    """``g`` with its (in)equalities decided: True, False, or a ground formula without them. ``fixed``
+    decides atoms too where it returns a bool (static atoms: their truth in the initial state)."""
     if g.__class__ is str:
+        if fixed is not None:
+            v = fixed(g)
+            if v is not None:
+                return v
         return g
     op = g[0]
     if op == "=":
         return g[1] == g[2]
     if op == "not":
-        x = simplify(g[1])
+        x = simplify(g[1], fixed)
         return (not x) if x is True or x is False else ("not", x)
     if op in ("and", "or", "forall", "exists"):
         items = g[1] if op in ("and", "or") else [x for _, x in g[2]]
         absorbing = op in ("or", "exists")  # True absorbs a disjunction, False a conjunction
         out = []
         for x in items:
-            x = simplify(x)
+            x = simplify(x, fixed)
             if x is absorbing:
                 return absorbing
             if x is not (not absorbing):
                 out.append(x)
         if not out:
             return not absorbing
-        if op in ("forall", "exists"):
-            return ("and" if op == "forall" else "or", tuple(out)) if len(out) > 1 else out[0]
+        if op in ("forall", "exists"):  # the undecided instances, with their bindings
+            kept = []
+            for binding, x in g[2]:
+                y = simplify(x, fixed)
+                if y is not (not absorbing):
+                    kept.append((binding, y))
+            return (op, g[1], tuple(kept))
         return out[0] if len(out) == 1 else (op, tuple(out))
     if op == "imply":
-        a, b = simplify(g[1]), simplify(g[2])
+        a, b = simplify(g[1], fixed), simplify(g[2], fixed)
         if a is False or b is True:
             return True
         if a is True:

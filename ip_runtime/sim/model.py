@@ -158,9 +158,10 @@ class Schema:
     def signature(self) -> str:
         return "(" + " ".join([self.name, *(f"{v} - {t}" for v, t in self.params)]) + ")"
 
-    def ground(self, args: Sequence[str], task: "Task | None" = None) -> "GroundAction":
+    def ground(self, args: Sequence[str], task: "Task | None" = None, prune: bool = False) -> "GroundAction":
         """The ground action for ``args``. ``task`` gives the objects quantifiers range over, the numeric
-        values of action costs and the derived predicates; a STRIPS schema needs none of it."""
+        values of action costs and the derived predicates; a STRIPS schema needs none of it. With
+        ``prune``, None when the precondition is false on static facts alone (it can never apply)."""
         binding = {v: a for (v, _), a in zip(self.params, args)}
 
         def inst(lits: tuple[Literal_, ...], b=binding) -> frozenset[Atom]:
@@ -182,9 +183,15 @@ class Schema:
             a, b = binding.get(t1, t1), binding.get(t2, t2)
             if (a == b) != positive:  # a violated (in)equality stays, for the message; a true one is dropped
                 parts.append(("=", a, b) if positive else ("not", ("=", a, b)))
+        fixed = task.fixed
         if self.pre_rest is not None:
-            g = logic.ground(self.pre_rest, binding, objects_of)
-            parts += list(g[1]) if g[0] == "and" else [g]
+            g = logic.ground(self.pre_rest, binding, objects_of, fixed)  # static atoms decided
+            if g is False:  # never applicable: the full formula, so the message can say what is false
+                if prune:
+                    return None  # type: ignore[return-value]
+                g = logic.ground(self.pre_rest, binding, objects_of)
+            if g is not True:
+                parts += list(g[1]) if g[0] == "and" else [g]
         pre = None if not parts else parts[0] if len(parts) == 1 else ("and", tuple(parts))
         add, delete = set(inst(self.add)), set(inst(self.delete))
         cond: list[tuple[Any, frozenset[Atom], frozenset[Atom]]] = []
@@ -193,7 +200,7 @@ class Schema:
             for combo in product(*pools):
                 b = dict(binding)
                 b.update({v: o for (v, _), o in zip(e.variables, combo)})
-                c = True if e.condition is None else logic.simplify(logic.ground(e.condition, b, objects_of))
+                c = True if e.condition is None else logic.ground(e.condition, b, objects_of, fixed)
                 if c is False:
                     continue
                 ea, ed = inst(e.add, b), inst(e.delete, b)
@@ -1261,13 +1268,22 @@ class Task:
         self.init: State = init
         self.goal_pos = frozenset(problem.goal_pos)
         self.goal_neg = frozenset(problem.goal_neg)
-        self.goal_formula = (logic.ground(problem.goal_rest, {}, self.objects_of)
-                             if problem.goal_rest is not None else None)
+        self.goal_formula = None  # the goal beyond its literals (static atoms decided), None: literals only
+        if problem.goal_rest is not None:
+            g = logic.ground(problem.goal_rest, {}, self.objects_of, self.fixed)
+            if g is False:
+                g = logic.ground(problem.goal_rest, {}, self.objects_of)
+            self.goal_formula = None if g is True else g
         self.has_costs = domain.has_costs
 
     @classmethod
     def load(cls, domain_path: str | Path, problem_path: str | Path, virtual: Iterable[Schema] = ()) -> "Task":
         return cls(DomainModel.load(domain_path), ProblemModel.load(problem_path), virtual)
+
+    def fixed(self, a: Atom) -> bool | None:
+        """The truth of ``a`` if no action can change it (a static predicate: as in :init), else None."""
+        sp = a.find(" ")
+        return (a in self.problem.init) if (a[1:sp] if sp > 0 else a[1:-1]) in self.static_predicates else None
 
     # ---- checking names
     def objects_of(self, typ: str) -> list[str]:
@@ -1425,11 +1441,14 @@ class Task:
         """Every ground action of the domain (not the virtual ones) that static facts do not rule out, in
         a stable order (parameters in declared order, objects sorted). As planners ground: an action
         whose static precondition literal (a predicate no action changes) or top-level (in)equality is
-        false in :init can never apply and is left out."""
+        false in :init, or whose precondition formula is false on static facts alone, can never apply and
+        is left out. (`ground` still builds any action on request, with its full precondition.)"""
         out = []
         for s in self.domain.schemas.values():
             for args in self._bindings(s):
-                out.append(s.ground(args, self))
+                ga = s.ground(args, self, prune=True)
+                if ga is not None:
+                    out.append(ga)
         return tuple(out)
 
     def _bindings(self, s: Schema) -> Iterator[tuple[str, ...]]:
@@ -1520,7 +1539,7 @@ class Task:
                 params, body = self.domain.derived[h]
                 for combo in product(*(self.objects_of(t) for _, t in params)):
                     b = {v: o for (v, _), o in zip(params, combo)}
-                    g = logic.simplify(logic.ground(body, b, self.objects_of))
+                    g = logic.ground(body, b, self.objects_of, self.fixed)
                     if g is False:
                         continue
                     head = atom(h, *combo)
