@@ -391,8 +391,10 @@ class Domain:
         return "\n".join(lines) + "\n"
 
     def task_text(self, n: int, init: list[Atom], goal_pos: list[Atom], goal_neg: list[Atom] = (),
-                  objects: dict[str, str] | None = None) -> str:
-        """The task in natural language, worded like ISR-LLM's prompts (or generically, see `TaskText`)."""
+                  objects: dict[str, str] | None = None, goal_formula: list[str] = ()) -> str:
+        """The task in natural language, worded like ISR-LLM's prompts (or generically, see `TaskText`).
+        ``goal_formula``: the goal's parts that are not literals (``forall``, ``or``, ...), as PDDL text
+        (`Task.goal_list` beyond the literals); they are said as written."""
         t = self.spec.task_text
         intro = t.intro.format(n=n) if t.intro is not None else _generic_intro(objects or {})
         sentences = [intro, t.init_intro]
@@ -434,6 +436,7 @@ class Domain:
             for a in goal_neg:
                 _, args = parse_atom(a)
                 phrases.append(t.goal_negative.format(*args, n=n, atom=a))
+        phrases += list(goal_formula)
         goal = t.goal_intro.format(n=n) + _english_list(phrases, grouped=bool(order)) + "."
         text = " ".join(s for s in sentences if s) + " " + goal
         if t.goal_outro:

@@ -366,7 +366,8 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
         text = (
             read_text(txt, "task text").strip()
             if txt is not None
-            else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
+            else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects,
+                                  goal_formula=task.goal_list()[len(pm.goal_pos) + len(pm.goal_neg):])
         )
         hint = 0
         if plan is not None:

@@ -102,7 +102,8 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
     out: dict[str, list[dict[str, Any]]] = {
         "translate": [{
             "task": domain.task_text(domain.size_of(task.problem), sorted(s0), list(task.problem.goal_pos),
-                                     list(task.problem.goal_neg), objects=task.problem.objects),
+                                     list(task.problem.goal_neg), objects=task.problem.objects,
+                                     goal_formula=task.goal_list()[len(task.problem.goal_pos) + len(task.problem.goal_neg):]),
             "feedback": "", "init": sorted(s0), "goal": goal,
         }],
         "plan_next": [{"goal": goal, "current_state": sorted(s0), "previous_actions": [], "action": str(a0),
