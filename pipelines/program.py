@@ -28,8 +28,9 @@ from ip_runtime.records import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
+from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
 from pipelines.config import MethodConfig, Schedule
-from pipelines.contract import Context
+from pipelines.contract import STEPS, Context
 from pipelines.demos import Demos
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
@@ -48,6 +49,7 @@ class ProgramSettings:
     translation_attempts: int
     execute: bool
     max_tokens: int | None  # per call; None: the LM's default
+    planner: Any = None  # ip_runtime.planner.PlannerConfig of plan_mode: classical (None: conf/config.yaml's)
 
 
 @dataclass
@@ -62,6 +64,7 @@ class LoopResult:
     execution_replans: int = 0
     execution: list[ExecutedStep] = field(default_factory=list)  # every action sent to the runtime, in order
     error: str | None = None
+    planner: dict[str, Any] | None = None  # plan_mode: classical: the planner's status, name, seconds, cost, message
 
 
 @dataclass
@@ -121,11 +124,14 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
-        self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
-        self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
-        for e in method.entries:
-            if e.spec.signature is not None:
+        if method.plan_mode == "classical":  # LLM+P: the classical planner plans; no model planning step
+            self.planner = self.replanner = None
+        else:
+            plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+            self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
+            self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
+        for e in (*method.entries, *(method.fallback_entries if method.uses_inverse else ())):
+            if e.spec.signature is not None and not hasattr(self, self._attr(e.alias)):
                 setattr(self, self._attr(e.alias),
                         TypedStep(e.step, demos.get(e.step), mt, method.program_for(e.alias, e.step), alias=e.alias))
 
@@ -138,8 +144,10 @@ class MethodProgram(dspy.Module):
 
     def model_steps(self) -> list[str]:
         """The aliases of the method's model steps, in order, after translate, plan and replan."""
-        return ["translate", self.planner.step, self.replanner.step] + [
-            e.alias for e in self.method.entries if e.spec.signature is not None]
+        fallback = self.method.fallback_entries if self.method.uses_inverse else []
+        planning = [] if self.planner is None else [self.planner.step, self.replanner.step]
+        return ["translate", *planning] + list(dict.fromkeys(
+            e.alias for e in (*self.method.entries, *fallback) if e.spec.signature is not None))
 
     # ------------------------------------------------------------------------------------ translate
     def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
@@ -219,8 +227,7 @@ class MethodProgram(dspy.Module):
             return res
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
-        base_ctx = {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
-                    "external_task": external, "domain_spec": self.domain}
+        base_ctx = self.base_context(goal, external)
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -287,6 +294,8 @@ class MethodProgram(dspy.Module):
     # ------------------------------------------------------------------------------------- attempt
     def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
                  base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
+        if self.method.plan_mode == "classical":
+            return self._classical(res, belief, start, base, max_steps)
         temperature = self.schedule.planning.at(refinement)
         planner = self.replanner if feedback else self.planner
         extra = {"feedback": feedback} if feedback else {}
@@ -335,7 +344,7 @@ class MethodProgram(dspy.Module):
                 feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
                 inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
                 validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
-                reason=fields.get("reason")))
+                reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
             res.prefixes.append([str(a) for a in actions])
             if verdict is False:
                 return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
@@ -350,6 +359,33 @@ class MethodProgram(dspy.Module):
             return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
         return _Outcome(True, accepted, [a for a, _ in accepted])
 
+    def _classical(self, res: LoopResult, belief: Task, start: State, base: list[GroundAction],
+                   max_steps: int) -> _Outcome:
+        """LLM+P: the classical planner plans on the belief task (from `start`), one pass. Each planned
+        action is recorded with the state the belief reaches (the scorer labels it with the truth). The
+        plan is not cut at max_steps, which bounds a model that loops: a planner's plan is finite."""
+        task = belief
+        if start != belief.init:  # after an executed prefix: plan from the observed state
+            pm = belief.problem
+            task = self.domain.task(ProblemModel(pm.name, pm.domain_name, dict(pm.objects), frozenset(start),
+                                                 pm.goal_pos, pm.goal_neg, source="observed state"))
+        spec = STEPS["classical_plan"]
+        out = spec.fn({"belief_task": task, "domain_spec": self.domain, "planner": self.settings.planner})
+        res.planner = {k: out[k] for k in ("planner_status", "planner", "planner_seconds", "planner_cost",
+                                           "planner_message")}
+        if out["planner_status"] != "solved":
+            res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
+            return _Outcome(False, [], [], res.error)
+        steps: list[tuple[GroundAction, State]] = []
+        state = start
+        for index, text in enumerate(out["plan"], start=len(base)):
+            ga = task.parse_action(text)
+            state = ga.apply(state)
+            steps.append((ga, state))
+            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
+            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
+        return _Outcome(True, steps, [a for a, _ in steps])
+
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:
         res.steps.append(StepRecord(attempt=res.attempts, index=index, action=action, verdict=None,
@@ -357,6 +393,23 @@ class MethodProgram(dspy.Module):
         res.prefixes.append([str(a) for a in actions])
 
     # ------------------------------------------------------------------------------------ validation
+    def base_context(self, goal: list[str], external_task: Task) -> dict[str, Any]:
+        """The inputs every validator and goal step may read besides the step's own (`STEP_INPUTS`)."""
+        return {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
+                "external_task": external_task, "domain_spec": self.domain}
+
+    def check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
+                   claimed: State, actions: list[GroundAction], refinement: int
+                   ) -> tuple[bool | None, str, dict[str, Any], str]:
+        """The method's validator chain on one step, as an episode runs it: (verdict, feedback, the
+        validator's fields, the parse error). `ip-verify` judges given plans with it."""
+        return self._check_step(base_ctx, vocab, index, before, ga, claimed, actions, refinement)
+
+    def check_goal(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
+                   refinement: int) -> tuple[bool | None, str]:
+        """The method's goal chain on a plan's final state, as an episode runs it: (verdict, feedback)."""
+        return self._check_goal(base_ctx, vocab, state, actions, refinement)
+
     def _check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
                     claimed: State, actions: list[GroundAction], refinement: int
                     ) -> tuple[bool | None, str, dict[str, Any], str]:
@@ -365,12 +418,27 @@ class MethodProgram(dspy.Module):
             return None, "", {}, ""
         ctx = Context({**base_ctx, "current_state": sorted(before), "action": str(ga), "claimed_state": sorted(claimed),
                        "previous_actions": [str(a) for a in actions]})
+        no_inverse = self.domain.no_inverse(ga.name) if self.method.uses_inverse else None
+        extra: dict[str, Any] = {}
+        if no_inverse is not None:  # nothing undoes this action: the method's no_inverse setting judges it
+            mode = self.method.fallback_mode
+            extra = {"no_inverse": no_inverse, "fallback": mode}
+            if mode in ("reject", "skip"):
+                why = (f"{ga.name} has no inverse ({no_inverse})" + ("" if self.method.no_inverse == mode else
+                       "; the method has no state check to fall back on (no_state_check)"))
+                if mode == "skip":
+                    return True, "", {**extra, "reason": f"accepted unchecked: {why}"}, ""
+                fb = f"Step {index + 1} {ga} cannot be checked: {why}; this method rejects such steps."
+                return False, fb, {**extra, "feasible": False, "reason": f"rejected unchecked: {why}"}, ""
+            entries = self.method.fallback_entries
         try:
-            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+            with transcript_context(**({"no_inverse": extra["fallback"]} if extra else {})):
+                run_chain(entries, ctx, self.step_module, vocab=vocab,
+                          temperature=self.schedule.validation.at(refinement))
         except StepFailure as exc:
-            fields = _fields(ctx)
+            fields = {**_fields(ctx), **extra}
             return (False, f"Step {index + 1} {ga} could not be checked: {exc.reason}.", fields, str(exc))
-        fields = _fields(ctx)
+        fields = {**_fields(ctx), **extra}
         ok = bool(ctx.get("feasible"))
         if ok:
             return True, "", fields, ""
