@@ -292,3 +292,23 @@ def test_problem_model_reads_costs_metric_and_goal_formula():
     assert q.goal_pos == ("(in b1 kitchen)",) and q.goal_rest is not None
     task = Task.load(*ROOMS)
     assert task.goal_list()[0] == "(in b1 kitchen)" and any(g.startswith("(forall") for g in task.goal_list())
+
+
+def test_actions_without_precondition_or_effect_and_sections_in_any_order(tmp_path, caplog):
+    """PDDL allows an action without :precondition (or with "()") or without :effect, and planners read
+    the declarations in any order; pddl 0.5.1 fails on the first and refuses the second."""
+    dom = tmp_path / "d.pddl"
+    dom.write_text("(define (domain o)\n (:requirements :strips :typing)\n (:predicates (p ?x - t) (q) (r))\n"
+                   " (:types t)\n (:constants c - t)\n"
+                   " (:action a :parameters (?x - t) :precondition () :effect (p ?x))\n"
+                   " (:action b :parameters () :effect (q))\n (:action nothing :parameters () :precondition (q)))")
+    prob = tmp_path / "p.pddl"
+    prob.write_text("(define (problem o1) (:domain o) (:objects d - t) (:init) (:goal (and (p c) (q))))")
+    with caplog.at_level(logging.WARNING, logger="ip_runtime.sim.model"):
+        task = Task.load(dom, prob)
+    [line] = [r.getMessage() for r in caplog.records]
+    assert "sections in a non-standard order (:requirements :predicates :types :constants)" in line
+    plan = [task.parse_action(a) for a in ("(a c)", "(b)", "(nothing)")]
+    trace = task.simulate(plan)
+    assert trace.ok and task.is_goal(trace.final) and trace.states[3] == trace.states[2]
+    assert task.parse_action("(nothing)").unsatisfied(task.init) == ["(q)"]

@@ -345,7 +345,7 @@ def _split_precondition(formula, where: str):
     neg: list[Literal_] = []
     eq: list[tuple[bool, str, str]] = []
     rest: list = []
-    if formula is None:
+    if formula is None or (type(formula).__name__ == "Or" and not formula.operands):  # "()": none
         return pos, neg, eq, None
     stack = [formula]
     while stack:
@@ -581,6 +581,11 @@ def _normalize(text: str, source: str, kind: str) -> str:
                 if notes:
                     body = body[: tm.end()] + " " + fixed + " " + body[end:]
                     quirks += notes
+        if ":action" in body:
+            body = _complete_actions(body)
+        body, note = _reorder_sections(body)
+        if note:
+            quirks.append(note)
         pm = re.search(r"\(\s*:predicates\s*\)", body)
         if pm:
             body = body[: pm.start()] + body[pm.end():]
@@ -600,6 +605,62 @@ def _normalize(text: str, source: str, kind: str) -> str:
         return body  # the text, or with what needs no warning rewritten
     _warn_once(source, "; ".join(quirks))
     return body
+
+
+_SECTION = re.compile(r"\(\s*:(requirements|types|constants|predicates|functions|action|derived)\b")
+_RANK = {"requirements": 1, "types": 2, "constants": 3, "predicates": 4, "functions": 5, "action": 6, "derived": 6}
+
+
+def _reorder_sections(text: str) -> tuple[str, str]:
+    """The domain's declarations in the order the grammar wants (requirements, types, constants,
+    predicates, functions, then actions), as Fast Downward and VAL read them in any order; a note for
+    the warning when they were not ("" and the text unchanged otherwise, the common case)."""
+    found = [(m.start(), m.group(1)) for m in _SECTION.finditer(text)]
+    ranks = [_RANK[k] for _, k in found]
+    if all(a <= b for a, b in zip(ranks, ranks[1:])):
+        return text, ""
+    decls = [(start, _section_end(text, start) + 1, kind) for start, kind in found if _RANK[kind] < 6]
+    first_struct = min((start for start, kind in found if _RANK[kind] == 6), default=None)
+    rest, last = [], 0
+    for start, end, _ in decls:
+        rest.append(text[last:start])
+        last = end
+    rest.append(text[last:])
+    body = "".join(rest)
+    moved = " ".join(text[a:b] for a, b, _ in sorted(decls, key=lambda d: _RANK[d[2]]))
+    # put them where the first action was (now shifted by what was cut before it), else before the end
+    cut_before = sum(b - a for a, b, _ in decls if first_struct is not None and a < first_struct)
+    at = (first_struct - cut_before) if first_struct is not None else body.rstrip().rfind(")")
+    order = " ".join(":" + k for _, k in found if _RANK[k] < 6)
+    return body[:at] + moved + "\n" + body[at:], f"sections in a non-standard order ({order})"
+
+
+def _complete_actions(text: str) -> str:
+    """Every action with a ``:precondition`` and an ``:effect``: pddl 0.5.1 fails on an action without
+    one ("'NoneType' object is not subscriptable"), which PDDL allows (no precondition, no effect)."""
+    out = []
+    last = 0
+    for m in re.finditer(r"\(\s*:action\b", text):
+        end = _section_end(text, m.start())
+        section = text[m.start(): end]
+        has_pre = re.search(r":precondition\b", section) is not None
+        has_eff = re.search(r":effect\b", section) is not None
+        if has_pre and has_eff:
+            continue
+        pm = re.search(r":parameters\s*\(", section)
+        if pm is None:
+            continue  # a syntax error the parser names
+        p_end = _section_end(section, pm.end() - 1) + 1
+        add = ("" if has_pre else " :precondition (and)")
+        if has_eff:
+            section = section[:p_end] + add + section[p_end:]
+        else:
+            section = section[:p_end] + add + section[p_end:] + " :effect (and)"
+        out.append(text[last: m.start()] + section)
+        last = end
+    if not out:
+        return text
+    return "".join(out) + text[last:]
 
 
 def _warn_once(source: str, quirks: str) -> None:
