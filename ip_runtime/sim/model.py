@@ -565,6 +565,13 @@ def _normalize(text: str, source: str, kind: str) -> str:
         for r in declared:
             have |= _IMPLIED.get(r, set())
         needed = [r for r, pattern in _USES if r not in have and pattern.search(body)]
+        if ":universal-preconditions" in needed or ":conditional-effects" not in have:
+            # a forall in an effect is a conditional effect, one in a precondition a universal precondition
+            where = {_clause_of(body, m.start()) for m in re.finditer(r"\(\s*forall[\s(]", body)}
+            if ":universal-preconditions" in needed and where == {"effect"}:
+                needed.remove(":universal-preconditions")
+            if "effect" in where and ":conditional-effects" not in have and ":conditional-effects" not in needed:
+                needed.append(":conditional-effects")
         fm = re.search(r"\(\s*:functions\b", body)
         if fm and ":numeric-fluents" not in have:
             names = re.findall(r"\(\s*([^\s()]+)", body[fm.end(): _section_end(body, fm.start())])
@@ -661,6 +668,15 @@ def _complete_actions(text: str) -> str:
     if not out:
         return text
     return "".join(out) + text[last:]
+
+
+def _clause_of(text: str, at: int) -> str:
+    """Whether position ``at`` is in an ``effect``, a ``precondition`` or elsewhere (a derived rule)."""
+    e, p, d = text.rfind(":effect", 0, at), text.rfind(":precondition", 0, at), text.rfind(":derived", 0, at)
+    a = text.rfind(":action", 0, at)
+    if e > max(p, d, a):
+        return "effect"
+    return "precondition" if p > max(d, a) else "other"
 
 
 def _warn_once(source: str, quirks: str) -> None:
