@@ -312,3 +312,23 @@ def test_actions_without_precondition_or_effect_and_sections_in_any_order(tmp_pa
     trace = task.simulate(plan)
     assert trace.ok and task.is_goal(trace.final) and trace.states[3] == trace.states[2]
     assert task.parse_action("(nothing)").unsatisfied(task.init) == ["(q)"]
+
+
+def test_nested_universal_and_conditional_effects_read_the_state_before_the_action():
+    """forall in forall with when inside (unified-planning does not read nested forall effects: checked by
+    hand): every condition is evaluated before the action, then deletes, then adds."""
+    dom = DomainModel.parse(
+        "(define (domain flip) (:requirements :strips :typing :conditional-effects) (:types n)"
+        " (:predicates (edge ?a ?b - n) (mark ?a - n))"
+        " (:action flip :parameters ()"
+        "  :effect (forall (?a - n) (forall (?b - n) (and (when (edge ?a ?b) (and (not (edge ?a ?b)) (edge ?b ?a)))"
+        "                                                 (when (edge ?b ?a) (mark ?a)))))))", source="flip.pddl")
+    prob = ProblemModel.parse("(define (problem f) (:domain flip) (:objects x y z - n)"
+                              " (:init (edge x y) (edge y z)) (:goal (mark x)))", source="f.pddl")
+    task = Task(dom, prob)
+    ga = task.parse_action("(flip)")
+    after = ga.apply(task.init)
+    # edges reversed (an edge both deleted as (a b) and added as its reverse by another instance is added)
+    assert after == {"(edge y x)", "(edge z y)", "(mark y)", "(mark z)"}
+    ct = CompiledTask(task)
+    assert ct.decode(ct.by_text["(flip)"].apply(ct.init)) == after
