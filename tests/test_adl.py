@@ -273,8 +273,10 @@ def test_goal_feedback_names_the_unmet_condition_of_a_conditional_effect():
 def test_grounding_prunes_by_static_facts_like_planners():
     task = Task.load(*ROOMS)
     moves = [ga for ga in task.ground_actions if ga.name == "move"]
-    # (not (= ?from ?to)) is decided at grounding; the road (connected, static) is inside an or: kept
-    assert all(ga.args[1] != ga.args[2] for ga in moves) and len(moves) == 6
+    # (not (= ?from ?to)) is decided at grounding, and so is the or over the static roads (connected)
+    assert sorted(ga.args[1:] for ga in moves) == [("attic", "kitchen"), ("hall", "kitchen"), ("kitchen", "attic"),
+                                                   ("kitchen", "hall")]
+    assert all(ga.pre is None for ga in moves)  # what is left is a conjunction of literals
     paints = [ga for ga in task.ground_actions if ga.name == "paint-all"]
     assert [ga.args for ga in paints] == [("r1", "hall")]  # (= ?x hall)
     # a pruned action is still grounded on demand, with its reason
@@ -290,3 +292,43 @@ def test_problem_model_reads_costs_metric_and_goal_formula():
     assert q.goal_pos == ("(in b1 kitchen)",) and q.goal_rest is not None
     task = Task.load(*ROOMS)
     assert task.goal_list()[0] == "(in b1 kitchen)" and any(g.startswith("(forall") for g in task.goal_list())
+
+
+def test_actions_without_precondition_or_effect_and_sections_in_any_order(tmp_path, caplog):
+    """PDDL allows an action without :precondition (or with "()") or without :effect, and planners read
+    the declarations in any order; pddl 0.5.1 fails on the first and refuses the second."""
+    dom = tmp_path / "d.pddl"
+    dom.write_text("(define (domain o)\n (:requirements :strips :typing)\n (:predicates (p ?x - t) (q) (r))\n"
+                   " (:types t)\n (:constants c - t)\n"
+                   " (:action a :parameters (?x - t) :precondition () :effect (p ?x))\n"
+                   " (:action b :parameters () :effect (q))\n (:action nothing :parameters () :precondition (q)))")
+    prob = tmp_path / "p.pddl"
+    prob.write_text("(define (problem o1) (:domain o) (:objects d - t) (:init) (:goal (and (p c) (q))))")
+    with caplog.at_level(logging.WARNING, logger="ip_runtime.sim.model"):
+        task = Task.load(dom, prob)
+    [line] = [r.getMessage() for r in caplog.records]
+    assert "sections in a non-standard order (:requirements :predicates :types :constants)" in line
+    plan = [task.parse_action(a) for a in ("(a c)", "(b)", "(nothing)")]
+    trace = task.simulate(plan)
+    assert trace.ok and task.is_goal(trace.final) and trace.states[3] == trace.states[2]
+    assert task.parse_action("(nothing)").unsatisfied(task.init) == ["(q)"]
+
+
+def test_nested_universal_and_conditional_effects_read_the_state_before_the_action():
+    """forall in forall with when inside (unified-planning does not read nested forall effects: checked by
+    hand): every condition is evaluated before the action, then deletes, then adds."""
+    dom = DomainModel.parse(
+        "(define (domain flip) (:requirements :strips :typing :conditional-effects) (:types n)"
+        " (:predicates (edge ?a ?b - n) (mark ?a - n))"
+        " (:action flip :parameters ()"
+        "  :effect (forall (?a - n) (forall (?b - n) (and (when (edge ?a ?b) (and (not (edge ?a ?b)) (edge ?b ?a)))"
+        "                                                 (when (edge ?b ?a) (mark ?a)))))))", source="flip.pddl")
+    prob = ProblemModel.parse("(define (problem f) (:domain flip) (:objects x y z - n)"
+                              " (:init (edge x y) (edge y z)) (:goal (mark x)))", source="f.pddl")
+    task = Task(dom, prob)
+    ga = task.parse_action("(flip)")
+    after = ga.apply(task.init)
+    # edges reversed (an edge both deleted as (a b) and added as its reverse by another instance is added)
+    assert after == {"(edge y x)", "(edge z y)", "(mark y)", "(mark z)"}
+    ct = CompiledTask(task)
+    assert ct.decode(ct.by_text["(flip)"].apply(ct.init)) == after
