@@ -613,18 +613,18 @@ def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None
     oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, 3, 10, 0)})
     cond = threading.Condition()
     gate = threading.Event()
-    started: list[str] = []  # problem ids, in the order of their episodes' first model calls
+    started: list[str] = []  # episode keys, in the order of their first model calls
     waiting: set[str] = set()
 
     def gated(step, inputs):
-        problem = current_tags()["problem_id"]
+        episode = current_tags()["episode"]  # the runner tags every call of an episode with its key
         with cond:
-            if problem not in started:
-                started.append(problem)
-            if problem != started[0]:
-                waiting.add(problem)
+            if episode not in started:
+                started.append(episode)
+            if episode != started[0]:
+                waiting.add(episode)
                 cond.notify_all()
-        if problem != started[0] and not gate.wait(300):
+        if episode != started[0] and not gate.wait(300):
             raise RuntimeError("the gate never opened")
         return oracle(step, inputs)
 
@@ -669,7 +669,7 @@ def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None
     assert len(at_interrupt) == 1 and len(at_interrupt[0]) == 1, at_interrupt  # the first episode's record
     first = keys(path)
     # the first and the two running ones, each once; no queued episode had a single model call
-    assert len(started) == 3 and sorted(k.split("/")[2] for k in first) == sorted(started), (started, first)
+    assert len(started) == 3 and sorted(first) == sorted(started), (started, first)
     summary = run(cfg, lm_factory=lambda writer: scripted_lm(oracle, writer)[0])
     after = keys(path)
     assert summary.done == 10 - len(first) == 7 and len(after) == len(set(after)) == 10

@@ -79,7 +79,8 @@ def test_random_kills_lose_and_duplicate_nothing(tmp_path: Path) -> None:
     for sig, mid_write in plan:
         held.unlink(missing_ok=True)
         before = episodes.read_bytes() if episodes.exists() else b""
-        hold = {"DRIVER_HOLD_WRITE": str(rng.choice([1, 2]))} if mid_write else {"DRIVER_HOLD_CALL": str(rng.randint(1, 45))}
+        hold = ({"DRIVER_HOLD_WRITE": str(rng.choice([1, 2]))} if mid_write
+                else {"DRIVER_HOLD_CALL": str(rng.randint(1, 45))})
         proc = subprocess.Popen(_argv(run_dir), cwd=tmp_path, env={**base_env, **hold}, start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=default_sigint)

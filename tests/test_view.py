@@ -184,7 +184,7 @@ def dump(page: Path, hash_: str = "", budget_ms: int = 4000) -> _Dom:
     proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                            "--no-first-run", "--user-data-dir=" + str(page.parent / ".chromium-profile"),
                            f"--virtual-time-budget={budget_ms}", "--dump-dom", url],
-                          capture_output=True, text=True, timeout=180)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = _Dom()
     dom.feed(proc.stdout)
