@@ -21,13 +21,20 @@ from pydantic_core import PydanticSerializationError
 
 from ip_runtime.errors import InputError, OutputError, clip
 
-__all__ = ["INFRASTRUCTURE", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
+__all__ = ["INFRASTRUCTURE", "not_run", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
+           "append_jsonl_many",
            "read_jsonl", "read_records", "read_episode_records", "record_identity", "episode_key", "RECORD_VERSION"]
 
 RECORD_VERSION = 1
 # `error` starts with this when the episode ended outside the model's answers (endpoint down, HTTP 500
 # throughout, a key refused, a runtime crash), not because the model planned badly
 INFRASTRUCTURE = "infrastructure error: "
+
+
+def not_run(error: str | None) -> bool:
+    """An episode whose `error` is an infrastructure error did not run: it is no result (reports leave it out
+    of every rate, a rerun retries it; see `ip_runtime.lm.errors.is_infrastructure`)."""
+    return bool(error) and error.startswith(INFRASTRUCTURE)  # type: ignore[union-attr]
 
 log = logging.getLogger(__name__)
 _MAX_WARNINGS = 5  # per file: a binary file must not print a warning per line
@@ -56,6 +63,8 @@ class StepRecord(BaseModel):
     validator_state: list[str] | None = None  # the state the validator says the action reaches
     validator_state_correct: bool | None = None  # the validator's view of the claimed state
     reason: str | None = None  # the validator's one-line reason
+    no_inverse: str | None = None  # the action has no inverse: why (inverse-prompt methods; None: it has one)
+    fallback: str | None = None  # then how the step was judged: state_check | steps | reject | skip (method no_inverse)
 
 
 class ExecutedStep(BaseModel):
@@ -124,9 +133,23 @@ class EpisodeRecord(BaseModel):
     domain_file: str = ""
     problem_file: str = ""
     reference_plan_length: int | None = None
+    reference_planner: str | None = None  # what produced the reference plan: "builtin A* (optimal)", "fast-downward 26.6 lama-first", "given"
+    # plan_mode: classical (LLM+P): the classical planner on the translated problem. With translation_ok it
+    # attributes a failure: translation_ok false -> the translation; planner_status not solved -> the planner
+    planner_status: str | None = None  # solved | unsolvable | timeout | error; None: no classical planner ran
+    planner_run: dict | None = None  # planner_status, planner, planner_seconds, planner_cost, planner_message
     config_hash: str = ""
     translation: dict | None = None  # the model's translation: init, goal, attempts
     key: str = ""  # episode_key(...) of this record
+    # 0: the episode's first record in its run directory; k: its k-th rerun after records that ended in an
+    # infrastructure error. A record supersedes the earlier records of its key in the same file (readers take
+    # the last one; nothing is deleted)
+    retry: int = Field(0, ge=0)
+
+    @property
+    def not_run(self) -> bool:
+        """Ended in an infrastructure error: no result (`not_run`)."""
+        return not_run(self.error)
 
 
 def episode_key(domain: str, n: int, problem_id: str, method: str, model: str, seed: int) -> str:
@@ -141,7 +164,16 @@ def append_jsonl(path: str | Path, obj: BaseModel | dict) -> None:
     `read_jsonl`). A write that fails or falls short (a full disk) is undone by truncating the file back
     to its size before, and raises `OutputError`: nothing half-written is ever taken for a record.
     """
-    line = _json_line(obj)
+    append_jsonl_many(path, [obj])
+
+
+def append_jsonl_many(path: str | Path, objs: Iterable[BaseModel | dict]) -> None:
+    """`append_jsonl` for several records at once: one write and one fsync for all of them (a batch of
+    computed verdicts would otherwise wait on a disk flush per line); all of them are on disk when this
+    returns, or none."""
+    line = b"".join(_json_line(o) for o in objs)
+    if not line:
+        return
     try:
         fd = os.open(str(path), os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o644)
     except OSError as exc:
@@ -255,13 +287,20 @@ class RecordSet:
     records: list[EpisodeRecord] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
     invalid: int = 0  # lines that are JSON objects but not valid episode records
-    duplicates: int = 0  # records of an episode already read (the first one read wins)
+    duplicates: int = 0  # records of an episode already read from another file (see `read_episode_records`)
+    superseded: int = 0  # earlier records of an episode in the same file (a rerun retried it): not counted
+    superseded_records: list[EpisodeRecord] = field(default_factory=list)  # those records (what they spent)
 
     def __iter__(self) -> Iterator[EpisodeRecord]:
         return iter(self.records)
 
     def __len__(self) -> int:
         return len(self.records)
+
+    @property
+    def not_run(self) -> int:
+        """Records (the latest of their episode) that ended in an infrastructure error."""
+        return sum(1 for r in self.records if r.not_run)
 
 
 def record_identity(rec: EpisodeRecord) -> str:
@@ -274,15 +313,25 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
 
     The one reader of episode records (the runner's summary, `ip-report`, the run viewer). Lines that are
     not JSON objects are skipped by `read_jsonl`; a JSON object that is not a valid record is skipped with a
-    warning naming the file, the line and the field (at most five per file, then a count); a record of an
-    episode already read (same domain, n, problem, method, model and seed) is skipped, the first one read
-    wins, and the duplicates are counted in one warning (`dedupe=False`: every valid record is kept).
+    warning naming the file, the line and the field (at most five per file, then a count).
+
+    One record per episode (same domain, n, problem, method, model and seed; `dedupe=False`: every valid
+    record is kept, in file order):
+
+    - within one file the **last** record of an episode wins: a rerun appends a new record for an episode
+      whose record ended in an infrastructure error, and the earlier one is superseded (counted in
+      `superseded`, kept in the file, never counted in a figure). The winner takes the place of the
+      episode's first record, so the order of episodes does not change when one is retried;
+    - across files (overlapping run directories) the first file read wins, except that a record that ran
+      beats one that did not (an infrastructure error); the others are counted in `duplicates`, with one
+      warning.
     """
     out = RecordSet()
-    seen: set[str] = set()
+    where: dict[str, int] = {}  # identity -> index in out.records
     for path in paths:
         p = Path(path)
         invalid = 0
+        mine: set[str] = set()  # identities first read from this file
         for lineno, obj in _numbered_jsonl(p):
             try:
                 rec = EpisodeRecord.model_validate(obj)
@@ -290,16 +339,26 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
                 invalid += 1
                 if invalid <= _MAX_WARNINGS:
                     err = exc.errors()[0]
-                    where = ".".join(str(x) for x in err.get("loc", ())) or "record"
+                    loc = ".".join(str(x) for x in err.get("loc", ())) or "record"
                     log.warning("%s:%d: skipping a line that is not a valid episode record (%s: %s)", p, lineno,
-                                where, clip(err.get("msg", ""), 80))
+                                loc, clip(err.get("msg", ""), 80))
                 continue
             if dedupe:
                 ident = record_identity(rec)
-                if ident in seen:
-                    out.duplicates += 1
+                k = where.get(ident)
+                if k is not None:
+                    if ident in mine:  # a later record of the same file supersedes
+                        out.superseded += 1
+                        out.superseded_records.append(out.records[k])
+                        out.records[k], out.files[k] = rec, p
+                    else:
+                        out.duplicates += 1
+                        if out.records[k].not_run and not rec.not_run:  # another directory ran it
+                            out.records[k], out.files[k] = rec, p
+                            mine.add(ident)
                     continue
-                seen.add(ident)
+                where[ident] = len(out.records)
+                mine.add(ident)
             out.records.append(rec)
             out.files.append(p)
         if invalid > _MAX_WARNINGS:
@@ -312,5 +371,6 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
 
 def read_records(path: str | Path) -> RecordSet:
     """Every valid episode record of one episodes.jsonl, in order (`read_episode_records`, not deduplicated:
-    a run's own file never holds an episode twice, and a reader of the file sees what it holds)."""
+    a reader of the file sees what it holds, superseded records included; a run's own file holds an episode
+    twice only when a rerun retried it after an infrastructure error, the later record with a higher `retry`)."""
     return read_episode_records([path], dedupe=False)

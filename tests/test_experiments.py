@@ -167,6 +167,7 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     from ip_runtime.runner import run
 
     run_dir = tmp_path / "w8"
+    # the breaker is off: until an episode has run it lets at most lm.breaker (5) start (tests/test_campaign.py)
     with LoopbackLLM(delay_s=0.0, max_requests=1000, lifetime_s=900, hold=lambda body: True) as srv:
 
         def release_when_8_wait() -> None:
@@ -178,7 +179,7 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
         releaser = threading.Thread(target=release_when_8_wait, daemon=True)
         releaser.start()
         job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
-                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}"])
+                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}", "lm.breaker=0"])
         summary = run(job)
         releaser.join()
         assert summary.done == 8
