@@ -18,6 +18,9 @@ verify:
   all_steps: false        # false: a plan's verdict is its first rejected step (later steps not judged)
   attempts: final         # plans=<run dir>: final (each episode's final plan) | all (every attempt's steps)
   names: null             # a YAML name map: a benchmark's action/object/predicate names -> the domain's
+  unreadable: invalid     # a plan step the problem cannot ground (unknown action or object, wrong arity, not an
+                          # action): invalid (the plan is invalid there, as VAL judges it, and rejected there, as
+                          # an episode rejects an answer it cannot ground) | error (bad input, exit 2, as ip-validate)
 workers: 1                # plans at once (threads); >1 only for hosted or served models
 
 hydra:

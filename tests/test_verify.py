@@ -289,13 +289,14 @@ def test_a_bad_manifest_line_is_one_line_and_exit_2_before_any_model_call(tmp_pa
     manifest = tmp_path / "m.jsonl"
     manifest.write_text(good + "\n" + line + "\n")
     calls = []
-    with pytest.raises(InputError) as exc:
-        run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={tmp_path / 'r'}", "progress=false"]),
-            lm_factory=factory(lambda step, x: calls.append(step)))
+    with pytest.raises(InputError) as exc:  # (an unknown action is bad input with verify.unreadable=error)
+        run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={tmp_path / 'r'}", "progress=false",
+                      "verify.unreadable=error"]), lm_factory=factory(lambda step, x: calls.append(step)))
     msg = str(exc.value)
     assert f"{manifest}:2: " in msg and field in msg and "\n" not in msg, msg
     assert calls == [] and not (tmp_path / "r" / "verifications.jsonl").exists()
-    p = _cli([f"plans={manifest}", "method=external_validator", f"hydra.run.dir={tmp_path / 'c'}"], tmp_path)
+    p = _cli([f"plans={manifest}", "method=external_validator", f"hydra.run.dir={tmp_path / 'c'}",
+              "verify.unreadable=error"], tmp_path)
     assert p.returncode == 2 and p.stdout == ""
     errors = [ln for ln in p.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and f"{manifest}:2: " in errors[0] and "Traceback" not in p.stderr, p.stderr
@@ -416,7 +417,7 @@ def test_a_benchmark_s_names_are_mapped_to_the_domain_s(tmp_path):
     (tmp_path / "plain.jsonl").write_text("".join(json.dumps(r) + "\n" for r in plain))
     with pytest.raises(InputError, match=r"obf.jsonl:2: plan_text.*unknown object 'b9'"):
         run(composed([f"plans={tmp_path / 'obf.jsonl'}", "method=external_validator", f"run_dir={tmp_path / 'x'}",
-                      f"verify.names={names}", "progress=false"]))
+                      f"verify.names={names}", "progress=false", "verify.unreadable=error"]))
     rows = [{**r, "names": {"objects": {"orange": "b3"}}} for r in rows]
     (tmp_path / "obf.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     run(composed([f"plans={tmp_path / 'obf.jsonl'}", "method=external_validator", f"run_dir={tmp_path / 'o'}",
@@ -462,3 +463,77 @@ def test_every_method_with_a_validator_judges_plans(tmp_path, method):
         assert (r.valid, r.first_invalid_step) == truth(task, plans[k]) and r.error is None
         assert r.accepted == r.valid and r.first_rejected_step == r.first_invalid_step, (method, k)
         assert r.method == method
+
+
+def test_browser_a_verified_plan_shows_like_an_attempt(tmp_path):
+    from test_view import dump
+
+    from ip_runtime.view import build_view
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=1)
+    run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={tmp_path / 'r'}", "progress=false"]),
+        lm_factory=factory(_accept_all(oracle_for(d, problems))))
+    page = build_view([tmp_path / "r"])
+    recs = list(records(tmp_path / "r").values())
+    overview = dump(page)
+    assert overview.by_class("t-verify-plans", "table") and overview.by_class("t-verify-steps", "table")
+    from ip_runtime.view import collect
+
+    data = collect([tmp_path / "r"])
+    ep = next(e for e in data.episodes if not e.verification.valid and e.verification.first_invalid_step < len(e.record.plan))
+    dom = dump(page, f"episode/{ep.index}")
+    assert dom.by_id("episode")["data-key"] == ep.key == ep.verification.key
+    assert len(dom.by_class("attempt")) == 1 and len(dom.by_class("step")) == len(ep.record.plan)
+    assert len(dom.by_class("false-accept", "div")) == 1  # the first inapplicable step, accepted
+    assert dom.by_id("final-plan") is not None and len(recs) == len(data.episodes)
+
+
+def test_an_interrupt_keeps_every_judged_plan_and_a_rerun_finishes(tmp_path, monkeypatch):
+    import ip_runtime.verify.job as job
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=2)
+    real, seen = job.judge_plan, []
+
+    def interrupted(*args, **kwargs):
+        if len(seen) == 50:
+            raise KeyboardInterrupt
+        seen.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(job, "judge_plan", interrupted)
+    cfg = composed([f"plans={manifest}", "method=external_validator", f"run_dir={tmp_path / 'r'}", "progress=false"])
+    with pytest.raises(KeyboardInterrupt):
+        run(cfg)
+    on_disk = [r["key"] for r in read_jsonl(tmp_path / "r" / "verifications.jsonl")]
+    assert len(on_disk) == 50  # the batch waiting in memory was appended on the way out
+    monkeypatch.setattr(job, "judge_plan", real)
+    s = run(cfg)
+    keys = [r["key"] for r in read_jsonl(tmp_path / "r" / "verifications.jsonl")]
+    assert (s.skipped, s.done) == (50, len(known) - 50) and len(keys) == len(set(keys)) == len(known)
+
+
+def test_a_step_the_problem_cannot_ground_makes_the_plan_invalid_there(tmp_path):
+    d = load_domain("blocksworld")
+    p = generate(d, 3, 1, seed=1)[0]
+    (tmp_path / "p.pddl").write_text(p.pddl)
+    plan = list(p.plan)
+    lines = {"object": [plan[0], "(stack b9 b1)", *plan[1:]], "action": [plan[0], "(fly b1)"],
+             "arity": ["(pickup b1 b2)"], "text": [plan[0], "unstack b1 from b2"]}
+    (tmp_path / "m.jsonl").write_text("".join(
+        json.dumps({"id": k, "domain": "blocksworld", "problem": "p.pddl", "plan_text": "\n".join(v)}) + "\n"
+        for k, v in lines.items()))
+    for method, extra in (("external_validator", []), ("self_correction", ["verify.all_steps=true"])):
+        run_dir = tmp_path / method
+        run(composed([f"plans={tmp_path / 'm.jsonl'}", f"method={method}", f"run_dir={run_dir}", "progress=false",
+                      *extra]), lm_factory=factory(_accept_all(oracle_for(d, [p]))))
+        for k, r in records(run_dir).items():
+            at = len(lines[k]) - 1 if k in ("action", "text") else 1 if k == "object" else 0
+            assert (r.valid, r.accepted, r.first_invalid_step, r.first_rejected_step) == (False, False, at, at), (k, r)
+            assert r.plan == lines[k] and len(r.steps) == at + 1 and r.error is None
+            bad = r.steps[at]
+            assert bad.verdict is None and bad.parse_error and bad.applicable is False and bad.action == lines[k][at]
+            assert all(st.verdict is True for st in r.steps[:at])
+    out = tmp_path / "b.jsonl"
+    with out.open("w") as fh:  # ip-validate --batch: bad input, line by line
+        batch(str(tmp_path / "m.jsonl"), out=fh, err=open(os.devnull, "w"))
+    assert all(row["valid"] is None and row["error"] for row in read_jsonl(out))

@@ -39,9 +39,10 @@ def test_inverse_prompt_on_the_embedded_model(tmp_path):
     assert calls and len(calls) == sum(r["lm_calls"] for r in recs.values())
     for ident, r in recs.items():
         assert r["error"] is None, r["error"]
-        assert r["valid"] is (ident != "bad") and isinstance(r["accepted"], bool)
+        # a prefix of the reference misses the goal (position 2), its second step cannot start the plan
+        assert r["valid"] is False and isinstance(r["accepted"], bool)
         assert r["method"] == "inverse_prompt" and r["model"] and r["key"].startswith("verify/")
-        assert r["first_invalid_step"] == (0 if ident == "bad" else None)
+        assert r["first_invalid_step"] == {"ref2": 2, "bad": 0, "empty": 0}[ident]
         assert r["prompt_tokens"] > 0 and r["completion_tokens"] > 0 and r["lm_calls"] >= 1
         assert [s["action"] for s in r["steps"]] == plans[ident]
         judged = [s for s in r["steps"] if s["verdict"] is not None]

@@ -21,6 +21,8 @@ class VerifyOptions(Strict):
     all_steps: bool  # judge every step; false: a plan's verdict is its first rejected step
     attempts: Literal["final", "all"]  # plans=<run dir>: the final plan of each episode, or every attempt's steps
     names: str | None  # a YAML name map (benchmark names -> the domain's); a manifest line's `names` wins
+    unreadable: Literal["invalid", "error"]  # a plan step the problem cannot ground: the plan is invalid there
+    # and the method rejects it there, as an episode does (invalid), or the manifest line is bad input (error)
 
     @field_validator("claims", mode="before")
     @classmethod

@@ -160,7 +160,8 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     run_dir = Path(_run_dir(s))  # type: ignore[arg-type]
     opts = s.verify
     cache = DomainCache()
-    items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names)
+    items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names,
+                       unreadable=opts.unreadable)
     domains: dict[int, Domain] = {}
     for it in items:
         domains.setdefault(id(it.domain), it.domain)
@@ -237,7 +238,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         rec = VerificationRecord(
             id=it.id, key=key, method=s.method.name, model=model, domain=it.domain.name,
             n=it.domain.size_of(it.task.problem), source=it.source, claims=opts.claims, all_steps=opts.all_steps,
-            plan=[str(a) for a in it.actions],
+            plan=[str(a) for a in it.actions] + ([it.unreadable[0], *it.rest] if it.unreadable else []),
             valid=result.valid if result else None, goal_reached=result.goal_reached if result else None,
             accepted=result.accepted if result else None, goal_check=result.goal_check if result else None,
             first_invalid_step=result.first_invalid_step if result else None,

@@ -17,7 +17,9 @@ After the first inapplicable step there is no true state: the claims then start 
 and those steps carry no truth (``applicable`` None), as the episode scorer leaves them.
 
 By default a plan's verdict is its first rejected step and the steps after it are not judged (recorded with
-the simulator's truth and no verdict); ``all_steps`` judges every step and the goal.
+the simulator's truth and no verdict); ``all_steps`` judges every step and the goal. A step the problem
+cannot ground (``verify.unreadable=invalid``) ends the plan: invalid there, and rejected there, as an
+episode rejects a planner answer it cannot ground before any validator step sees it.
 """
 
 from __future__ import annotations
@@ -92,6 +94,15 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
         prev.append(ga)
         shown = claimed
         true = true_next
+    if item.unreadable is not None:  # a step the problem cannot ground: invalid there, and rejected there
+        k, (text, why) = len(item.actions), item.unreadable
+        steps.append(StepRecord(attempt=1, index=k, action=text, verdict=None, parse_error=why,
+                                feedback=f"Step {k + 1} is not valid: {why}.",
+                                applicable=False if true is not None else None))
+        first_invalid = k if first_invalid is None else first_invalid
+        first_rejected = k if first_rejected is None else first_rejected
+        return Judgement(valid=False, goal_reached=None, accepted=False, goal_check=None,
+                         first_invalid_step=first_invalid, first_rejected_step=first_rejected, steps=steps)
     goal_reached = task.is_goal(true) if true is not None else None
     if first_invalid is None and not goal_reached:
         first_invalid = len(item.actions)  # every step applies; the goal does not hold

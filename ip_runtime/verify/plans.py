@@ -45,6 +45,8 @@ class PlanItem:
     attempt: int = 1  # a run's own attempt number (its id says it too: <episode key>#a<attempt>)
     refinement: int = 0  # the schedule's refinement index (a run's attempt k was judged at k - 1)
     names: bool = False
+    unreadable: tuple[str, str] | None = None  # the first step the problem cannot ground: (its text, why)
+    rest: tuple[str, ...] = ()  # the plan's lines after it (recorded, not judged)
 
     @property
     def domain_file(self) -> str:
@@ -124,7 +126,8 @@ def _parse(task: Task, text: str, where: str) -> list[GroundAction]:
 
 
 # ------------------------------------------------------------------------------------------ manifest
-def manifest_items(manifest: str, cache: DomainCache, names: NameMap = NameMap()) -> list[PlanItem]:
+def manifest_items(manifest: str, cache: DomainCache, names: NameMap = NameMap(),
+                   unreadable: str = "invalid") -> list[PlanItem]:
     """Every line of a manifest as a `PlanItem`; the first bad line is an InputError (with the count of bad
     lines), raised after the whole manifest is read so one run names them all at once."""
     items: list[PlanItem] = []
@@ -135,7 +138,7 @@ def manifest_items(manifest: str, cache: DomainCache, names: NameMap = NameMap()
         try:
             if isinstance(line, ManifestError):
                 raise line
-            item = _line_item(line, src, cache, names)
+            item = _line_item(line, src, cache, names, unreadable)
             if item.id in seen:
                 raise ManifestError(f"id: {item.id!r} repeats line {seen[item.id]} (ids key the records: make "
                                     "them unique)", source=src, line=lineno)
@@ -151,7 +154,7 @@ def manifest_items(manifest: str, cache: DomainCache, names: NameMap = NameMap()
     return items
 
 
-def _line_item(line: ManifestLine, src: str, cache: DomainCache, names: NameMap) -> PlanItem:
+def _line_item(line: ManifestLine, src: str, cache: DomainCache, names: NameMap, unreadable: str) -> PlanItem:
     def bad(field: str, exc: Exception) -> ManifestError:
         return ManifestError(f"{field}: {exc}", source=src, line=line.lineno, ident=line.ident)
 
@@ -166,12 +169,31 @@ def _line_item(line: ManifestLine, src: str, cache: DomainCache, names: NameMap)
     line.names = names.merged(line.names) if names else line.names
     field = "plan" if line.plan is not None else "plan_text"
     text = line.read_plan_text(src)
+    where = "plan" if line.plan is None else line.plan
+    bad_step: tuple[str, str] | None = None
+    rest: tuple[str, ...] = ()
     try:
-        actions = _parse(task, text, "plan" if line.plan is None else line.plan)
+        actions = _parse(task, text, where)
     except InputError as exc:
-        raise bad(field, exc) from None
+        if unreadable == "error":
+            raise bad(field, exc) from None
+        actions, bad_step, rest = _readable_prefix(task, text, where)
     return PlanItem(id=line.id, source=f"{src}:{line.lineno}", domain=domain, task=task, actions=actions,
-                    task_text=line.task_text, names=bool(line.names))
+                    task_text=line.task_text, names=bool(line.names), unreadable=bad_step, rest=rest)
+
+
+def _readable_prefix(task: Task, text: str, where: str) -> tuple[list[GroundAction], tuple[str, str], tuple[str, ...]]:
+    """The actions before a plan's first line the problem cannot ground, that line and why, the lines after."""
+    actions: list[GroundAction] = []
+    lines = text.splitlines()
+    for k, raw in enumerate(lines):
+        try:
+            actions += _parse(task, raw, where)
+        except InputError as exc:
+            message = str(exc).replace(f"{where}:1: ", "", 1)
+            rest = tuple(x.split(";", 1)[0].strip() for x in lines[k + 1:])
+            return actions, (raw.split(";", 1)[0].strip(), message), tuple(x for x in rest if x)
+    raise AssertionError("the plan parsed line by line but not whole")  # pragma: no cover
 
 
 # ----------------------------------------------------------------------------------------- run dirs
@@ -276,7 +298,8 @@ def run_dir_items(run_dir: str | Path, cache: DomainCache, attempts: str, record
     return items
 
 
-def load_plans(plans: str, cache: DomainCache, *, attempts: str, claims: str, names: str | None) -> list[PlanItem]:
+def load_plans(plans: str, cache: DomainCache, *, attempts: str, claims: str, names: str | None,
+               unreadable: str = "invalid") -> list[PlanItem]:
     """The plans `plans=` names (a manifest or a run directory), checked; InputError on bad input."""
     name_map = load_names(names) if names else NameMap()
     p = Path(plans)
@@ -291,7 +314,7 @@ def load_plans(plans: str, cache: DomainCache, *, attempts: str, claims: str, na
     if attempts != "final":
         raise InputError("verify.attempts=all needs plans=<ip-run run dir> (a manifest holds one plan per line)",
                          source=plans)
-    return manifest_items(plans, cache, name_map)
+    return manifest_items(plans, cache, name_map, unreadable)
 
 
 def problems_of(items: Sequence[PlanItem], domain: Domain) -> list[Any]:

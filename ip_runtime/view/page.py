@@ -168,7 +168,8 @@ def _verdict(accepted: bool | None) -> str:
 
 def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
     r = ep.record
-    false_accepts = sum(1 for s in r.steps if s.verdict is True and not (s.applicable and s.claimed_state_correct))
+    false_accepts = sum(1 for s in r.steps if s.verdict is True and not (s.applicable and s.claimed_state_correct)
+                        and (ep.verification is None or s.applicable is not None))  # a verified plan: where truth is
     return {"i": ep.index, "key": ep.key, "run": run, "domain": r.domain, "n": r.n, "problem": r.problem_id,
             "method": r.method, "model": r.model, "seed": r.seed, "success": r.success,
             "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),

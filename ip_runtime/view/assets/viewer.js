@@ -281,13 +281,16 @@
   function kv(pairs) {
     return h("dl", { cls: "kv" }, pairs.map(function (p) { return [h("dt", null, p[0]), h("dd", { cls: p[2] || null }, p[1])]; }));
   }
-  function stepClass(s) {
+  function stepClass(s, verified) {
     if (s.verdict === null || s.verdict === undefined) return s.parse_error ? "unread" : "noverdict";
+    // a verified plan (ip-verify) after its first failing step: the simulator has no true state to judge by
+    if (verified && (s.applicable === null || s.applicable === undefined)) return "notruth";
     var ok = s.applicable === true && s.claimed_state_correct === true;
     return s.verdict ? (ok ? "agree" : "false-accept") : (ok ? "false-reject" : "agree");
   }
   var STEP_LABEL = { "agree": "validator agrees with the simulator", "false-accept": "false accept: accepted a step that is wrong",
     "false-reject": "false reject: rejected a correct step", "noverdict": "no validator verdict", "unread": "the answer could not be read" };
+  var VERIFIED_LABEL = { "notruth": "after the plan's first failing step: no true state to judge it by" };
 
   function renderEpisode(i, d) {
     var r = d.record, row = D.episodes[i];
@@ -332,7 +335,8 @@
     }
 
     sec.appendChild(h("h3", null, "Attempts"));
-    sec.appendChild(h("p", { cls: "legend" }, Object.keys(STEP_LABEL).map(function (k) { return h("span", { cls: "chip " + k }, STEP_LABEL[k]); })));
+    var labels = Object.assign({}, STEP_LABEL, v ? VERIFIED_LABEL : {});
+    sec.appendChild(h("p", { cls: "legend" }, Object.keys(labels).map(function (k) { return h("span", { cls: "chip " + k }, labels[k]); })));
     var byAttempt = {};
     r.steps.forEach(function (s, j) { (byAttempt[s.attempt] = byAttempt[s.attempt] || []).push([s, j]); });
     var callsOf = function (pred) { return d.calls.filter(pred); };
@@ -412,10 +416,10 @@
   }
 
   function stepCard(i, d, s, j) {
-    var k = stepClass(s);
+    var k = stepClass(s, !!d.verification);
     var n = d.calls.filter(function (c) { return c.rec === j; }).length;
     var hasInverse = s.inverse_action !== null && s.inverse_action !== undefined;
-    return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] },
+    return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] || VERIFIED_LABEL[k] },
       h("div", { cls: "step-head" }, h("span", { cls: "idx" }, "step " + (s.index + 1)), " ", h("code", { cls: "action" }, s.action || "(unreadable)"),
         " ", h("span", { cls: "verdict " + cls(s.verdict) }, s.verdict === true ? "accepted" : s.verdict === false ? "rejected" : "no verdict"),
         " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls")),
