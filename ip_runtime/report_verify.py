@@ -39,6 +39,7 @@ class PlanCell:
     model: str
     method: str
     domain: str | None
+    protocol: str  # the claims protocol ("effects", "true, all steps" ...)
     plans: int  # records, errors included
     errors: int
     infrastructure_errors: int
@@ -94,7 +95,7 @@ class PlanCell:
 class VerifyReport:
     models: list[str]
     plans: list[PlanCell]
-    steps: list[StepConfusion]
+    steps: list[tuple[str, StepConfusion]]  # (protocol, the steps' confusion)
     records: int
     sources: list[str]
 
@@ -137,7 +138,8 @@ def step_confusion(model: str, method: str, domain: str | None, recs: Iterable[V
     return StepConfusion(model, method, domain, ta, fa, tr, fr, bad, bad_accepted)
 
 
-def plan_cell(model: str, method: str, domain: str | None, recs: Sequence[VerificationRecord]) -> PlanCell:
+def plan_cell(model: str, method: str, domain: str | None, recs: Sequence[VerificationRecord],
+              protocol: str = "") -> PlanCell:
     ta = fa = tr = fr = found = early = late = 0
     for r in recs:
         if r.error or r.valid is None or r.accepted is None:
@@ -150,48 +152,49 @@ def plan_cell(model: str, method: str, domain: str | None, recs: Sequence[Verifi
             found += r.first_rejected_step == r.first_invalid_step
             early += r.first_rejected_step < r.first_invalid_step
             late += r.first_rejected_step > r.first_invalid_step
-    return PlanCell(model, method, domain, len(recs), sum(1 for r in recs if r.error),
+    return PlanCell(model, method, domain, protocol, len(recs), sum(1 for r in recs if r.error),
                     sum(1 for r in recs if is_infrastructure(r.error)), ta, fa, tr, fr, found, early, late,
                     sum(r.lm_calls for r in recs), sum(r.prompt_tokens + r.completion_tokens for r in recs),
                     sum(r.wall_s for r in recs))
 
 
 def build_verify_report(records: Sequence[VerificationRecord], sources: Sequence[str | Path] = ()) -> VerifyReport:
-    by: dict[tuple[str, str], list[VerificationRecord]] = defaultdict(list)
+    by: dict[tuple[str, str, str], list[VerificationRecord]] = defaultdict(list)
     for r in records:
-        by[(r.model, r.method)].append(r)
-    models = sorted({m for m, _ in by})
+        by[(r.model, r.method, r.protocol)].append(r)
+    models = sorted({m for m, _, _ in by})
     rep = VerifyReport(models, [], [], len(records), [str(s) for s in sources])
     for model in models:
-        for method in order_methods(me for mo, me in by if mo == model):
-            recs = by[(model, method)]
-            rep.plans.append(plan_cell(model, method, None, recs))
-            rep.steps.append(step_confusion(model, method, None, recs))
-            domains = sorted({r.domain for r in recs})
-            if len(domains) > 1:
-                for dom in domains:
-                    sub = [r for r in recs if r.domain == dom]
-                    rep.plans.append(plan_cell(model, method, dom, sub))
-                    rep.steps.append(step_confusion(model, method, dom, sub))
+        for method in order_methods({me for mo, me, _ in by if mo == model}):
+            for protocol in sorted({pr for mo, me, pr in by if mo == model and me == method}):
+                recs = by[(model, method, protocol)]
+                rep.plans.append(plan_cell(model, method, None, recs, protocol))
+                rep.steps.append((protocol, step_confusion(model, method, None, recs)))
+                domains = sorted({r.domain for r in recs})
+                if len(domains) > 1:
+                    for dom in domains:
+                        sub = [r for r in recs if r.domain == dom]
+                        rep.plans.append(plan_cell(model, method, dom, sub, protocol))
+                        rep.steps.append((protocol, step_confusion(model, method, dom, sub)))
     return rep
 
 
-PLAN_HEADER = ["method", "domain", "plans", "valid", "plan accuracy", "false accepts (of invalid)",
+PLAN_HEADER = ["method", "claims", "domain", "plans", "valid", "plan accuracy", "false accepts (of invalid)",
                "false rejects (of valid)", "first error at the right step (of invalid)", "calls / plan",
                "tokens / plan", "errors"]
-STEP_HEADER = ["method", "domain", "steps judged", "truly infeasible", "false accepts", "inapplicable accepted",
+STEP_HEADER = ["method", "claims", "domain", "steps judged", "truly infeasible", "false accepts", "inapplicable accepted",
                "truly feasible", "false rejects", "step accuracy"]
 
 
 def plan_row(c: PlanCell) -> list[str]:
-    return [_label(c.method), c.domain or "all", str(c.plans), str(c.valid), fmt_rate(c.accuracy, 1, counts=True),
+    return [_label(c.method), c.protocol, c.domain or "all", str(c.plans), str(c.valid), fmt_rate(c.accuracy, 1, counts=True),
             fmt_rate(c.false_accept_rate, 1, counts=True), fmt_rate(c.false_reject_rate, 1, counts=True),
             fmt_rate(c.first_error_rate, 1, counts=True), _num(c.calls_per_plan, 2), _num(c.tokens_per_plan, 0),
             f"{c.errors}" + (f" ({c.infrastructure_errors} infrastructure)" if c.infrastructure_errors else "")]
 
 
-def step_row(s: StepConfusion) -> list[str]:
-    return [_label(s.method), s.domain or "all", str(s.steps), str(s.truly_bad),
+def step_row(protocol: str, s: StepConfusion) -> list[str]:
+    return [_label(s.method), protocol, s.domain or "all", str(s.steps), str(s.truly_bad),
             fmt_rate(s.false_accept_rate, 1, counts=True), fmt_rate(s.inapplicable_accept_rate, 1, counts=True),
             str(s.truly_ok), fmt_rate(s.false_reject_rate, 1, counts=True), fmt_rate(s.accuracy, 1, counts=True)]
 
@@ -213,7 +216,7 @@ def render_verify_markdown(rep: VerifyReport) -> str:
         out += [f"## Plans: the validator against the simulator — {model}", ""]
         out += _table(PLAN_HEADER, (plan_row(c) for c in rep.plans if c.model == model))
         out += ["", PLAN_NOTE, ""]
-        rows = [step_row(s) for s in rep.steps if s.model == model and s.steps]
+        rows = [step_row(pr, s) for pr, s in rep.steps if s.model == model and s.steps]
         out += [f"## Steps: the validator against the simulator — {model}", ""]
         out += (_table(STEP_HEADER, rows) + ["", STEP_NOTE, ""]) if rows else ["No step carries a verdict.", ""]
     return "\n".join(out)
@@ -224,12 +227,12 @@ def write_verify_report(rep: VerifyReport, out: str | Path) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = {n: out / n for n in VERIFY_FILES}
     _write_csv(paths["verify_plans.csv"],
-               ["model", "method", "domain", "plans", "errors", "infrastructure_errors", "true_accept",
+               ["model", "method", "claims", "domain", "plans", "errors", "infrastructure_errors", "true_accept",
                 "false_accept", "true_reject", "false_reject", "accuracy", "acc_ci_low", "acc_ci_high",
                 "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate", "fr_ci_low", "fr_ci_high",
                 "first_error_found", "rejected_early", "rejected_late", "first_error_rate", "fe_ci_low",
                 "fe_ci_high", "lm_calls", "tokens", "calls_per_plan", "tokens_per_plan", "wall_s"],
-               ([c.model, c.method, c.domain or "all", c.plans, c.errors, c.infrastructure_errors, c.true_accept,
+               ([c.model, c.method, c.protocol, c.domain or "all", c.plans, c.errors, c.infrastructure_errors, c.true_accept,
                  c.false_accept, c.true_reject, c.false_reject, *_rate_cols(c.accuracy),
                  *_rate_cols(c.false_accept_rate), *_rate_cols(c.false_reject_rate), c.first_error_found,
                  c.rejected_early, c.rejected_late, *_rate_cols(c.first_error_rate), c.lm_calls, c.tokens,
@@ -237,12 +240,13 @@ def write_verify_report(rep: VerifyReport, out: str | Path) -> dict[str, Path]:
                  "" if c.tokens_per_plan is None else round(c.tokens_per_plan, 2), round(c.wall_s, 4)]
                 for c in rep.plans))
     _write_csv(paths["verify_steps.csv"],
-               ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject", "false_reject",
+               ["model", "method", "claims", "domain", "steps", "true_accept", "false_accept", "true_reject",
+                "false_reject",
                 "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate", "fr_ci_low", "fr_ci_high",
                 "accuracy", "acc_ci_low", "acc_ci_high", "inapplicable", "accepted_inapplicable"],
-               ([s.model, s.method, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
+               ([s.model, s.method, pr, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
                  s.false_reject, *_rate_cols(s.false_accept_rate), *_rate_cols(s.false_reject_rate),
-                 *_rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable] for s in rep.steps))
+                 *_rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable] for pr, s in rep.steps))
     paths["verify.md"].write_text(render_verify_markdown(rep), encoding="utf-8")
     return paths
 

@@ -174,7 +174,8 @@ def test_a_model_that_accepts_everything(tmp_path):
     from ip_runtime.report_verify import build_verify_report
 
     rep = build_verify_report(list(recs.values()))
-    st = rep.steps[0]
+    protocol, st = rep.steps[0]
+    assert protocol == "effects" and rep.plans[0].protocol == "effects"
     assert (st.false_accept, st.true_reject, st.false_reject, st.true_accept) == (want_steps_fa, 0, 0, steps_ok)
     assert rep.plans[0].first_error_found == 0
     calls = [c for c in read_jsonl(tmp_path / "r" / "transcripts.jsonl")]
@@ -537,3 +538,17 @@ def test_a_step_the_problem_cannot_ground_makes_the_plan_invalid_there(tmp_path)
     with out.open("w") as fh:  # ip-validate --batch: bad input, line by line
         batch(str(tmp_path / "m.jsonl"), out=fh, err=open(os.devnull, "w"))
     assert all(row["valid"] is None and row["error"] for row in read_jsonl(out))
+
+
+def test_a_sweep_over_the_claims_protocol_is_reported_per_protocol(tmp_path):
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=1)
+    for claims in ("effects", "true"):
+        run(composed([f"plans={manifest}", "method=external_validator", f"run_dir={tmp_path / 'sweep' / claims}",
+                      "progress=false", f"verify.claims={claims}"]))
+    from ip_runtime.report_verify import build_verify_report, load_verifications
+
+    recs = load_verifications([tmp_path / "sweep"])
+    assert len(recs) == 2 * len(known)  # the same plans under two configs: both counted, apart
+    rep = build_verify_report(recs)
+    assert [(c.protocol, c.judged, c.accuracy.k) for c in rep.plans] == [("effects", len(known), len(known)),
+                                                                           ("true", len(known), len(known))]

@@ -68,6 +68,11 @@ class VerificationRecord(BaseModel):
     def infrastructure_error(self) -> bool:
         return is_infrastructure(self.error)
 
+    @property
+    def protocol(self) -> str:
+        """How the plan was judged, for report rows: the claims protocol, and whether every step was."""
+        return self.claims + (", all steps" if self.all_steps else "")
+
 
 def is_infrastructure(error: str | None) -> bool:
     return bool(error) and str(error).startswith(INFRASTRUCTURE)
@@ -78,10 +83,11 @@ def verification_key(ident: str, method: str, model: str) -> str:
 
 
 def read_verifications(paths: Iterable[str | Path]) -> tuple[list[VerificationRecord], list[Path], int]:
-    """The valid records of verifications.jsonl files, one per key: a later record of a key replaces an
-    earlier one only when the earlier ended in an infrastructure error (a rerun retried it). Returns
-    (records, the file of each, invalid lines skipped)."""
-    by_key: dict[str, tuple[VerificationRecord, Path]] = {}
+    """The valid records of verifications.jsonl files, one per key and config (a sweep over the claims
+    protocol judges the same plan with the same method and model twice, under two configs): a later record
+    replaces an earlier one only when the earlier ended in an infrastructure error (a rerun retried it).
+    Returns (records, the file of each, invalid lines skipped)."""
+    by_key: dict[tuple[str, str], tuple[VerificationRecord, Path]] = {}
     invalid = 0
     for path in paths:
         p = Path(path)
@@ -97,9 +103,10 @@ def read_verifications(paths: Iterable[str | Path]) -> tuple[list[VerificationRe
                     log.warning("%s:%d: skipping a line that is not a valid verification record (%s: %s)", p,
                                 lineno, where, clip(err.get("msg", ""), 80))
                 continue
-            old = by_key.get(rec.key)
+            ident = (rec.key, rec.config_hash)
+            old = by_key.get(ident)
             if old is None or (old[0].infrastructure_error and not rec.infrastructure_error):
-                by_key[rec.key] = (rec, p)
+                by_key[ident] = (rec, p)
         invalid += bad
     items = list(by_key.values())
     return [r for r, _ in items], [p for _, p in items], invalid

@@ -62,5 +62,6 @@ def verification_tables(records: Sequence[VerificationRecord]) -> list[dict[str,
                        "rows": [[_cell(x) for x in plan_row(c)] for c in rep.plans if c.model == model]})
         tables.append({"id": "verify-steps", "title": f"Verified steps: the validator against the simulator — {model}",
                        "header": STEP_HEADER, "note": STEP_NOTE,
-                       "rows": [[_cell(x) for x in step_row(s)] for s in rep.steps if s.model == model and s.steps]})
+                       "rows": [[_cell(x) for x in step_row(pr, s)] for pr, s in rep.steps
+                                if s.model == model and s.steps]})
     return tables
