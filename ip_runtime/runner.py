@@ -42,6 +42,7 @@ from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.lm.build import LMSettings, load_settings
 from ip_runtime.lm.errors import is_infrastructure
 from ip_runtime.lm.structured import dialect_of
+from ip_runtime.planner import PlannerConfig
 from ip_runtime.progress import Progress
 from ip_runtime.records import (INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, not_run, read_episode_records,
                                 read_jsonl)
@@ -95,11 +96,12 @@ class EpisodeConfig(Strict):
     max_tokens: int | None  # per LM call
     adapter: Literal["json", "chat"]
     program: str | None  # a saved whole program (ip-optimize target=program), loaded over the method's steps
+    planner: PlannerConfig  # reference plans, and the classical planner of plan_mode: classical (LLM+P)
 
     def program_settings(self) -> ProgramSettings:
         return ProgramSettings(max_refinements=self.max_refinements, translate=self.translate,
                                translation_attempts=self.translation_attempts, execute=self.execute,
-                               max_tokens=self.max_tokens)
+                               max_tokens=self.max_tokens, planner=self.planner)
 
     def max_steps_for(self, reference_length: int) -> int:
         return self.max_steps or max(self.min_steps, int(round(self.max_steps_factor * max(1, reference_length))))
@@ -171,8 +173,18 @@ def _run_dir(settings: RunConfig) -> Path:
 
 def _problems(domain: Domain, s: RunConfig) -> list[Problem]:
     if s.problems:
-        return read_problem_set(domain, s.problems)
-    return generate(domain, s.n, s.count, s.seed)
+        return read_problem_set(domain, s.problems, planner=s.planner)
+    return generate(domain, s.n, s.count, s.seed, planner=s.planner)
+
+
+def _static_atoms(domain: Domain, problems: list[Problem]) -> int:
+    """The most atoms of static predicates in a problem's initial state (the state bound of the answers)."""
+    most = 0
+    for p in problems:
+        task = p.task(domain)
+        static = task.static_predicates
+        most = max(most, sum(1 for a in task.init if a[1:-1].split(maxsplit=1)[0] in static))
+    return most
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
@@ -248,7 +260,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     breaker = Breaker(load_settings(s.lm).breaker)
     require_inverse_map(domain, problems[0].task(domain))  # a wrong map would misjudge steps silently
     n = problems[0].n
-    vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems))
+    vocab = vocabulary(domain, n, objects=problem_set_objects(domain, problems), static_atoms=_static_atoms(domain, problems))
     demos = load_demos(domain, s.method.demos, s.method.max_demos, problems=problems)
     build_program(s, domain, vocab, demos)  # a bad saved program fails before anything is written
     # the model is built (keys checked) before anything is written: bad input leaves no half result
@@ -340,7 +352,9 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             wall_s=round(time.perf_counter() - t0, 3),
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
-            reference_plan_length=problem.reference_length,
+            reference_plan_length=problem.reference_length, reference_planner=problem.planner,
+            planner_status=result.planner["planner_status"] if result and result.planner else None,
+            planner_run=result.planner if result else None,
             translation=result.translation if result else None, key=key, config_hash=chash, retry=retry,
         )
         with write_lock:

@@ -46,7 +46,7 @@ def report_main(argv: list[str]) -> int:
     else:
         found = load_record_set(args.run_dirs)
     if found is not None and found.records:
-        rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded)
+        rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded_records)
         try:
             paths = write_report(rep, out)
         except OSError as exc:  # --out an existing file, a read-only place, a full disk
