@@ -310,6 +310,7 @@ def test_cli_refusals_and_a_duplicate_id(tmp_path):
     m.write_text('{"id": "a", "domain": "blocksworld", "problem": "p.pddl", "plan_text": ""}\n' * 2)
     cases = [
         (["plans=" + str(m), "method=no_validator"], "method no_validator has no validator"),
+        (["plans=" + str(m), "method=llm_plus_p"], "method llm_plus_p has no validator"),
         (["method=external_validator"], "plans: give plans="),
         (["plans=" + str(m), "method=external_validator", "verify.claims=recorded"], "needs plans=<ip-run run dir>"),
         (["plans=" + str(m), "method=external_validator", "verify.claims=bogus"], "verify.claims"),
