@@ -125,6 +125,12 @@ def make_manifest(folder: Path, total: int, seed: int = 0) -> Path:
     return manifest
 
 
+def p_cpu(before: os.times_result) -> float:
+    """CPU seconds of the child processes since `before` (user + system)."""
+    now = os.times()
+    return (now.children_user - before.children_user) + (now.children_system - before.children_system)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plans", type=int, default=3000)
@@ -140,7 +146,7 @@ def main() -> int:
           f"{time.perf_counter() - t0:.1f} s: {manifest}")
     env = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
     run_dir = work / "run"
-    t0 = time.perf_counter()
+    t0, t_cpu = time.perf_counter(), os.times()
     p = subprocess.run([str(BIN / "ip-verify"), f"plans={manifest}", "method=external_validator",
                         f"hydra.run.dir={run_dir}", "progress=false"], capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
@@ -156,9 +162,12 @@ def main() -> int:
     agree = sum(recs[i]["accepted"] == batch[i]["valid"] for i in recs)
     truth = sum(recs[i]["valid"] == batch[i]["valid"] for i in recs)
     valid = sum(bool(r["valid"]) for r in recs.values())
+    cpu = p_cpu(t_cpu)
     print(f"ip-verify method=external_validator: {summary['done']} plans ({valid} valid), judging loop "
-          f"{summary['judge_s']:.2f} s = {summary['plans_per_s']:,.0f} plans/s; whole command {wall:.2f} s = "
-          f"{summary['done'] / wall:,.0f} plans/s (process start, Hydra, manifest, viewer page included)")
+          f"{summary['judge_s']:.2f} s = {summary['plans_per_s']:,.0f} plans/s wall, "
+          f"{summary['done'] / max(1e-9, summary['judge_cpu_s']):,.0f} plans per CPU-second; whole command "
+          f"{wall:.2f} s = {summary['done'] / wall:,.0f} plans/s wall, {cpu:.2f} CPU-s = "
+          f"{summary['done'] / cpu:,.0f} plans per CPU-second (process start, Hydra, manifest, viewer page included)")
     print(f"ip-validate --batch: {len(batch)} plans in {wall_b:.2f} s")
     print(f"agreement: accepted == ip-validate's valid on {agree}/{len(recs)} = {100 * agree / len(recs):.1f} %; "
           f"simulator's valid == ip-validate's on {truth}/{len(recs)}")

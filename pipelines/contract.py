@@ -175,15 +175,27 @@ def _prefix_state(task: Any, prefix: tuple[str, ...]) -> Any:
         return state
     if prefix and prefix[:-1] in memo:
         start = memo[prefix[:-1]]
-        state = None if start is None else task.simulate([task.parse_action(prefix[-1])], start)
+        state = None if start is None else task.simulate([_action(task, prefix[-1])], start)
     else:
-        state = task.simulate([task.parse_action(a) for a in prefix])
+        state = task.simulate([_action(task, a) for a in prefix])
     if state is not None:
         state = state.final if state.ok else None
     if len(memo) >= _PREFIX_MEMO:
         memo.clear()
     memo[prefix] = state
     return state
+
+
+def _action(task: Any, text: str) -> Any:
+    """`task.parse_action(text)`, remembered per task (a plan's actions are read by every later step)."""
+    memo = task.__dict__.setdefault("_parsed_actions", {})
+    ga = memo.get(text)
+    if ga is None:
+        ga = task.parse_action(text)
+        if len(memo) >= _PREFIX_MEMO:
+            memo.clear()
+        memo[text] = ga
+    return ga
 
 
 def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
@@ -195,7 +207,7 @@ def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
     domain = x["domain_spec"]
     index = len(x["previous_actions"])
     try:
-        action = task.parse_action(x["action"])
+        action = _action(task, x["action"])
         before = _prefix_state(task, tuple(x["previous_actions"]))
     except Exception as exc:  # the belief's objects need not be the external task's
         return {"feasible": False, "reason": "unknown action", "feedback": f"Step {index + 1} {x['action']}: {exc}"}
@@ -214,15 +226,15 @@ def check_goal_rules(x: dict[str, Any]) -> dict[str, Any]:
 
     task = x["external_task"]
     try:
-        trace = task.simulate([task.parse_action(a) for a in x["actions"]])
+        final = _prefix_state(task, tuple(x["actions"]))  # the steps' checks have simulated most of it
     except Exception as exc:
         return {"goal_reached": False, "reason": str(exc), "feedback": f"The plan does not parse: {exc}."}
-    if not trace.ok:
+    if final is None:
         return {"goal_reached": False, "reason": "a step's preconditions do not hold",
                 "feedback": "The plan has a step whose preconditions do not hold."}
-    if task.is_goal(trace.final):
+    if task.is_goal(final):
         return {"goal_reached": True, "reason": "ok"}
-    message = external_validator.goal_feedback(x["domain_spec"], task, trace.final)
+    message = external_validator.goal_feedback(x["domain_spec"], task, final)
     return {"goal_reached": False, "reason": "goal not reached", "feedback": message}
 
 

@@ -89,6 +89,7 @@ class VerifySummary(BaseModel):
     files: dict[str, str]
     wall_s: float
     judge_s: float  # the judging loop alone (reading and checking the plans, the page excluded)
+    judge_cpu_s: float = 0.0  # the CPU time of this process during the judging loop
     plans_per_s: float | None
 
 
@@ -228,7 +229,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         else:
             usage = None
             try:
-                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps)
+                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps, tag=False)
             except InputError:
                 raise
             except Exception as exc:
@@ -258,7 +259,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
 
     progress = Progress(len(items), skipped, s.method.name, enabled=s.progress, prog="ip-verify", unit="plans",
                         good="agreed with the simulator", line_per_item=uses_model)
-    t_judge = time.perf_counter()
+    t_judge, cpu_judge = time.perf_counter(), time.process_time()
     try:
         if s.workers == 1:
             for it in todo:
@@ -278,7 +279,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         appender.flush()  # every judged plan's record is on disk, Ctrl-C or not
         progress.close()
         writer.close()
-    judge_s = time.perf_counter() - t_judge
+    judge_s, judge_cpu_s = time.perf_counter() - t_judge, time.process_time() - cpu_judge
     by_key = {r.key: r for r in existing}
     by_key.update((r.key, r) for r in produced)  # a plan judged again (after an infrastructure error) replaces
     records = list(by_key.values())
@@ -293,7 +294,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         rows=summarize(records),
         files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
-        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4),
+        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
         plans_per_s=round(len(todo) / judge_s, 1) if todo and judge_s > 0 else None,
     )
     _write_json_atomic(run_dir / SUMMARY, summary.model_dump())

@@ -24,6 +24,7 @@ episode rejects a planner answer it cannot ground before any validator step sees
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,8 +49,13 @@ class Judgement:
     steps: list[StepRecord] = field(default_factory=list)
 
 
-def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, all_steps: bool) -> Judgement:
-    """The validator's and the simulator's verdicts on `item`'s plan. LM and runtime errors propagate."""
+def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, all_steps: bool,
+               tag: bool = True) -> Judgement:
+    """The validator's and the simulator's verdicts on `item`'s plan. LM and runtime errors propagate.
+    `tag`: tag the steps' LM calls for the viewer (False for a chain of computed steps: no call to tag)."""
+    def tags(**t: Any) -> Any:
+        return transcript_context(**t) if tag else nullcontext()
+
     task = item.task
     base = program.base_context(task.goal_list(), task)
     true: Any = task.init  # the true state before the step; None once a step failed
@@ -79,7 +85,7 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
                                     true_state=sorted(true_next) if true_next is not None else None,
                                     claimed_state_correct=correct)
         if all_steps or first_rejected is None:
-            with transcript_context(attempt=1, step_index=k):  # one pass, as the viewer shows it
+            with tags(attempt=1, step_index=k):  # one pass, as the viewer shows it
                 verdict, fb, fields, perr = program.check_step(base, vocab, k, shown, ga, claimed, prev,
                                                                item.refinement)
             step.update(verdict=verdict, feedback=fb, parse_error=perr, inverse_action=fields.get("inverse_action"),
@@ -108,7 +114,7 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
         first_invalid = len(item.actions)  # every step applies; the goal does not hold
     goal_check = None
     if all_steps or first_rejected is None:
-        with transcript_context(attempt=1):
+        with tags(attempt=1):
             goal_check, _ = program.check_goal(base, vocab, shown, prev, item.refinement)
         if goal_check is False and first_rejected is None:
             first_rejected = len(item.actions)
