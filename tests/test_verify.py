@@ -553,3 +553,32 @@ def test_a_sweep_over_the_claims_protocol_is_reported_per_protocol(tmp_path):
     rep = build_verify_report(recs)
     assert [(c.protocol, c.judged, c.accuracy.k) for c in rep.plans] == [("effects", len(known), len(known)),
                                                                            ("true", len(known), len(known))]
+
+
+def test_workers_judge_every_plan_once(tmp_path):
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=1)
+    s = run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={tmp_path / 'r'}", "progress=false",
+                      "workers=4"]), lm_factory=factory(_accept_all(oracle_for(d, problems))))
+    keys = [r["key"] for r in read_jsonl(tmp_path / "r" / "verifications.jsonl")]
+    assert s.done == len(known) == len(keys) == len(set(keys))
+    calls = list(read_jsonl(tmp_path / "r" / "transcripts.jsonl"))
+    recs = records(tmp_path / "r")
+    for r in recs.values():  # each plan's calls carry its own key, whatever thread made them
+        assert sum(1 for c in calls if c["tags"]["episode"] == r.key) == r.lm_calls == len(r.plan) + 1
+
+
+def test_an_endpoint_that_is_down_exits_3(tmp_path):
+    import socket
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=1)
+    small = tmp_path / "small.jsonl"
+    small.write_text("".join(manifest.read_text().splitlines(keepends=True)[:3]))
+    with socket.socket() as sock:  # a loopback port nothing listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    p = _cli([f"plans={small}", "method=self_correction", "lm=vllm", f"lm.api_base=http://127.0.0.1:{port}/v1",
+              "lm.num_retries=0", "lm.timeout_s=5", f"hydra.run.dir={tmp_path / 'r'}", "progress=false"], tmp_path)
+    assert p.returncode == 3, p.stderr[-2000:]
+    assert "all 3 plan(s) ended in an infrastructure error" in p.stderr
+    recs = records(tmp_path / "r")
+    assert len(recs) == 3 and all(r.error.startswith("infrastructure error: ") for r in recs.values())
