@@ -297,7 +297,7 @@
     var sec = h("section", { id: "episode", "data-i": i, "data-key": row.key });
     sec.appendChild(h("h2", null, row.key));
     sec.appendChild(kv([
-      row.not_run ? ["solved (simulator)", "not run (an infrastructure error: no result, in no rate)", "na"] : ["solved (simulator)", yesno(r.success), cls(r.success)],
+      row.not_run ? ["solved (simulator)", "not run (an infrastructure error: no result, in no rate)", "na"] : [d.verification ? "valid (simulator)" : "solved (simulator)", yesno(r.success), cls(r.success)],
       ["validator's final verdict", row.verdict, "v-" + row.verdict],
       ["goal check", yesno(r.goal_check)], ["attempts", String(r.attempts)], ["LM calls", fmt(r.lm_calls)],
       ["tokens in / out", fmt(r.prompt_tokens) + " / " + fmt(r.completion_tokens)], ["wall time", fmt(r.wall_s, 1) + " s"],
