@@ -89,6 +89,7 @@ class VerifySummary(BaseModel):
     files: dict[str, str]
     wall_s: float
     judge_s: float  # the judging loop alone (reading and checking the plans, the page excluded)
+    judge_cpu_s: float = 0.0  # the CPU time of this process during the judging loop
     plans_per_s: float | None
 
 
@@ -160,7 +161,8 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     run_dir = Path(_run_dir(s))  # type: ignore[arg-type]
     opts = s.verify
     cache = DomainCache()
-    items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names)
+    items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names,
+                       unreadable=opts.unreadable)
     domains: dict[int, Domain] = {}
     for it in items:
         domains.setdefault(id(it.domain), it.domain)
@@ -227,7 +229,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         else:
             usage = None
             try:
-                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps)
+                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps, tag=False)
             except InputError:
                 raise
             except Exception as exc:
@@ -237,7 +239,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         rec = VerificationRecord(
             id=it.id, key=key, method=s.method.name, model=model, domain=it.domain.name,
             n=it.domain.size_of(it.task.problem), source=it.source, claims=opts.claims, all_steps=opts.all_steps,
-            plan=[str(a) for a in it.actions],
+            plan=[str(a) for a in it.actions] + ([it.unreadable[0], *it.rest] if it.unreadable else []),
             valid=result.valid if result else None, goal_reached=result.goal_reached if result else None,
             accepted=result.accepted if result else None, goal_check=result.goal_check if result else None,
             first_invalid_step=result.first_invalid_step if result else None,
@@ -257,7 +259,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
 
     progress = Progress(len(items), skipped, s.method.name, enabled=s.progress, prog="ip-verify", unit="plans",
                         good="agreed with the simulator", line_per_item=uses_model)
-    t_judge = time.perf_counter()
+    t_judge, cpu_judge = time.perf_counter(), time.process_time()
     try:
         if s.workers == 1:
             for it in todo:
@@ -277,7 +279,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         appender.flush()  # every judged plan's record is on disk, Ctrl-C or not
         progress.close()
         writer.close()
-    judge_s = time.perf_counter() - t_judge
+    judge_s, judge_cpu_s = time.perf_counter() - t_judge, time.process_time() - cpu_judge
     by_key = {r.key: r for r in existing}
     by_key.update((r.key, r) for r in produced)  # a plan judged again (after an infrastructure error) replaces
     records = list(by_key.values())
@@ -292,7 +294,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         rows=summarize(records),
         files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
-        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4),
+        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
         plans_per_s=round(len(todo) / judge_s, 1) if todo and judge_s > 0 else None,
     )
     _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
