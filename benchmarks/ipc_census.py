@@ -1,7 +1,7 @@
 """Census of a folder of IPC domain folders: which ones `ip-validate --batch` reads, and whether its
 verdicts agree with unified-planning's on Fast Downward's plans and three mutations of each.
 
-    .venv/bin/python benchmarks/ipc_census.py /tmp/ipc [-n 3] [--repo DIR] [--json out.json] [--findings F]
+    .venv/bin/python benchmarks/ipc_census.py /tmp/ipc [-n 3] [--repo DIR] [--json out.json] [--findings F] [--skip a,b]
 
 For every domain folder under the given folder (as potassco/pddl-instances lays them out: ``domain.pddl``
 and problem files beside it or in ``instances/``, or one domain file per problem: ``domains/domain-N.pddl``
@@ -218,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="Fast Downward plan cache (default: $TMPDIR/ipc-census-plans)")
     ap.add_argument("--json", help="write every row (id, verdicts, errors) and the totals to this file")
     ap.add_argument("--findings", help="append disagreements and refusal groups to this file")
+    ap.add_argument("--skip", default="", help="comma-separated domain folder names to leave out")
     a = ap.parse_args(argv)
     corpus = Path(a.corpus)
     if not corpus.is_dir():
@@ -225,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cache = Path(a.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    doms = sorted(p for p in corpus.iterdir() if p.is_dir() and pairs(p))
+    skip = {x.strip() for x in a.skip.split(",") if x.strip()}
+    doms = sorted(p for p in corpus.iterdir() if p.is_dir() and p.name not in skip and pairs(p))
     t_all = time.perf_counter()
 
     # 1. plans
