@@ -257,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     up_cache: dict[tuple[Path, Path], object] = {}
     up_verdict: dict[str, bool | None] = {}
     up_refusals = collections.Counter()
+    up_failures = collections.Counter()  # UP read the files but raised while validating a plan
     for rid, (_, dom, prob, _, v) in meta.items():
         key = (dom, prob)
         if key not in up_cache:
@@ -271,8 +272,9 @@ def main(argv: list[str] | None = None) -> int:
             continue
         try:
             up_verdict[rid] = up_valid(p, v)
-        except Exception:  # noqa: BLE001 - e.g. a plan action UP's grounding dropped
+        except Exception as exc:  # noqa: BLE001 - e.g. an uninitialised total-cost (IPC-2014 tetris)
             up_verdict[rid] = None
+            up_failures[f"{meta[rid][0]}: {type(exc).__name__}: ...{' '.join(str(exc).split())[-90:]}"] += 1
     t_up = time.perf_counter() - t0
 
     # 4. tally
@@ -316,12 +318,16 @@ def main(argv: list[str] | None = None) -> int:
     for msg, ds in sorted(refusal_groups.items(), key=lambda kv: -len(kv[1])):
         print(f"  {len(ds):3d} domains  {msg}   [{', '.join(sorted(ds)[:6])}{' …' if len(ds) > 6 else ''}]")
     print(f"verdicts: {agree} agree with unified-planning, {disagree} disagree, {no_up} without a UP verdict "
-          f"(UP cannot read the files), {missing} lines missing from the batch output")
+          f"(UP cannot read the files, or raised while validating), {missing} lines missing from the batch output")
     for line in disagreements:
         print(f"  DISAGREE {line}")
     if up_refusals:
         print("unified-planning refused (problems):")
         for msg, k in up_refusals.most_common(8):
+            print(f"  {k:4d}  {msg}")
+    if up_failures:
+        print("unified-planning raised while validating (plans):")
+        for msg, k in up_failures.most_common(8):
             print(f"  {k:4d}  {msg}")
     print(f"internal errors: {internal}; tracebacks: {tracebacks}")
     print(f"time: Fast Downward {t_fd:.1f} s (uncached runs), ip-validate --batch {t_batch:.1f} s for "
