@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
 import random
 import re
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -344,6 +346,22 @@ def problem_files(folder: str | Path) -> list[Path]:
     return sorted(files, key=lambda f: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", f.name.lower())])
 
 
+def _plan_all(domain: Domain, todo: list[tuple[Task, str]], planner: PlannerConfig | None,
+              max_expansions: int) -> list[ReferencePlan]:
+    """Reference plans of several problems, in order; up to one planner per core at a time (Fast Downward
+    runs as a child process, so the threads only wait for it)."""
+    text = domain_text(domain) if todo else ""
+
+    def one(item: tuple[Task, str]) -> ReferencePlan:
+        return plan_task(item[0], text, item[1], planner, max_expansions=max_expansions)
+
+    workers = min(len(todo), os.cpu_count() or 1)
+    if workers <= 1:
+        return [one(item) for item in todo]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(one, todo))
+
+
 def _beside(pf: Path, *suffixes: str) -> Path | None:
     for suf in suffixes:
         for cand in (pf.with_suffix(suf), pf.with_suffix(suf.upper())):
@@ -381,10 +399,10 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
     files = [(pf, ProblemModel.load(pf)) for pf in problem_files(d)]
     if files and domain.needs_derivation:  # derive the inverse map on the smallest problem: the cheapest to ground
         domain.task(min((pm for _, pm in files), key=lambda pm: len(pm.objects)))
+    read = []
     for pf, pm in files:
         task = domain.task(pm)
         txt = _beside(pf, ".txt", ".nl")
-        plan = _beside(pf, ".plan")
         init = tuple(sorted(pm.init))
         n = domain.size_of(pm)
         text = (
@@ -392,13 +410,17 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
             if txt is not None
             else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
         )
+        read.append((pf, pm, task, n, init, text, _beside(pf, ".plan"), read_text(pf, "problem")))
+    # the problems without a .plan are planned at once: Fast Downward runs as a child process per problem
+    todo = [(task, source) for pf, pm, task, n, init, text, plan, source in read if plan is None]
+    refs = iter(_plan_all(domain, todo, planner, max_expansions))
+    for pf, pm, task, n, init, text, plan, source in read:
         hint = 0
-        source = read_text(pf, "problem")
         if plan is not None:
             steps: tuple[str, ...] | None = tuple(str(a) for a in read_plan(task, plan))
             ref = ReferencePlan(None, "given", "solved")
         else:
-            ref = plan_task(task, domain_text(domain), source, planner, max_expansions=max_expansions)
+            ref = next(refs)
             steps = tuple(str(a) for a in ref.actions) if ref.solved else None
             if ref.solved:
                 log.info("%s: reference plan of %d steps by %s in %.2f s", pf, len(steps), ref.planner, ref.seconds)

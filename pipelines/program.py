@@ -375,15 +375,14 @@ class MethodProgram(dspy.Module):
         if out["planner_status"] != "solved":
             res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
             return _Outcome(False, [], [], res.error)
-        steps: list[tuple[GroundAction, State]] = []
-        state = start
-        for index, text in enumerate(out["plan"], start=len(base)):
-            ga = task.parse_action(text)
-            state = ga.apply(state)
-            steps.append((ga, state))
-            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
-            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
-        return _Outcome(True, steps, [a for a, _ in steps])
+        actions = [task.parse_action(text) for text in out["plan"]]
+        trace = task.simulate(actions)  # the states the translation reaches (the planner's plan applies there)
+        steps = list(zip(actions, trace.states[1:]))
+        for k, (ga, state) in enumerate(steps):
+            res.steps.append(StepRecord(attempt=res.attempts, index=len(base) + k, action=str(ga),
+                                        claimed_state=sorted(state)))
+            res.prefixes.append([str(a) for a in base] + [str(a) for a in actions[:k]])
+        return _Outcome(True, steps, actions)
 
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:

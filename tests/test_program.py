@@ -63,8 +63,8 @@ def test_every_model_step_of_a_shipped_method_is_a_predictor(name):
     program = MethodProgram(DOMAIN, VOCAB, method, Schedule(), SETTINGS, load_demos(DOMAIN, method.demos))
     names = {n for n, _ in program.named_predictors()}
     model_steps = [e.alias for e in method.entries if e.spec.kind == "model"]
-    assert names == {"translator.predict", "planner.predict", "replanner.predict",
-                     *(f"check_{a}.predict" for a in model_steps)}
+    planning = set() if method.plan_mode == "classical" else {"planner.predict", "replanner.predict"}  # LLM+P: a planner plans
+    assert names == {"translator.predict", *planning, *(f"check_{a}.predict" for a in model_steps)}
     # the method's steps as listed in its file, every model one among the predictors
     for e in method.entries:
         assert (f"check_{e.alias}.predict" in names) == (e.spec.kind == "model")
