@@ -130,8 +130,8 @@ class MethodProgram(dspy.Module):
             plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
             self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
             self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
-        for e in method.entries:
-            if e.spec.signature is not None:
+        for e in (*method.entries, *(method.fallback_entries if method.uses_inverse else ())):
+            if e.spec.signature is not None and not hasattr(self, self._attr(e.alias)):
                 setattr(self, self._attr(e.alias),
                         TypedStep(e.step, demos.get(e.step), mt, method.program_for(e.alias, e.step), alias=e.alias))
 
@@ -144,8 +144,10 @@ class MethodProgram(dspy.Module):
 
     def model_steps(self) -> list[str]:
         """The aliases of the method's model steps, in order, after translate, plan and replan."""
+        fallback = self.method.fallback_entries if self.method.uses_inverse else []
         planning = [] if self.planner is None else [self.planner.step, self.replanner.step]
-        return ["translate", *planning] + [e.alias for e in self.method.entries if e.spec.signature is not None]
+        return ["translate", *planning] + list(dict.fromkeys(
+            e.alias for e in (*self.method.entries, *fallback) if e.spec.signature is not None))
 
     # ------------------------------------------------------------------------------------ translate
     def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
@@ -225,8 +227,7 @@ class MethodProgram(dspy.Module):
             return res
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
-        base_ctx = {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
-                    "external_task": external, "domain_spec": self.domain}
+        base_ctx = self.base_context(goal, external)
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -343,7 +344,7 @@ class MethodProgram(dspy.Module):
                 feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
                 inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
                 validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
-                reason=fields.get("reason")))
+                reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
             res.prefixes.append([str(a) for a in actions])
             if verdict is False:
                 return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
@@ -391,6 +392,23 @@ class MethodProgram(dspy.Module):
         res.prefixes.append([str(a) for a in actions])
 
     # ------------------------------------------------------------------------------------ validation
+    def base_context(self, goal: list[str], external_task: Task) -> dict[str, Any]:
+        """The inputs every validator and goal step may read besides the step's own (`STEP_INPUTS`)."""
+        return {"goal": goal, "domain": self.domain_text, "inverses": self.inverses,
+                "external_task": external_task, "domain_spec": self.domain}
+
+    def check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
+                   claimed: State, actions: list[GroundAction], refinement: int
+                   ) -> tuple[bool | None, str, dict[str, Any], str]:
+        """The method's validator chain on one step, as an episode runs it: (verdict, feedback, the
+        validator's fields, the parse error). `ip-verify` judges given plans with it."""
+        return self._check_step(base_ctx, vocab, index, before, ga, claimed, actions, refinement)
+
+    def check_goal(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
+                   refinement: int) -> tuple[bool | None, str]:
+        """The method's goal chain on a plan's final state, as an episode runs it: (verdict, feedback)."""
+        return self._check_goal(base_ctx, vocab, state, actions, refinement)
+
     def _check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
                     claimed: State, actions: list[GroundAction], refinement: int
                     ) -> tuple[bool | None, str, dict[str, Any], str]:
@@ -399,12 +417,27 @@ class MethodProgram(dspy.Module):
             return None, "", {}, ""
         ctx = Context({**base_ctx, "current_state": sorted(before), "action": str(ga), "claimed_state": sorted(claimed),
                        "previous_actions": [str(a) for a in actions]})
+        no_inverse = self.domain.no_inverse(ga.name) if self.method.uses_inverse else None
+        extra: dict[str, Any] = {}
+        if no_inverse is not None:  # nothing undoes this action: the method's no_inverse setting judges it
+            mode = self.method.fallback_mode
+            extra = {"no_inverse": no_inverse, "fallback": mode}
+            if mode in ("reject", "skip"):
+                why = (f"{ga.name} has no inverse ({no_inverse})" + ("" if self.method.no_inverse == mode else
+                       "; the method has no state check to fall back on (no_state_check)"))
+                if mode == "skip":
+                    return True, "", {**extra, "reason": f"accepted unchecked: {why}"}, ""
+                fb = f"Step {index + 1} {ga} cannot be checked: {why}; this method rejects such steps."
+                return False, fb, {**extra, "feasible": False, "reason": f"rejected unchecked: {why}"}, ""
+            entries = self.method.fallback_entries
         try:
-            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+            with transcript_context(**({"no_inverse": extra["fallback"]} if extra else {})):
+                run_chain(entries, ctx, self.step_module, vocab=vocab,
+                          temperature=self.schedule.validation.at(refinement))
         except StepFailure as exc:
-            fields = _fields(ctx)
+            fields = {**_fields(ctx), **extra}
             return (False, f"Step {index + 1} {ga} could not be checked: {exc.reason}.", fields, str(exc))
-        fields = _fields(ctx)
+        fields = {**_fields(ctx), **extra}
         ok = bool(ctx.get("feasible"))
         if ok:
             return True, "", fields, ""

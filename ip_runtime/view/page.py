@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 from ip_runtime.errors import InputError
 from ip_runtime.report import METHOD_LABELS, Report, build_report
-from ip_runtime.report_render import fmt_rate
+from ip_runtime.report_render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
 
@@ -54,6 +54,10 @@ def _rate_cell(rate: Any, digits: int = 0, counts: bool = False) -> dict[str, An
     return {"t": fmt_rate(rate, digits, counts), "v": None if rate is None or not rate.n else rate.value}
 
 
+def _with_not_run(cell: dict[str, Any], n: int) -> dict[str, Any]:
+    return {**cell, "t": f"{cell['t']}; {not_run_note(n)}"} if n else cell
+
+
 def _num_cell(x: float | None, digits: int = 1) -> dict[str, Any]:
     return {"t": DASH if x is None else f"{x:,.{digits}f}", "v": x}
 
@@ -68,18 +72,20 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
     for model in rep.models:
         methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
         rows_sc = [*scenarios, None]
-        cell = {(c.scenario, c.method): c.success for c in rep.success if c.model == model}
+        cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
         tables.append({"id": "table1", "title": f"Table I: success rate — {model}",
                        "header": ["scenario", *map(_label, methods)],
-                       "rows": [[_text_cell(_scenario(sc)), *(_rate_cell(cell.get((sc, m))) for m in methods)]
-                                for sc in rows_sc],
-                       "note": "Percent with the 95 % Wilson interval and the number of episodes M."})
+                       "rows": [[_text_cell(_scenario(sc)),
+                                 *(_with_not_run(_rate_cell(cell[(sc, m)].success), cell[(sc, m)].not_run)
+                                   if (sc, m) in cell else _rate_cell(None) for m in methods)] for sc in rows_sc],
+                       "note": "Percent with the 95 % Wilson interval and the number of episodes M that ran "
+                               "(episodes not run, infrastructure errors, are in no rate)."})
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
         tables.append({"id": "table2", "title": f"Table II: self-correction accuracy (TP+TN)/M — {model}",
                        "header": ["scenario", *map(_label, methods)],
                        "rows": [[_text_cell(_scenario(sc)),
-                                 *(_rate_cell(acc[(sc, m)].accuracy) if (sc, m) in acc else _rate_cell(None)
-                                   for m in methods)] for sc in rows_sc],
+                                 *(_with_not_run(_rate_cell(acc[(sc, m)].accuracy), acc[(sc, m)].not_run)
+                                   if (sc, m) in acc else _rate_cell(None) for m in methods)] for sc in rows_sc],
                        "note": f"TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
                                f"{DASH}: the method has no validator."})
         rows = [[_text_cell(_label(s.method)), _text_cell(s.domain or "all"), _num_cell(s.steps, 0),
@@ -93,14 +99,16 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
                        "rows": rows, "note": "A step is truly feasible when its action is applicable and the "
                                              "claimed state is right."})
         tables.append({"id": "cost", "title": f"Cost — {model}",
-                       "header": ["method", "episodes", "solved", "errors", "LM calls", "calls / solved", "tokens",
-                                  "tokens / solved", "mean wall s", "mean attempts"],
-                       "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.solved, 0),
+                       "header": ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved",
+                                  "tokens", "tokens / solved", "mean wall s", "mean attempts"],
+                       "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.not_run, 0),
+                                 _num_cell(c.solved, 0),
                                  _num_cell(c.errors, 0), _num_cell(c.lm_calls, 0), _num_cell(c.calls_per_solved),
                                  _num_cell(c.tokens, 0), _num_cell(c.tokens_per_solved, 0),
                                  _num_cell(c.mean_wall_s, 2), _num_cell(c.mean_attempts, 2)]
                                 for c in rep.cost if c.model == model],
-                       "note": "Per solved task: everything spent (failed episodes included) over the tasks solved."})
+                       "note": "Per solved task: everything spent (failed episodes and those not run included) over "
+                               "the tasks solved."})
     return tables
 
 
@@ -166,7 +174,7 @@ def index_row(ep: EpisodeData, run: int) -> dict[str, Any]:
             "verdict": _verdict(r.validator_accepted), "attempts": r.attempts, "steps": len(r.steps),
             "false_accepts": false_accepts, "calls": r.lm_calls, "tokens": r.prompt_tokens + r.completion_tokens,
             "wall": round(r.wall_s, 2), "translation_ok": r.translation_ok,
-            "error": (r.error or "")[:ERROR_CHARS]}
+            "error": (r.error or "")[:ERROR_CHARS], "not_run": r.not_run, "retry": r.retry, "kind": ep.kind}
 
 
 @lru_cache(maxsize=64)
@@ -176,15 +184,31 @@ def _domain_model(path: str) -> Any:
     return DomainModel.load(path)
 
 
-def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
-    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
+def _task(domain_file: str, problem_file: str) -> Any:
+    """The task of two files, parsed once per page build for the files as they are now (thousands of
+    verified plans share a few problem files)."""
+    try:
+        st = os.stat(problem_file)
+        version = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = None
+    return _task_cached(domain_file, problem_file, version)
+
+
+@lru_cache(maxsize=256)
+def _task_cached(domain_file: str, problem_file: str, version: Any) -> Any:
     from ip_runtime.sim.model import ProblemModel, Task
 
+    return Task(_domain_model(domain_file), ProblemModel.load(problem_file))
+
+
+def _truth(ep: EpisodeData) -> tuple[Any, str | None]:
+    """The true task of an episode from the problem files its run directory holds (None, reason if not)."""
     r = ep.record
     if not r.domain_file or not r.problem_file:
         return None, "the record names no problem files"
     try:
-        return Task(_domain_model(str(ep.run_dir / r.domain_file)), ProblemModel.load(ep.run_dir / r.problem_file)), None
+        return _task(str(ep.run_dir / r.domain_file), str(ep.run_dir / r.problem_file)), None
     except InputError as exc:
         return None, str(exc)
     except OSError as exc:
@@ -260,8 +284,15 @@ def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict
                            "goal": _diff(r.translation.get("goal") or [], truth["goal"])}
     where = align_calls(r.steps, ep.calls)
     heads = [_call_head(k, c, w) for k, (c, w) in enumerate(zip(ep.calls, where))]
+    extra = None
+    if ep.verification is not None:  # a verified plan (ip-verify): its task text is the manifest's
+        from ip_runtime.view.verify import verification_extra
+
+        extra = verification_extra(ep.verification)
+        task_text = extra.get("task_text") or task_text
     detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
-              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads}
+              "truth_error": why, "translation_diff": translation, "final": final, "calls": heads,
+              "verification": extra}
     return detail, [_call_body(c) for c in ep.calls]
 
 
@@ -315,20 +346,24 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
                     f"IPV.callsLoaded({ep.index},{k},{_js(bodies[k:k + CALLS_CHUNK])});\n", encoding="utf-8")
             if not data.calls_loaded:
                 ep.calls = []
-    records = [ep.record for ep in data.episodes]
+    from ip_runtime.view.verify import verification_tables
+
+    records = [ep.record for ep in data.episodes if ep.kind == "episode"]
     rep = build_report(records, sources=data.sources)
+    verified = [ep.verification for ep in data.episodes if ep.verification is not None]
     payload = {
         "title": title or "InversePrompt runs",
         "files": FILES_DIR,
         "runs": [_run_label(d, out) for d in runs],
         "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
-        "models": rep.models,
-        "tables": overview_tables(rep),
+        "models": sorted({*rep.models, *(v.model for v in verified)}),
+        "tables": overview_tables(rep) + verification_tables(verified),
         "episodes": [rows[ep.index] for ep in data.episodes],
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
         "duplicates": data.duplicates,
+        "superseded": data.superseded,
     }
     html = _page(payload, attempts_svg(rep))
     if files.exists():  # replace the data files whole: a page never points into a half-written folder
