@@ -190,7 +190,10 @@ def test_every_method_records_an_episode_per_problem(tmp_path, name):
                 assert not (r["error"] or "").startswith("infrastructure"), (method, r["error"])
                 assert r["translation_ok"] is True, method
                 assert r["reference_plan_length"] == p.reference_length
-                if p.plan is not None:  # a right plan at every step: every method succeeds
+                # a right plan at every step: every method succeeds, except where it declares that it rejects
+                # a step it cannot check (an action with no inverse in a method without a state check)
+                declared = any(st.get("fallback") == "reject" and st.get("verdict") is False for st in r["steps"])
+                if p.plan is not None and not declared:
                     assert r["success"], (method, p.problem_id, r["error"], r["plan"][:5])
                 if method == "llm_plus_p":
                     assert r["planner_status"] == "solved" and r["success"], (p.problem_id, r["planner_run"])
