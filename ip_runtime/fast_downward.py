@@ -25,11 +25,16 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["FDResult", "fd_driver", "fd_version", "fd_available", "fd_plan", "DEFAULT_ALIAS", "OPTIMAL_ALIAS"]
+__all__ = ["FDResult", "fd_driver", "fd_version", "fd_available", "fd_plan", "stop_all", "DEFAULT_ALIAS",
+           "OPTIMAL_ALIAS"]
+
+_RUNNING: set[subprocess.Popen] = set()  # planners under way, in any thread (stop_all)
+_LOCK = threading.Lock()
 
 DEFAULT_ALIAS = "lama-first"  # satisficing: LAMA's first plan, quickly
 OPTIMAL_ALIAS = "seq-opt-lmcut"  # optimal: A* with the LM-cut heuristic
@@ -117,6 +122,8 @@ def fd_plan(domain_text: str, problem_text: str, *, time_limit_s: float, alias: 
         with open(tmp / "log", "wb") as log:
             proc = subprocess.Popen(cmd, cwd=tmp, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                     start_new_session=True)
+            with _LOCK:
+                _RUNNING.add(proc)
             try:
                 code = proc.wait(timeout=time_limit_s + GRACE_S)
             except subprocess.TimeoutExpired:
@@ -126,6 +133,9 @@ def fd_plan(domain_text: str, problem_text: str, *, time_limit_s: float, alias: 
             except BaseException:  # Ctrl-C: the planner goes with us
                 _kill_group(proc)
                 raise
+            finally:
+                with _LOCK:
+                    _RUNNING.discard(proc)
         seconds = _since(started)
         if code in _PLAN_FOUND:
             plan_file = _last_plan(tmp)
@@ -145,6 +155,8 @@ def fd_plan(domain_text: str, problem_text: str, *, time_limit_s: float, alias: 
             what = "search gave up without a plan or a proof (incomplete search)"
         elif code in _OUT_OF_MEMORY:
             what = "out of memory"
+        elif code == -signal.SIGKILL:
+            what = "stopped (killed)"
         else:
             what = f"exit code {code}"
         return FDResult("error", alias=alias, version=version, seconds=seconds, exit_code=code,
@@ -154,6 +166,16 @@ def fd_plan(domain_text: str, problem_text: str, *, time_limit_s: float, alias: 
                         message=_clip(f"fast-downward: cannot run: {exc}"))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def stop_all() -> None:
+    """Kill every planner under way (their own sessions do not see the terminal's Ctrl-C): for a caller that
+    runs several in threads and is interrupted."""
+    with _LOCK:
+        running = list(_RUNNING)
+    for proc in running:
+        if proc.poll() is None:
+            _kill_group(proc)
 
 
 def _since(t: float) -> float:

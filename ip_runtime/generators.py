@@ -358,8 +358,17 @@ def _plan_all(domain: Domain, todo: list[tuple[Task, str]], planner: PlannerConf
     workers = min(len(todo), os.cpu_count() or 1)
     if workers <= 1:
         return [one(item) for item in todo]
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers)
+    try:
         return list(pool.map(one, todo))
+    except BaseException:  # Ctrl-C: the planners under way are killed, the queued ones never start
+        from ip_runtime.fast_downward import stop_all
+
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_all()
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _beside(pf: Path, *suffixes: str) -> Path | None:

@@ -12,6 +12,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
@@ -100,6 +101,25 @@ def test_timeout_kills_the_process_group(private_tmp):
     assert res.seconds < 1 + fast_downward.GRACE_S + 5
     assert list(private_tmp.iterdir()) == []
     assert _processes_mentioning(str(private_tmp)) == []  # driver, translator and search are gone
+
+
+def test_stop_all_kills_planners_running_in_threads(private_tmp):
+    import threading
+
+    d = DATA / "barman"
+    out = {}
+    worker = threading.Thread(target=lambda: out.update(res=fd_plan(
+        text(d / "domain.pddl"), text(d / "p01.pddl"), time_limit_s=300, alias="seq-opt-lmcut")))
+    worker.start()
+    deadline = time.monotonic() + 60
+    while not fast_downward._RUNNING and worker.is_alive() and time.monotonic() < deadline:
+        time.sleep(0.01)  # until the planner has started
+    assert fast_downward._RUNNING
+    fast_downward.stop_all()  # what an interrupted caller does (generators._plan_all on Ctrl-C)
+    worker.join(timeout=30)
+    assert not worker.is_alive()
+    assert out["res"].status == "error" and out["res"].message == "fast-downward: stopped (killed)"
+    assert list(private_tmp.iterdir()) == [] and _processes_mentioning(str(private_tmp)) == []
 
 
 def test_input_it_refuses_is_one_line(private_tmp):
