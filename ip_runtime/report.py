@@ -123,7 +123,8 @@ def find_episode_files(run_dirs: Sequence[str | Path]) -> list[Path]:
             raise InputError(f"not a run directory (give the directory holding {EPISODES_FILE})", source=str(d))
         found = sorted(p.rglob(EPISODES_FILE))
         if not found:
-            raise InputError(f"no {EPISODES_FILE} in this directory or below it", source=str(d))
+            raise InputError(f"no {EPISODES_FILE} (ip-run) or verifications.jsonl (ip-verify) in this directory or "
+                             "below it", source=str(d))
         files.extend(found)
     # a directory given twice, or nested in another given one, is read once
     seen: set[Path] = set()
