@@ -77,7 +77,7 @@ def test_an_action_that_loses_what_it_deletes_has_no_inverse(tmp_path):
         d.inverse(task.parse_action("(smash x)"))
     assert "smash" not in d.inverse_actions
     line = next(x for x in d.inverse_descriptions() if x.startswith("(smash"))
-    assert line.startswith("(smash ?l) has no inverse: smash deletes (on ?l)")
+    assert line == "(smash ?l) has no inverse: smash deletes (on ?l) without requiring it: whether it held before is lost"
 
 
 def test_an_action_whose_precondition_fixes_what_it_deletes_keeps_its_virtual_inverse(tmp_path):
@@ -158,15 +158,32 @@ def test_a_misdeclared_fallback_is_one_line_naming_file_step_and_field(tmp_path,
     assert "\n" not in msg and f"no_inverse: step {step}" in msg and field in msg, msg
 
 
-def test_an_unknown_fallback_value_is_one_line(tmp_path):
+@pytest.mark.parametrize("line, expected", [
+    ("no_inverse: accept", "no_inverse: expected state_check, reject, skip or a list of steps, got 'accept'"),
+    ("no_state_check: accept", "broken.yaml: no_state_check: Input should be 'reject' or 'skip'"),
+])
+def test_an_unknown_fallback_value_is_one_line(tmp_path, line, expected):
     path = tmp_path / "broken.yaml"
-    path.write_text("name: broken\nsteps: [verify_state, invert_action, diff_states, verdict, check_goal]\n"
-                    "no_inverse: accept\n")
+    path.write_text(f"name: broken\nsteps: [verify_state, invert_action, diff_states, verdict, check_goal]\n{line}\n")
     with pytest.raises(InputError) as ei:
         load_method(path)
     msg = str(ei.value)
-    assert "\n" not in msg and "no_inverse: expected state_check, reject, skip or a list of steps" in msg
-    assert "'accept'" in msg
+    assert "\n" not in msg and expected in msg, msg
+
+
+def test_a_misdeclared_fallback_stops_ip_run_in_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    p = subprocess.run([str(Path(sys.executable).parent / "ip-run"), "method.no_inverse=[verify_state]",
+                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
+    err = p.stderr.strip()
+    assert p.returncode == 2 and err.count("\n") == 0, p.stderr
+    assert "conf/method/inverse_prompt.yaml: no_inverse: step verify_state: the fallback must end in a step " \
+           "that writes 'feasible' (e.g. verdict_state)" in err
+    assert not (tmp_path / "run" / "episodes.jsonl").exists()
 
 
 # -------------------------------------------------------------------------------------- the episode
@@ -256,9 +273,45 @@ def test_reject_and_skip_are_recorded(tmp_path, override, verdict, mode):
 
 
 def test_fused_method_without_state_check_rejects_and_says_why(tmp_path):
+    """`no_inverse: state_check` in a method with no step that writes state_correct: `no_state_check` decides
+    (the shipped fused ablation declares its own fallback, [verify_state, verdict_state], tested below)."""
     folder = lamps(tmp_path)
-    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1")
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1", "method.no_inverse=state_check")
     smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
     assert smash and all(s["fallback"] == "reject" and s["verdict"] is False for s in smash)
     assert "no state check to fall back on (no_state_check)" in smash[0]["reason"]
     assert rec["success"] is False and rec["error"] is None
+
+
+def test_shipped_fused_method_judges_a_step_without_inverse_by_the_state_check(tmp_path):
+    folder = lamps(tmp_path)
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt_fused", "max_refinements=1")
+    smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
+    assert smash and all(s["fallback"] == "steps" and s["no_inverse"] for s in smash), [s["fallback"] for s in smash]
+    assert all(s["verdict"] is s["validator_state_correct"] is s["claimed_state_correct"] for s in smash)  # the scripted model judges right
+
+
+def test_the_viewer_step_card_says_no_inverse_and_how_the_step_was_judged(tmp_path):
+    import shutil
+    import subprocess
+
+    from ip_runtime.view import build_view
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("no chromium on PATH (scripts/setup.sh installs Debian's package as root)")
+    folder = lamps(tmp_path)
+    rec, _, _ = _episode(tmp_path, folder, "inverse_prompt")
+    page = build_view([tmp_path / "run-inverse_prompt-0"])
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                           "--no-first-run", "--user-data-dir=" + str(tmp_path / ".chromium-profile"),
+                           "--virtual-time-budget=4000", "--dump-dom", page.resolve().as_uri() + "#episode/0"],
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    html = proc.stdout
+    assert 'data-view="episode"' in html and 'data-ready="1"' in html
+    reason = load_domain(folder).no_inverse("smash")
+    smash = [s for s in rec["steps"] if s["action"].startswith("(smash")]
+    assert len(smash) == 2
+    assert html.count("none: " + reason[:40]) == 2  # the inverse row of each smash card
+    assert html.count(" — judged by the state check alone") == 2
