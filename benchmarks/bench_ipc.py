@@ -4,7 +4,8 @@ against unified-planning's PlanValidator. Both in one run.
 
     LITELLM_LOCAL_MODEL_COST_MAP=True .venv/bin/python benchmarks/bench_ipc.py [--steps 200000] [--up-steps 3000]
 
-(a) ``--domain`` (default ``maintenance``: IPC-2014, a universal conditional effect per action, from
+(a) each ``--domain`` (default ``maintenance,assembly``: IPC-2014 maintenance, a universal conditional effect
+per action; IPC-1998 assembly, forall/imply/or preconditions and conditional effects over exists; both from
 ``tests/data/ipc/``), its first problem: one seeded random walk over applicable actions only (restarted at
 the initial state when no action applies, at the goal, and every ``--restart`` steps). Each step is a
 checked application: the applicability check and the application. The compiled path
@@ -239,7 +240,8 @@ def bench_validation(args) -> tuple[bool, str]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--domain", default="maintenance", help="a tests/data/ipc folder with conditional effects")
+    ap.add_argument("--domain", default="maintenance,assembly",
+                    help="(a): tests/data/ipc folders with conditional effects, comma-separated")
     ap.add_argument("--steps", type=int, default=200_000, help="steps of the compiled walk")
     ap.add_argument("--up-steps", type=int, default=3_000, help="steps unified-planning replays")
     ap.add_argument("--walk", type=int, default=5_000, help="distinct steps of the walk (then replayed)")
@@ -250,7 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     load = os.getloadavg()[0]
     print(f"load average {load:.1f} on {os.cpu_count()} cores")
-    ok_a, _ = bench_simulator(args)
+    ok_a = True
+    for name in [d.strip() for d in args.domain.split(",") if d.strip()]:
+        ok, _ = bench_simulator(argparse.Namespace(**{**vars(args), "domain": name}))
+        ok_a = ok_a and ok
     ok_b, _ = bench_validation(args)
     print(f"goals: (a) >= 100x {'met' if ok_a else 'NOT met'}; (b) >= 10x {'met' if ok_b else 'NOT met'}")
     return 0 if ok_a and ok_b else 1
