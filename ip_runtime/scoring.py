@@ -71,10 +71,16 @@ def _translation_ok(task: Task, translation: dict[str, Any] | None, translated: 
         return None
     if not translation:
         return False
-    goal = set(translation.get("goal") or [])
-    pos = {g for g in goal if not g.startswith("(not ")}
-    neg = {g[5:-1] for g in goal if g.startswith("(not ")}
-    return set(translation.get("init") or []) == set(task.init) and pos == set(task.goal_pos) and neg == set(task.goal_neg)
+    goal = {" ".join(str(g).split()) for g in translation.get("goal") or []}
+    if task.goal_formula is None:
+        pos = {g for g in goal if not g.startswith("(not ")}
+        neg = {g[5:-1] for g in goal if g.startswith("(not ")}
+        goal_ok = pos == set(task.goal_pos) and neg == set(task.goal_neg)
+    else:  # literals and the formula's conjuncts as PDDL text (`Task.goal_list`)
+        goal_ok = goal == set(task.goal_list())
+    # derived atoms follow from the others: a translation may list them or not
+    heads = task.axioms.heads if task.axioms is not None else frozenset()
+    return set(translation.get("init") or []) - heads == set(task.init) - heads and goal_ok
 
 
 def score_episode(task: Task, plan: Sequence[str], steps: Sequence[StepRecord],

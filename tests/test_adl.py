@@ -332,3 +332,17 @@ def test_nested_universal_and_conditional_effects_read_the_state_before_the_acti
     assert after == {"(edge y x)", "(edge z y)", "(mark y)", "(mark z)"}
     ct = CompiledTask(task)
     assert ct.decode(ct.by_text["(flip)"].apply(ct.init)) == after
+
+
+def test_translation_ok_reads_goal_formulas_and_derived_atoms():
+    from ip_runtime.scoring import score_episode
+
+    task = Task.load(*ROOMS)
+    good = {"init": sorted(task.init), "goal": task.goal_list()}
+    assert score_episode(task, [], [], [], good).translation_ok is True
+    assert score_episode(task, [], [], [], {**good, "goal": task.goal_list()[:-1]}).translation_ok is False
+    reach = Task.load(*REACH)
+    basic = sorted(reach.problem.init)  # without the derived atoms: they follow from the others
+    for init in (basic, sorted(reach.init)):
+        assert score_episode(reach, [], [], [], {"init": init, "goal": reach.goal_list()}).translation_ok is True
+    assert score_episode(reach, [], [], [], {"init": basic[1:], "goal": reach.goal_list()}).translation_ok is False
