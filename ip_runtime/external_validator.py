@@ -5,7 +5,12 @@ and returns a pre-defined message for that error type naming the objects and the
 applies, it checks the goal and names the first unsatisfied goal literal. The messages are data: the
 ``feedback`` and ``goal_feedback`` rules of a domain's ``domain.yaml`` (`FeedbackRule`,
 `GoalFeedbackRule`). A step or goal literal no rule covers gets a generic message built from the
-violated literals, so a domain without hand-written rules still gets useful feedback.
+violated literals, so a domain without hand-written rules still gets useful feedback. Where a precondition
+is more than a conjunction of literals, the generic message names the part that failed (`describe_failure`:
+the disjunction none of whose branches holds, the false ``forall`` instance and its binding, the ``exists``
+without a witness, ``(not (= a a))``, the implication whose antecedent holds); a goal atom that a
+conditional effect of the plan would have added gets a second sentence naming the last such step and its
+unmet condition. The result carries the plan's ``total_cost`` and ``cost_kind`` (`Task.plan_cost`).
 
 Unlike ISR-LLM's validator: actions are parsed by name and arity (no fixed character offsets, no silently
 skipped unknown actions, see `ip_runtime.plans`), and a plan succeeds only if every step applies and the

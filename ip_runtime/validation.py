@@ -13,7 +13,8 @@
   and upper case are read as planners write them (`ip_runtime.plans`).
 
 The result is an `ip_runtime.external_validator.ValidationResult` (typed fields: ``valid``,
-``first_failure``, ``steps``, ``unsatisfied_goals``, ``feedback``, ``final_state``; ``to_json()`` is the
+``first_failure``, ``steps``, ``unsatisfied_goals``, ``feedback``, ``final_state``, ``plan_length``,
+``total_cost``, ``cost_kind``; ``to_json()`` is the
 ``ip-validate --json`` object). Bad input raises `ip_runtime.errors.InputError` with a one-line message
 naming the file and line.
 

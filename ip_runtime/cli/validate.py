@@ -10,7 +10,9 @@ used; any other domain.pddl gets generic messages.
 
 Exit status: 0 valid (every step applies and the goal holds after the last one), 1 invalid, 2 bad input
 (unreadable file, PDDL syntax error, unknown action or object, wrong arity, unparseable plan line, a
-problem for another domain), always as one line on stderr.
+problem for another domain, a numeric or temporal construct), always as one line on stderr. ``--json``
+rows carry the plan's ``total_cost`` (the sum of its action costs under ``:action-costs``, else the
+number of actions) and ``cost_kind`` (``"action-costs"`` or ``"unit"``).
 
 Batch mode: each manifest line is a JSON object ``{"domain": path, "problem": path, "plan": path}`` (or
 ``"plan_text"`` instead of ``"plan"``; an optional ``"id"`` is echoed back; an optional ``"task_text"`` is
