@@ -58,7 +58,7 @@ def test_every_shipped_plan_folder_is_covered():
     names = {f.name for f, _, _ in CASES}
     # the published folders with Fast Downward plans (tyreworld-published and optical-telegraph-dp have
     # none: Fast Downward refuses both files, see /tmp/ipc-findings.md and the SOURCE.md files)
-    assert {"assembly", "barman", "elevators", "grippers", "hiking", "maintenance", "storage"} <= names
+    assert {"assembly", "barman", "elevators", "grippers", "maintenance", "mprime", "storage"} <= names
 
 
 @pytest.mark.parametrize("folder,prob,plan", CASES, ids=[f"{f.name}/{p.name}" for f, p, _ in CASES])
