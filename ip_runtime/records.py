@@ -135,6 +135,10 @@ class EpisodeRecord(BaseModel):
     domain_file: str = ""
     problem_file: str = ""
     reference_plan_length: int | None = None
+    # the final plan's cost by the simulator: the domain's (increase (total-cost) N) summed ("action-costs"),
+    # else its length ("unit"); None where the plan does not apply (scoring.Score.total_cost)
+    total_cost: float | int | None = None
+    cost_kind: str | None = None
     reference_planner: str | None = None  # what produced the reference plan: "builtin A* (optimal)", "fast-downward 26.6 lama-first", "given"
     # plan_mode: classical (LLM+P): the classical planner on the translated problem. With translation_ok it
     # attributes a failure: translation_ok false -> the translation; planner_status not solved -> the planner

@@ -353,6 +353,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
             reference_plan_length=problem.reference_length, reference_planner=problem.planner,
+            total_cost=score.total_cost if score else None, cost_kind=score.cost_kind if score else None,
             planner_status=result.planner["planner_status"] if result and result.planner else None,
             planner_run=result.planner if result else None,
             translation=result.translation if result else None, key=key, config_hash=chash, retry=retry,

@@ -1,0 +1,69 @@
+"""Action costs reach the episode records: `total_cost` and `cost_kind` of the final plan, by the simulator.
+
+Elevators (IPC-2008, action costs with cost functions, shipped unedited in tests/data/ipc) is played with the
+scripted oracle; the record's cost must be the domain's (increase (total-cost) ...) summed over the plan, as
+`Task.plan_cost` computes it and Fast Downward's plan file states it. A domain without costs records the
+plan's length as a unit cost."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from fakes import scripted_lm
+from ip_runtime.cli.run import CONF_DIR
+from ip_runtime.domains import load_domain
+from ip_runtime.generators import read_problem_set
+from ip_runtime.records import read_jsonl
+from ip_runtime.runner import run
+from test_llm_plus_p import PlanOracle  # the oracle that follows the reference plans (no search per step)
+
+DATA = Path(__file__).parent / "data" / "ipc"
+
+
+def _composed(overrides: list[str]):
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose("config", overrides=overrides)
+
+
+def _one_episode(tmp_path: Path, folder: Path, problem: str) -> tuple[dict, object]:
+    one = tmp_path / folder.name
+    one.mkdir()
+    shutil.copy(folder / "domain.pddl", one / "domain.pddl")
+    shutil.copy(folder / "domain.yaml", one / "domain.yaml")
+    for f in folder.glob(f"{problem}.*"):
+        shutil.copy(f, one / f.name)
+    d = load_domain(one)
+    problems = read_problem_set(d, one)
+    oracle = PlanOracle(d, problems)
+    run_dir = tmp_path / "run"
+    cfg = _composed([f"domain.path={one}", f"problems={one}", "method=no_validator", "progress=false",
+                     f"run_dir={run_dir}", "cache=false"])
+    run(cfg, lm_factory=lambda w: scripted_lm(oracle, w)[0])
+    (rec,) = list(read_jsonl(run_dir / "episodes.jsonl"))
+    return rec, problems[0].task(d)
+
+
+def test_an_action_cost_domain_records_the_plans_total_cost(tmp_path):
+    folder = DATA / "elevators"
+    rec, task = _one_episode(tmp_path, folder, "p01")
+    assert rec["success"] is True and rec["error"] is None
+    plan = [task.parse_action(a) for a in rec["plan"]]
+    cost, kind = task.plan_cost(plan)
+    assert kind == "action-costs" and rec["cost_kind"] == "action-costs"
+    assert rec["total_cost"] == cost and cost != len(plan)  # costs, not a count of actions
+    if [str(a) for a in plan] == [l.strip().lower() for l in (folder / "p01.plan").read_text().splitlines()
+                                  if l.strip() and not l.startswith(";")]:
+        stated = re.search(r"cost = (\d+)", (folder / "p01.plan").read_text())
+        assert stated and rec["total_cost"] == int(stated.group(1))  # Fast Downward's own figure
+
+
+def test_a_domain_without_costs_records_the_plan_length(tmp_path):
+    rec, _ = _one_episode(tmp_path, DATA / "logistics", "prob01")
+    assert rec["success"] is True
+    assert rec["cost_kind"] == "unit" and rec["total_cost"] == len(rec["plan"])
