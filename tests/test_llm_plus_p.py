@@ -148,7 +148,6 @@ class PlanOracle(Oracle):
             states = task.simulate(actions).states
             for a, before, after in zip(actions, states, states[1:]):
                 self.next[before] = (str(a), sorted(after))
-            self.rest = {}
 
     def __call__(self, step, x):
         if step in ("plan_next", "replan_next"):
