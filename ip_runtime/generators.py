@@ -346,6 +346,21 @@ def problem_files(folder: str | Path) -> list[Path]:
     return sorted(files, key=lambda f: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", f.name.lower())])
 
 
+_PLANNER_LINE = re.compile(r";\s*planner:\s*(.+?),\s*\d+ steps\b")
+
+
+def _planner_of(plan_file: Path) -> tuple[str, str]:
+    """Who produced a given plan and the first line to write it with: the planner its first line names (a
+    problem set this project wrote), else "given"."""
+    try:
+        with open(plan_file, encoding="utf-8", errors="replace") as f:
+            first = f.readline().strip()
+    except OSError:
+        first = ""
+    m = _PLANNER_LINE.match(first)
+    return (m.group(1), first) if m else ("given", "; planner: given (the problem set's own .plan file)")
+
+
 def _plan_all(domain: Domain, todo: list[tuple[Task, str]], planner: PlannerConfig | None,
               max_expansions: int) -> list[ReferencePlan]:
     """Reference plans of several problems, in order; up to one planner per core at a time (Fast Downward
@@ -427,7 +442,8 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
         hint = 0
         if plan is not None:
             steps: tuple[str, ...] | None = tuple(str(a) for a in read_plan(task, plan))
-            ref = ReferencePlan(None, "given", "solved")
+            who, comment = _planner_of(plan)
+            ref = ReferencePlan(None, who, "solved")
         else:
             ref = next(refs)
             steps = tuple(str(a) for a in ref.actions) if ref.solved else None
@@ -441,7 +457,7 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
                             pf, ref.planner, ref.status, ref.message, hint)
         out.append(Problem(pf.stem, n, init, pm.goal_pos, pm.goal_neg, source, text, steps, hint,
                            planner=ref.planner if steps is not None else None,
-                           plan_comment=ref.comment() if steps is not None else ""))
+                           plan_comment=(comment if plan is not None else ref.comment()) if steps is not None else ""))
     if not out:
         raise InputError("no problem files (*.pddl) in the folder", source=str(d))
     return out

@@ -115,9 +115,9 @@ class ReferencePlan:
     def comment(self) -> str:
         """The first line of a written ``pNN.plan``; no timing in it, so a problem set is the same on every
         machine (the seconds go into the log and the episode records)."""
-        if self.planner == "given":
-            return "; planner: given (the problem set's own .plan file)"
-        n = len(self.actions or ())
+        if self.actions is None:  # a given plan (read from a .plan file): no line of ours
+            return ""
+        n = len(self.actions)
         cost = "" if self.cost is None or self.cost == n else f", cost {self.cost:g}"
         return f"; planner: {self.planner}, {n} steps{cost}"
 

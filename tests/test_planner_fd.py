@@ -217,8 +217,10 @@ def test_plan_files_name_their_planner_and_read_back(tmp_path):
         assert lines[0] == f"; planner: {BUILTIN}, {len(p.plan)} steps" and tuple(lines[1:]) == p.plan
         task = p.task(d)
         assert tuple(str(a) for a in read_plan(task, out / f"{p.problem_id}.plan")) == p.plan
-    again = read_problem_set(d, out)
-    assert [q.planner for q in again] == ["given", "given"] and [q.plan for q in again] == [p.plan for p in problems]
+    again = read_problem_set(d, out)  # read back, each plan keeps the planner its first line names
+    assert [q.planner for q in again] == [BUILTIN, BUILTIN] and [q.plan for q in again] == [p.plan for p in problems]
+    (out / "p01.plan").write_text("\n".join(problems[0].plan) + "\n")  # a plan of unknown origin
+    assert read_problem_set(d, out)[0].planner == "given"
 
 
 def test_ip_generate_planner_overrides(tmp_path):
