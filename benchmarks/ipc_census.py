@@ -1,7 +1,7 @@
 """Census of a folder of IPC domain folders: which ones `ip-validate --batch` reads, and whether its
 verdicts agree with unified-planning's on Fast Downward's plans and three mutations of each.
 
-    .venv/bin/python benchmarks/ipc_census.py /tmp/ipc [-n 3] [--repo DIR] [--json out.json] [--findings F]
+    .venv/bin/python benchmarks/ipc_census.py /tmp/ipc [-n 3] [--repo DIR] [--json out.json] [--findings F] [--skip a,b]
 
 For every domain folder under the given folder (as potassco/pddl-instances lays them out: ``domain.pddl``
 and problem files beside it or in ``instances/``, or one domain file per problem: ``domains/domain-N.pddl``
@@ -218,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="Fast Downward plan cache (default: $TMPDIR/ipc-census-plans)")
     ap.add_argument("--json", help="write every row (id, verdicts, errors) and the totals to this file")
     ap.add_argument("--findings", help="append disagreements and refusal groups to this file")
+    ap.add_argument("--skip", default="", help="comma-separated domain folder names to leave out")
     a = ap.parse_args(argv)
     corpus = Path(a.corpus)
     if not corpus.is_dir():
@@ -225,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cache = Path(a.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    doms = sorted(p for p in corpus.iterdir() if p.is_dir() and pairs(p))
+    skip = {x.strip() for x in a.skip.split(",") if x.strip()}
+    doms = sorted(p for p in corpus.iterdir() if p.is_dir() and p.name not in skip and pairs(p))
     t_all = time.perf_counter()
 
     # 1. plans
@@ -255,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     up_cache: dict[tuple[Path, Path], object] = {}
     up_verdict: dict[str, bool | None] = {}
     up_refusals = collections.Counter()
+    up_failures = collections.Counter()  # UP read the files but raised while validating a plan
     for rid, (_, dom, prob, _, v) in meta.items():
         key = (dom, prob)
         if key not in up_cache:
@@ -269,8 +272,9 @@ def main(argv: list[str] | None = None) -> int:
             continue
         try:
             up_verdict[rid] = up_valid(p, v)
-        except Exception:  # noqa: BLE001 - e.g. a plan action UP's grounding dropped
+        except Exception as exc:  # noqa: BLE001 - e.g. an uninitialised total-cost (IPC-2014 tetris)
             up_verdict[rid] = None
+            up_failures[f"{meta[rid][0]}: {type(exc).__name__}: ...{' '.join(str(exc).split())[-90:]}"] += 1
     t_up = time.perf_counter() - t0
 
     # 4. tally
@@ -314,12 +318,16 @@ def main(argv: list[str] | None = None) -> int:
     for msg, ds in sorted(refusal_groups.items(), key=lambda kv: -len(kv[1])):
         print(f"  {len(ds):3d} domains  {msg}   [{', '.join(sorted(ds)[:6])}{' …' if len(ds) > 6 else ''}]")
     print(f"verdicts: {agree} agree with unified-planning, {disagree} disagree, {no_up} without a UP verdict "
-          f"(UP cannot read the files), {missing} lines missing from the batch output")
+          f"(UP cannot read the files, or raised while validating), {missing} lines missing from the batch output")
     for line in disagreements:
         print(f"  DISAGREE {line}")
     if up_refusals:
         print("unified-planning refused (problems):")
         for msg, k in up_refusals.most_common(8):
+            print(f"  {k:4d}  {msg}")
+    if up_failures:
+        print("unified-planning raised while validating (plans):")
+        for msg, k in up_failures.most_common(8):
             print(f"  {k:4d}  {msg}")
     print(f"internal errors: {internal}; tracebacks: {tracebacks}")
     print(f"time: Fast Downward {t_fd:.1f} s (uncached runs), ip-validate --batch {t_batch:.1f} s for "

@@ -432,7 +432,8 @@ def read_problem_set(domain: Domain, folder: str | Path, max_expansions: int | N
         text = (
             read_text(txt, "task text").strip()
             if txt is not None
-            else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects)
+            else domain.task_text(n, list(init), list(pm.goal_pos), list(pm.goal_neg), objects=pm.objects,
+                                  goal_formula=task.goal_list()[len(pm.goal_pos) + len(pm.goal_neg):])
         )
         read.append((pf, pm, task, n, init, text, _beside(pf, ".plan"), read_text(pf, "problem")))
     # the problems without a .plan are planned at once: Fast Downward runs as a child process per problem

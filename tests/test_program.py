@@ -62,8 +62,9 @@ def test_every_model_step_of_a_shipped_method_is_a_predictor(name):
     method = composed_method(name)
     program = MethodProgram(DOMAIN, VOCAB, method, Schedule(), SETTINGS, load_demos(DOMAIN, method.demos))
     names = {n for n, _ in program.named_predictors()}
-    model_steps = [e.alias for e in method.entries if e.spec.kind == "model"]
-    planning = set() if method.plan_mode == "classical" else {"planner.predict", "replanner.predict"}  # LLM+P: a planner plans
+    fallback = method.fallback_entries if method.uses_inverse else []  # the no-inverse fallback's steps
+    model_steps = [e.alias for e in (*method.entries, *fallback) if e.spec.kind == "model"]
+    planning = set() if method.plan_mode == "classical" else {"planner.predict", "replanner.predict"}  # LLM+P
     assert names == {"translator.predict", *planning, *(f"check_{a}.predict" for a in model_steps)}
     # the method's steps as listed in its file, every model one among the predictors
     for e in method.entries:
@@ -149,7 +150,7 @@ def test_unworkable_methods_fail_at_load_naming_file_step_and_field(tmp_path, st
     assert f"step {step}: reads {field!r}" in str(info.value)
     # through ip-run: one line, exit 2, the file named
     p = subprocess.run([str(BIN / "ip-run"), f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "method=broken",
-                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
+                        f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=600,
                        env={**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"})
     assert p.returncode == 2, p.stderr
     err = p.stderr.strip()

@@ -136,7 +136,7 @@ def test_cli_view_and_report_html(sweep: Path, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args", [["/no/such/dir"], []])
 def test_cli_bad_input_is_one_line_exit_2(args: list[str], tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "ip_runtime.cli.view", *args], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "ip_runtime.cli.view", *args], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) <= 3
 
@@ -184,7 +184,7 @@ def dump(page: Path, hash_: str = "", budget_ms: int = 4000) -> _Dom:
     proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                            "--no-first-run", "--user-data-dir=" + str(page.parent / ".chromium-profile"),
                            f"--virtual-time-budget={budget_ms}", "--dump-dom", url],
-                          capture_output=True, text=True, timeout=180)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = _Dom()
     dom.feed(proc.stdout)

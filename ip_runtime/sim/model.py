@@ -158,9 +158,10 @@ class Schema:
     def signature(self) -> str:
         return "(" + " ".join([self.name, *(f"{v} - {t}" for v, t in self.params)]) + ")"
 
-    def ground(self, args: Sequence[str], task: "Task | None" = None) -> "GroundAction":
+    def ground(self, args: Sequence[str], task: "Task | None" = None, prune: bool = False) -> "GroundAction":
         """The ground action for ``args``. ``task`` gives the objects quantifiers range over, the numeric
-        values of action costs and the derived predicates; a STRIPS schema needs none of it."""
+        values of action costs and the derived predicates; a STRIPS schema needs none of it. With
+        ``prune``, None when the precondition is false on static facts alone (it can never apply)."""
         binding = {v: a for (v, _), a in zip(self.params, args)}
 
         def inst(lits: tuple[Literal_, ...], b=binding) -> frozenset[Atom]:
@@ -182,9 +183,15 @@ class Schema:
             a, b = binding.get(t1, t1), binding.get(t2, t2)
             if (a == b) != positive:  # a violated (in)equality stays, for the message; a true one is dropped
                 parts.append(("=", a, b) if positive else ("not", ("=", a, b)))
+        fixed = task.fixed
         if self.pre_rest is not None:
-            g = logic.ground(self.pre_rest, binding, objects_of)
-            parts += list(g[1]) if g[0] == "and" else [g]
+            g = logic.ground(self.pre_rest, binding, objects_of, fixed)  # static atoms decided
+            if g is False:  # never applicable: the full formula, so the message can say what is false
+                if prune:
+                    return None  # type: ignore[return-value]
+                g = logic.ground(self.pre_rest, binding, objects_of)
+            if g is not True:
+                parts += list(g[1]) if g[0] == "and" else [g]
         pre = None if not parts else parts[0] if len(parts) == 1 else ("and", tuple(parts))
         add, delete = set(inst(self.add)), set(inst(self.delete))
         cond: list[tuple[Any, frozenset[Atom], frozenset[Atom]]] = []
@@ -193,7 +200,7 @@ class Schema:
             for combo in product(*pools):
                 b = dict(binding)
                 b.update({v: o for (v, _), o in zip(e.variables, combo)})
-                c = True if e.condition is None else logic.simplify(logic.ground(e.condition, b, objects_of))
+                c = True if e.condition is None else logic.ground(e.condition, b, objects_of, fixed)
                 if c is False:
                     continue
                 ea, ed = inst(e.add, b), inst(e.delete, b)
@@ -338,7 +345,7 @@ def _split_precondition(formula, where: str):
     neg: list[Literal_] = []
     eq: list[tuple[bool, str, str]] = []
     rest: list = []
-    if formula is None:
+    if formula is None or (type(formula).__name__ == "Or" and not formula.operands):  # "()": none
         return pos, neg, eq, None
     stack = [formula]
     while stack:
@@ -558,6 +565,13 @@ def _normalize(text: str, source: str, kind: str) -> str:
         for r in declared:
             have |= _IMPLIED.get(r, set())
         needed = [r for r, pattern in _USES if r not in have and pattern.search(body)]
+        if ":universal-preconditions" in needed or ":conditional-effects" not in have:
+            # a forall in an effect is a conditional effect, one in a precondition a universal precondition
+            where = {_clause_of(body, m.start()) for m in re.finditer(r"\(\s*forall[\s(]", body)}
+            if ":universal-preconditions" in needed and where == {"effect"}:
+                needed.remove(":universal-preconditions")
+            if "effect" in where and ":conditional-effects" not in have and ":conditional-effects" not in needed:
+                needed.append(":conditional-effects")
         fm = re.search(r"\(\s*:functions\b", body)
         if fm and ":numeric-fluents" not in have:
             names = re.findall(r"\(\s*([^\s()]+)", body[fm.end(): _section_end(body, fm.start())])
@@ -574,6 +588,11 @@ def _normalize(text: str, source: str, kind: str) -> str:
                 if notes:
                     body = body[: tm.end()] + " " + fixed + " " + body[end:]
                     quirks += notes
+        if ":action" in body:
+            body = _complete_actions(body)
+        body, note = _reorder_sections(body)
+        if note:
+            quirks.append(note)
         pm = re.search(r"\(\s*:predicates\s*\)", body)
         if pm:
             body = body[: pm.start()] + body[pm.end():]
@@ -593,6 +612,71 @@ def _normalize(text: str, source: str, kind: str) -> str:
         return body  # the text, or with what needs no warning rewritten
     _warn_once(source, "; ".join(quirks))
     return body
+
+
+_SECTION = re.compile(r"\(\s*:(requirements|types|constants|predicates|functions|action|derived)\b")
+_RANK = {"requirements": 1, "types": 2, "constants": 3, "predicates": 4, "functions": 5, "action": 6, "derived": 6}
+
+
+def _reorder_sections(text: str) -> tuple[str, str]:
+    """The domain's declarations in the order the grammar wants (requirements, types, constants,
+    predicates, functions, then actions), as Fast Downward and VAL read them in any order; a note for
+    the warning when they were not ("" and the text unchanged otherwise, the common case)."""
+    found = [(m.start(), m.group(1)) for m in _SECTION.finditer(text)]
+    ranks = [_RANK[k] for _, k in found]
+    if all(a <= b for a, b in zip(ranks, ranks[1:])):
+        return text, ""
+    decls = [(start, _section_end(text, start) + 1, kind) for start, kind in found if _RANK[kind] < 6]
+    first_struct = min((start for start, kind in found if _RANK[kind] == 6), default=None)
+    rest, last = [], 0
+    for start, end, _ in decls:
+        rest.append(text[last:start])
+        last = end
+    rest.append(text[last:])
+    body = "".join(rest)
+    moved = " ".join(text[a:b] for a, b, _ in sorted(decls, key=lambda d: _RANK[d[2]]))
+    # put them where the first action was (now shifted by what was cut before it), else before the end
+    cut_before = sum(b - a for a, b, _ in decls if first_struct is not None and a < first_struct)
+    at = (first_struct - cut_before) if first_struct is not None else body.rstrip().rfind(")")
+    order = " ".join(":" + k for _, k in found if _RANK[k] < 6)
+    return body[:at] + moved + "\n" + body[at:], f"sections in a non-standard order ({order})"
+
+
+def _complete_actions(text: str) -> str:
+    """Every action with a ``:precondition`` and an ``:effect``: pddl 0.5.1 fails on an action without
+    one ("'NoneType' object is not subscriptable"), which PDDL allows (no precondition, no effect)."""
+    out = []
+    last = 0
+    for m in re.finditer(r"\(\s*:action\b", text):
+        end = _section_end(text, m.start())
+        section = text[m.start(): end]
+        has_pre = re.search(r":precondition\b", section) is not None
+        has_eff = re.search(r":effect\b", section) is not None
+        if has_pre and has_eff:
+            continue
+        pm = re.search(r":parameters\s*\(", section)
+        if pm is None:
+            continue  # a syntax error the parser names
+        p_end = _section_end(section, pm.end() - 1) + 1
+        add = ("" if has_pre else " :precondition (and)")
+        if has_eff:
+            section = section[:p_end] + add + section[p_end:]
+        else:
+            section = section[:p_end] + add + section[p_end:] + " :effect (and)"
+        out.append(text[last: m.start()] + section)
+        last = end
+    if not out:
+        return text
+    return "".join(out) + text[last:]
+
+
+def _clause_of(text: str, at: int) -> str:
+    """Whether position ``at`` is in an ``effect``, a ``precondition`` or elsewhere (a derived rule)."""
+    e, p, d = text.rfind(":effect", 0, at), text.rfind(":precondition", 0, at), text.rfind(":derived", 0, at)
+    a = text.rfind(":action", 0, at)
+    if e > max(p, d, a):
+        return "effect"
+    return "precondition" if p > max(d, a) else "other"
 
 
 def _warn_once(source: str, quirks: str) -> None:
@@ -1261,13 +1345,22 @@ class Task:
         self.init: State = init
         self.goal_pos = frozenset(problem.goal_pos)
         self.goal_neg = frozenset(problem.goal_neg)
-        self.goal_formula = (logic.ground(problem.goal_rest, {}, self.objects_of)
-                             if problem.goal_rest is not None else None)
+        self.goal_formula = None  # the goal beyond its literals (static atoms decided), None: literals only
+        if problem.goal_rest is not None:
+            g = logic.ground(problem.goal_rest, {}, self.objects_of, self.fixed)
+            if g is False:
+                g = logic.ground(problem.goal_rest, {}, self.objects_of)
+            self.goal_formula = None if g is True else g
         self.has_costs = domain.has_costs
 
     @classmethod
     def load(cls, domain_path: str | Path, problem_path: str | Path, virtual: Iterable[Schema] = ()) -> "Task":
         return cls(DomainModel.load(domain_path), ProblemModel.load(problem_path), virtual)
+
+    def fixed(self, a: Atom) -> bool | None:
+        """The truth of ``a`` if no action can change it (a static predicate: as in :init), else None."""
+        sp = a.find(" ")
+        return (a in self.problem.init) if (a[1:sp] if sp > 0 else a[1:-1]) in self.static_predicates else None
 
     # ---- checking names
     def objects_of(self, typ: str) -> list[str]:
@@ -1425,11 +1518,14 @@ class Task:
         """Every ground action of the domain (not the virtual ones) that static facts do not rule out, in
         a stable order (parameters in declared order, objects sorted). As planners ground: an action
         whose static precondition literal (a predicate no action changes) or top-level (in)equality is
-        false in :init can never apply and is left out."""
+        false in :init, or whose precondition formula is false on static facts alone, can never apply and
+        is left out. (`ground` still builds any action on request, with its full precondition.)"""
         out = []
         for s in self.domain.schemas.values():
             for args in self._bindings(s):
-                out.append(s.ground(args, self))
+                ga = s.ground(args, self, prune=True)
+                if ga is not None:
+                    out.append(ga)
         return tuple(out)
 
     def _bindings(self, s: Schema) -> Iterator[tuple[str, ...]]:
@@ -1520,7 +1616,7 @@ class Task:
                 params, body = self.domain.derived[h]
                 for combo in product(*(self.objects_of(t) for _, t in params)):
                     b = {v: o for (v, _), o in zip(params, combo)}
-                    g = logic.simplify(logic.ground(body, b, self.objects_of))
+                    g = logic.ground(body, b, self.objects_of, self.fixed)
                     if g is False:
                         continue
                     head = atom(h, *combo)

@@ -17,11 +17,14 @@ After the first inapplicable step there is no true state: the claims then start 
 and those steps carry no truth (``applicable`` None), as the episode scorer leaves them.
 
 By default a plan's verdict is its first rejected step and the steps after it are not judged (recorded with
-the simulator's truth and no verdict); ``all_steps`` judges every step and the goal.
+the simulator's truth and no verdict); ``all_steps`` judges every step and the goal. A step the problem
+cannot ground (``verify.unreadable=invalid``) ends the plan: invalid there, and rejected there, as an
+episode rejects a planner answer it cannot ground before any validator step sees it.
 """
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,8 +49,13 @@ class Judgement:
     steps: list[StepRecord] = field(default_factory=list)
 
 
-def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, all_steps: bool) -> Judgement:
-    """The validator's and the simulator's verdicts on `item`'s plan. LM and runtime errors propagate."""
+def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, all_steps: bool,
+               tag: bool = True) -> Judgement:
+    """The validator's and the simulator's verdicts on `item`'s plan. LM and runtime errors propagate.
+    `tag`: tag the steps' LM calls for the viewer (False for a chain of computed steps: no call to tag)."""
+    def tags(**t: Any) -> Any:
+        return transcript_context(**t) if tag else nullcontext()
+
     task = item.task
     base = program.base_context(task.goal_list(), task)
     true: Any = task.init  # the true state before the step; None once a step failed
@@ -77,7 +85,7 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
                                     true_state=sorted(true_next) if true_next is not None else None,
                                     claimed_state_correct=correct)
         if all_steps or first_rejected is None:
-            with transcript_context(attempt=1, step_index=k):  # one pass, as the viewer shows it
+            with tags(attempt=1, step_index=k):  # one pass, as the viewer shows it
                 verdict, fb, fields, perr = program.check_step(base, vocab, k, shown, ga, claimed, prev,
                                                                item.refinement)
             step.update(verdict=verdict, feedback=fb, parse_error=perr, inverse_action=fields.get("inverse_action"),
@@ -92,12 +100,21 @@ def judge_plan(program: MethodProgram, item: PlanItem, vocab: Any, claims: str, 
         prev.append(ga)
         shown = claimed
         true = true_next
+    if item.unreadable is not None:  # a step the problem cannot ground: invalid there, and rejected there
+        k, (text, why) = len(item.actions), item.unreadable
+        steps.append(StepRecord(attempt=1, index=k, action=text, verdict=None, parse_error=why,
+                                feedback=f"Step {k + 1} is not valid: {why}.",
+                                applicable=False if true is not None else None))
+        first_invalid = k if first_invalid is None else first_invalid
+        first_rejected = k if first_rejected is None else first_rejected
+        return Judgement(valid=False, goal_reached=None, accepted=False, goal_check=None,
+                         first_invalid_step=first_invalid, first_rejected_step=first_rejected, steps=steps)
     goal_reached = task.is_goal(true) if true is not None else None
     if first_invalid is None and not goal_reached:
         first_invalid = len(item.actions)  # every step applies; the goal does not hold
     goal_check = None
     if all_steps or first_rejected is None:
-        with transcript_context(attempt=1):
+        with tags(attempt=1):
             goal_check, _ = program.check_goal(base, vocab, shown, prev, item.refinement)
         if goal_check is False and first_rejected is None:
             first_rejected = len(item.actions)
