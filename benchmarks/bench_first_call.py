@@ -48,7 +48,7 @@ def timed(mod, name, label):
             phases[label] = phases.get(label, 0.0) + time.time() - t
     setattr(mod, name, wrapper)
 timed(runner, "read_problem_set", "problems and reference plans")
-timed(generators, "plan_task", "of which reference plans")
+timed(generators, "plan_task", "reference planning (summed over parallel planners)")
 timed(runner, "require_inverse_map", "inverse-map check")
 timed(runner, "load_demos", "demos")
 
@@ -101,7 +101,7 @@ def main() -> int:
         if args.profile:
             print(out.stderr)
         r = json.loads(out.stdout.strip().splitlines()[-1])
-        order = ["problems and reference plans", "of which reference plans", "inverse-map check", "demos"]
+        order = ["problems and reference plans", "reference planning (summed over parallel planners)", "inverse-map check", "demos"]
         phases = ", ".join(f"{k} {r['phases'][k]}" for k in order if k in r["phases"])
         print(f"{folder.name:<28} {r['first_call_s']:>9.1f}s {r['imports_s']:>7.1f}s  {phases}")
     return 0
