@@ -6,7 +6,11 @@ from __future__ import annotations
 import functools
 import os
 import re
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from ipc_census import mutations  # noqa: E402  the issue's three mutations, as the census makes them
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
@@ -50,22 +54,6 @@ def plan_cost(plan: Path) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def mutations(lines: list[str]) -> list[tuple[str, list[str]]]:
-    """The issue's three mutations: the middle step dropped, the two middle steps swapped, the last step
-    dropped (each only where it exists and changes the plan)."""
-    out: list[tuple[str, list[str]]] = []
-    n = len(lines)
-    if n >= 1:
-        m = n // 2
-        out.append(("drop-middle", lines[:m] + lines[m + 1 :]))
-    if n >= 2:
-        i = max(0, n // 2 - 1)
-        p = list(lines)
-        p[i], p[i + 1] = p[i + 1], p[i]
-        if p != lines:
-            out.append(("swap-middle", p))
-        out.append(("drop-last", lines[:-1]))
-    return out
 
 
 @functools.cache
