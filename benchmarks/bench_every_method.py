@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_every_method.py [DOMAIN ...]
 
 One `ip-run`-equivalent run per (domain, method) over the domain's whole folder (p01 and p02), through
-`ip_runtime.runner.run` with the scripted model of tests/test_llm_plus_p.py (the truth for the translation,
+`ip_runtime.run.job.run` with the scripted model of tests/test_llm_plus_p.py (the truth for the translation,
 each planning step from a plan of the true problem, the validators from the simulator). Prints, per
 domain, the wall time and per method "solved/episodes": every method must record one episode per problem.
 tests/test_llm_plus_p.py runs the same on p01 (and LLM+P on both); this covers both problems of every method.
@@ -30,9 +30,9 @@ def main() -> int:
     from test_llm_plus_p import ALL_METHODS, DATA, LLMPDDL, PlanOracle, composed
 
     from ip_runtime.domains import load_domain
-    from ip_runtime.generators import read_problem_set
-    from ip_runtime.records import read_jsonl
-    from ip_runtime.runner import run
+    from ip_runtime.planning.generators import read_problem_set
+    from ip_runtime.records.episode import read_jsonl
+    from ip_runtime.run.job import run
 
     names = sys.argv[1:] or LLMPDDL
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")

@@ -32,7 +32,8 @@ import logging
 logging.disable(logging.WARNING)
 from hydra import compose, initialize_config_dir
 from ip_runtime.cli.run import CONF_DIR
-from ip_runtime import runner, generators
+from ip_runtime.run import job as runner
+from ip_runtime.planning import generators
 from ip_runtime.sim import checks
 import pipelines.demos as demos
 from fakes import scripted_lm

@@ -1,6 +1,6 @@
 """Benchmark of the episode harness (prints figures; no assertions).
 
-(a) Overhead per episode: the runner's plain function `ip_runtime.runner.run` with a zero-latency
+(a) Overhead per episode: the runner's plain function `ip_runtime.run.job.run` with a zero-latency
     scripted model (an in-process DSPy engine, no HTTP), per method: everything an episode costs that is
     not the model (prompt formatting, parsing, the simulator, validation, records, transcripts).
 (b) Throughput: the same episodes against a loopback OpenAI-compatible endpoint that answers every
@@ -96,7 +96,7 @@ class AsyncCanned:
 
 def bench_overhead(tmp: Path, episodes: int) -> list[dict]:
     from ip_runtime.lm import TranscribedLM
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     rows = []
     for method in ("warmup", *METHODS):  # the first run pays for imports and caches: not counted
@@ -122,7 +122,7 @@ def bench_overhead(tmp: Path, episodes: int) -> list[dict]:
 
 
 def bench_throughput(tmp: Path, episodes: int, delay: float, workers: int, method: str) -> dict:
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     out: dict[str, Any] = {"method": method, "episodes": episodes, "delay_s": delay, "workers": workers}
     with LoopbackLLM(delay_s=delay, max_requests=50_000, lifetime_s=1800) as srv:

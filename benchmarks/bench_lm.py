@@ -11,7 +11,7 @@ reset); and the share of typed answers (40-value Literal inside a nested model) 
     .venv/bin/python benchmarks/bench_lm.py --run RUN_DIR
 
 `--loop` runs one episode of the default job (InversePrompt, blocksworld N=3, through
-`ip_runtime.runner.run`, DSPy cache off) and prints the share of prompt tokens reused from the
+`ip_runtime.run.job.run`, DSPy cache off) and prints the share of prompt tokens reused from the
 per-step contexts and where each call's time went: prompt evaluation, generation (decoding), sampling
 (the grammar-constrained sampler chain and the rest of llama-cpp-python's call), the per-step context
 restore/save, and what lies outside the engine (DSPy's adapter, transcripts), with the tokens evaluated
@@ -181,7 +181,7 @@ def loop_figures(refinements: int, slots: int, threads: int | None, grammar: str
     from hydra.core.global_hydra import GlobalHydra
 
     from ip_runtime.lm import current_tags, read_transcript
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     repo = Path(__file__).resolve().parent.parent
     out = Path(tempfile.mkdtemp(prefix="bench-lm-loop-"))

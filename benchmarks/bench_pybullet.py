@@ -17,7 +17,7 @@ import sys
 import time
 
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import generate
+from ip_runtime.planning.generators import generate
 from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime
 
 

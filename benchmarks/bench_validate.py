@@ -72,7 +72,7 @@ def _plans(task, reference: list[str], rng: random.Random, k: int) -> list[list[
 
 def build_set(folder: Path, per_problem: int) -> tuple[list[dict], list[tuple[str, str, list[str]]]]:
     from ip_runtime.domains import load_domain
-    from ip_runtime.generators import generate, read_problem_set
+    from ip_runtime.planning.generators import generate, read_problem_set
 
     rng = random.Random(0)
     cases: list[tuple[Path, str, list[str]]] = []  # (domain.pddl, problem text, plans)

@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 from ip_runtime.domains import load_domain  # noqa: E402
-from ip_runtime.generators import generate, read_problem_set  # noqa: E402
+from ip_runtime.planning.generators import generate, read_problem_set  # noqa: E402
 
 BIN = Path(sys.executable).parent
 COLOURS = ["red", "blue", "orange", "yellow", "white", "magenta", "black", "cyan"]

@@ -4,7 +4,7 @@
 
 1. Makes (or reuses, when DIR already holds it) a synthetic sweep of the paper's size with the scripted
    engine of the tests (tests/fakes.py, simulator-backed): 3 domains x N in {3, 4} x `count` problems x 4
-   methods = 480 episodes at count=20, every one a real `ip_runtime.runner.run`, so records and transcripts
+   methods = 480 episodes at count=20, every one a real `ip_runtime.run.job.run`, so records and transcripts
    are what `ip-run` writes. The paper's ~50k LM calls come from a weak model's mistakes
    (`synthetic_runs.PAPER_RATES`, `PAPER_PASSES`): 90 % of the episodes plan a wrong step (a wrong claimed
    state, or an action that is not applicable) at a random step of the first 1, 3, 6 or all 11 planning
@@ -90,7 +90,7 @@ def main() -> None:
     import logging
 
     logging.disable(logging.WARNING)
-    from ip_runtime.records import read_jsonl
+    from ip_runtime.records.episode import read_jsonl
     from ip_runtime.view import FILES_DIR, build_view
     from synthetic_runs import PAPER_PASSES, PAPER_RATES, make_sweep
 

@@ -32,8 +32,8 @@ class Hang(Exception):
 
 def _shims() -> None:
     """Names tests/test_fuzz.py imports that an older checkout may not have."""
-    import ip_runtime.errors as errors
-    import ip_runtime.records as records
+    import ip_runtime.core.errors as errors
+    import ip_runtime.records.episode as records
 
     if not hasattr(errors, "MAX_MESSAGE"):
         errors.MAX_MESSAGE = 2000

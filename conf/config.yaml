@@ -1,6 +1,6 @@
 # ip-run: the main job. `ip-run` alone runs InversePrompt on 2 generated Blocksworld problems (n=3) with
 # the embedded offline model. `ip-run -m method=no_validator,external_validator,self_correction,inverse_prompt`
-# sweeps the four methods. Every key below is checked (ip_runtime.runner.RunConfig): a typo fails loudly.
+# sweeps the four methods. Every key below is checked (ip_runtime.run.job.RunConfig): a typo fails loudly.
 defaults:
   - domain: blocksworld
   - method: inverse_prompt

@@ -17,7 +17,8 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
+from ip_runtime.core.paths import DOMAINS_DIR, REPO_ROOT
 from ip_runtime.sim.model import (
     Atom,
     DomainModel,
@@ -41,8 +42,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DOMAINS_DIR = REPO_ROOT / "domains"
 
 
 class NoInverseError(InputError):
@@ -536,7 +535,7 @@ class Domain:
 
     @property
     def builds_demos(self) -> bool:
-        """No demos file although demos are wanted: `ip_runtime.sim.demos` builds them."""
+        """No demos file although demos are wanted: `ip_runtime.planning.demos` builds them."""
         p = self.demos_path()
         return p is not None and not p.exists() and self.spec.demos == "demos.yaml"
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from ip_runtime.errors import InputError
-from ip_runtime.records import StepRecord
+from ip_runtime.core.errors import InputError
+from ip_runtime.records.episode import StepRecord
 from ip_runtime.sim.model import Task
 
 __all__ = ["Score", "score_episode", "score_step", "plan_success"]

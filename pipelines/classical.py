@@ -34,8 +34,8 @@ def task_pddl(domain: Any, task: Any) -> str:
 
 def classical_plan(x: dict[str, Any]) -> dict[str, Any]:
     """Plan the belief task with the run's classical planner; the plan as action strings (empty without one)."""
-    from ip_runtime.generators import domain_text
-    from ip_runtime.planner import plan_task
+    from ip_runtime.planning.generators import domain_text
+    from ip_runtime.planning.planner import plan_task
 
     task, domain, planner = x["belief_task"], x["domain_spec"], x["planner"]
     ref = plan_task(task, domain_text(domain), task_pddl(domain, task), planner,

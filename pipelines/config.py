@@ -18,14 +18,13 @@ that cannot work is refused here, in one line naming the method file, the step a
 from __future__ import annotations
 
 import functools
-from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import model_validator
 
-from ip_runtime.configs import Strict
+from ip_runtime.core.config import SEARCH_PATH, Strict
 
 from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
 
@@ -48,14 +47,10 @@ class StepEntry:
         return dict(self.bindings).get(field, field)
 
 
-# Config folders a composed config came from (set by ip_runtime.runner.settings_from from hydra.runtime)
-SEARCH_PATH: ContextVar[tuple[Path, ...]] = ContextVar("ip_method_search_path", default=())
-
-
 def method_source(name: str) -> str:
     """Where a method comes from, for messages: its conf/method file when one can be found (the project's
     conf/, then Hydra's config search path of the running job), else the method's name."""
-    from ip_runtime.domains import REPO_ROOT
+    from ip_runtime.core.paths import REPO_ROOT
 
     candidates = [REPO_ROOT / "conf", *SEARCH_PATH.get()]
     try:
@@ -325,7 +320,7 @@ def load_method(path: str | Path) -> MethodConfig:
     """A method from a YAML file outside conf/ (tests, users' own methods); errors name the file."""
     import yaml
 
-    from ip_runtime.errors import InputError
+    from ip_runtime.core.errors import InputError
 
     p = Path(path)
     try:

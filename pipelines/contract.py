@@ -201,7 +201,7 @@ def _action(task: Any, text: str) -> Any:
 def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
     """Rule-based (ISR-LLM style): simulate the plan's actions on the external task, check the step's
     preconditions, and give the domain's fixed message for the error type."""
-    from ip_runtime import external_validator
+    from ip_runtime.validation import external as external_validator
 
     task = x["external_task"]
     domain = x["domain_spec"]
@@ -222,7 +222,7 @@ def check_preconditions(x: dict[str, Any]) -> dict[str, Any]:
 
 def check_goal_rules(x: dict[str, Any]) -> dict[str, Any]:
     """Rule-based goal check: simulate the plan on the external task and name an unmet goal condition."""
-    from ip_runtime import external_validator
+    from ip_runtime.validation import external as external_validator
 
     task = x["external_task"]
     try:

@@ -9,8 +9,9 @@ from pathlib import Path
 import dspy
 import yaml
 
-from ip_runtime.domains import REPO_ROOT, Domain
-from ip_runtime.errors import InputError
+from ip_runtime.core.paths import REPO_ROOT
+from ip_runtime.domains import Domain
+from ip_runtime.core.errors import InputError
 from pipelines.contract import STEPS
 
 __all__ = ["Demos", "load_demos"]
@@ -62,11 +63,11 @@ def _load(path: Path) -> dict[str, list[dict]]:
 def load_demos(domain: Domain, choice: str = "default", max_demos: int = 1, problems=()) -> Demos:
     """The demos per step name (at most `max_demos` each); empty for ``none`` or a domain without demos.
 
-    A domain without a demos.yaml gets demos built by the simulator (`ip_runtime.sim.demos`) from its
+    A domain without a demos.yaml gets demos built by the simulator (`ip_runtime.planning.demos`) from its
     ``demo_problem`` or a problem drawn from ``problems`` (never one of them).
     """
     if choice == "default" and domain.builds_demos:
-        from ip_runtime.sim.demos import build_demos
+        from ip_runtime.planning.demos import build_demos
 
         raw = build_demos(domain, problems)
     else:

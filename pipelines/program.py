@@ -21,10 +21,10 @@ from typing import Any
 import dspy
 
 from ip_runtime.domains import Domain
-from ip_runtime.errors import InputError
-from ip_runtime.execution import executed_step
+from ip_runtime.core.errors import InputError
+from ip_runtime.runtime.execution import executed_step
 from ip_runtime.lm import transcript_context
-from ip_runtime.records import ExecutedStep, StepRecord
+from ip_runtime.records.episode import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim import logic
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
@@ -50,7 +50,7 @@ class ProgramSettings:
     translation_attempts: int
     execute: bool
     max_tokens: int | None  # per call; None: the LM's default
-    planner: Any = None  # ip_runtime.planner.PlannerConfig of plan_mode: classical (None: conf/config.yaml's)
+    planner: Any = None  # ip_runtime.planning.planner.PlannerConfig of plan_mode: classical (None: conf/config.yaml's)
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import Any
 
 import dspy
 
-from ip_runtime.domains import REPO_ROOT
-from ip_runtime.errors import InputError
+from ip_runtime.core.paths import REPO_ROOT
+from ip_runtime.core.errors import InputError
 
 __all__ = ["resolve_program", "load_program", "load_whole_program", "read_state"]
 

@@ -15,7 +15,7 @@ from dspy.lm15 import Message, Response, Usage, response_to_events
 
 from ip_runtime.domains import Domain
 from ip_runtime.lm import TranscribedLM, current_tags
-from ip_runtime.planner import optimal_plan
+from ip_runtime.planning.planner import optimal_plan
 from ip_runtime.sim.model import ProblemModel, Task, diff_states
 
 _FIELD = re.compile(r"\[\[ ## (\w+) ## \]\]\n(.*?)(?=\n\n\[\[ ## |\n\nRespond with|\Z)", re.S)

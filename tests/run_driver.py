@@ -61,11 +61,11 @@ def _hold(where: str) -> None:
 
 
 def _install(argv: list[str]) -> None:
-    import ip_runtime.records as records
-    import ip_runtime.session as session
+    import ip_runtime.records.episode as records
+    import ip_runtime.lm.session as session
     from fakes import Oracle, scripted_lm
     from ip_runtime.domains import load_domain
-    from ip_runtime.generators import generate
+    from ip_runtime.planning.generators import generate
     from ip_runtime.lm import current_tags
 
     domain = load_domain(_arg(argv, "domain", "blocksworld"))

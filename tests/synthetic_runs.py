@@ -3,7 +3,7 @@
 `Flawed` wraps the simulator-backed `Oracle` and, per episode (seeded by the task text), makes the kinds
 of mistakes a real model makes: a wrong claimed state in the first planning pass (the validator catches
 it, the planner gets feedback and re-plans), a validator that accepts a wrong step (a false accept), a
-translation with a missing and an extra atom. The runs go through `ip_runtime.runner.run`, so their
+translation with a missing and an extra atom. The runs go through `ip_runtime.run.job.run`, so their
 records and transcripts are exactly what `ip-run` writes.
 """
 
@@ -20,9 +20,9 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import generate
-from ip_runtime.planner import optimal_plan
-from ip_runtime.runner import run
+from ip_runtime.planning.generators import generate
+from ip_runtime.planning.planner import optimal_plan
+from ip_runtime.run.job import run
 
 PAPER_DOMAINS = ("blocksworld", "ballmoving", "cooking")
 PAPER_METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from ip_runtime.cli.validate import main
-from ip_runtime.errors import InputError
-from ip_runtime.external_validator import validate_plan
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.external import validate_plan
 from ip_runtime.sim.compiled import CompiledTask
 from ip_runtime.sim.model import DomainModel, ProblemModel, Task
 
@@ -192,7 +192,7 @@ def test_derived_predicates_are_recomputed_after_every_action():
 
 
 def test_the_built_in_search_plans_adl_and_derived_tasks():
-    from ip_runtime.planner import optimal_plan
+    from ip_runtime.planning.planner import optimal_plan
 
     for files in (ROOMS, REACH, TOLL):
         task = Task.load(*files)

@@ -28,9 +28,9 @@ from fakes import scripted_lm  # noqa: E402
 from ip_runtime.cli.run import CONF_DIR  # noqa: E402
 from ip_runtime.lm.build import LMSettings  # noqa: E402
 from ip_runtime.lm.errors import is_infrastructure  # noqa: E402
-from ip_runtime.records import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_episode_records, read_records  # noqa: E402
-from ip_runtime.report import build_report, load_record_set  # noqa: E402
-from ip_runtime.runner import (LM_HASHED, LM_NOT_HASHED, RUN_HASHED, RUN_NOT_HASHED, Breaker, RunConfig,  # noqa: E402
+from ip_runtime.records.episode import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_episode_records, read_records  # noqa: E402
+from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
+from ip_runtime.run.job import (LM_HASHED, LM_NOT_HASHED, RUN_HASHED, RUN_NOT_HASHED, Breaker, RunConfig,  # noqa: E402
                                config_hash, run, settings_from)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,7 +96,7 @@ def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_anoth
     assert (cell.success.n, cell.success.k, cell.not_run) == (count - infra, sum(r["success"] for r in ran), infra)
     (cost,) = rep.cost
     assert (cost.episodes, cost.not_run, cost.lm_calls) == (count, infra, sum(r["lm_calls"] for r in recs))
-    from ip_runtime.report_render import render_markdown
+    from ip_runtime.report.render import render_markdown
 
     md = render_markdown(rep, image=None)
     assert f"({count - infra}); {infra} episodes not run (infrastructure errors)" in md
@@ -110,7 +110,7 @@ def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_anoth
         healthy_seen = healthy.requests
     assert (healed.done, healed.retried, healed.skipped, healed.infrastructure_errors) == (infra, infra, count - infra, 0)
     assert healed.superseded == infra
-    from ip_runtime.runner import format_summary
+    from ip_runtime.run.job import format_summary
 
     printed = format_summary(healed)
     assert f"{infra} episode(s) run ({infra} retried after an infrastructure error), {count - infra} already done" in printed
@@ -215,7 +215,7 @@ def test_reports_and_the_viewer_count_the_episodes_that_ran(tmp_path: Path) -> N
     (cost,) = rep.cost
     # the cost counts every episode's latest record: 4 + 4 + 4 + 1 + 5 + 4 calls
     assert (cost.episodes, cost.not_run, cost.solved, cost.errors, cost.lm_calls) == (6, 2, 2, 1, 22)
-    from ip_runtime.report_render import render_markdown, write_csvs
+    from ip_runtime.report.render import render_markdown, write_csvs
 
     md = render_markdown(rep, image=None)
     assert "50% [15–85] (4); 2 episodes not run (infrastructure errors)" in md
@@ -429,7 +429,7 @@ def test_openai_behind_a_proxy_sends_another_schema_dialect() -> None:
 
 
 def test_a_moved_server_resumes_and_another_model_is_refused(tmp_path: Path) -> None:
-    from ip_runtime.errors import InputError
+    from ip_runtime.core.errors import InputError
 
     with FlakyLLM() as srv:
         run(composed(overrides(srv.api_base, tmp_path, 1, 1)))
@@ -445,8 +445,8 @@ def test_a_moved_server_resumes_and_another_model_is_refused(tmp_path: Path) -> 
 def test_a_directory_of_the_old_hash_resumes_with_its_old_settings(tmp_path: Path) -> None:
     """Records before hash version 2 carry the v1 hash; the same settings resume them."""
     from ip_runtime.domains import load_domain
-    from ip_runtime.errors import InputError
-    from ip_runtime.runner import _config_hash_v1
+    from ip_runtime.core.errors import InputError
+    from ip_runtime.run.job import _config_hash_v1
 
     version = load_domain("blocksworld").spec.version
     with FlakyLLM() as srv:

@@ -17,9 +17,9 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import read_problem_set
-from ip_runtime.records import read_jsonl
-from ip_runtime.runner import run
+from ip_runtime.planning.generators import read_problem_set
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import run
 from test_llm_plus_p import PlanOracle  # the oracle that follows the reference plans (no search per step)
 
 DATA = Path(__file__).parent / "data" / "ipc"

@@ -13,8 +13,8 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 from test_run import composed, oracle_factory  # noqa: E402
 
-from ip_runtime.records import read_jsonl  # noqa: E402
-from ip_runtime.runner import run  # noqa: E402
+from ip_runtime.records.episode import read_jsonl  # noqa: E402
+from ip_runtime.run.job import run  # noqa: E402
 
 BIN = Path(sys.executable).parent
 PROBE = """

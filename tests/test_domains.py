@@ -10,9 +10,9 @@ import yaml
 from sim_helpers import DOMAINS, up_problem
 
 from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.external_validator import check_rules
-from ip_runtime.generators import generate
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.external import check_rules
+from ip_runtime.planning.generators import generate
 from ip_runtime.sim.checks import check_inverse_map, sample_states
 
 

@@ -1,6 +1,6 @@
 """What execution did (`execute=true`), in the episode record, the transcripts' tags and the viewer.
 
-Runs go through `ip_runtime.runner.run` with the scripted oracle of the tests (tests/fakes.py) and a
+Runs go through `ip_runtime.run.job.run` with the scripted oracle of the tests (tests/fakes.py) and a
 runtime that injects faults: the symbolic runtime (grasps slip and leave the state unchanged) and, kept to
 one small problem, the PyBullet arm (a slipped grasp drops the block; frames saved into the run).
 Every expectation is recomputed independently from the problem files, not read back from the code under test.
@@ -21,8 +21,8 @@ from test_run import composed, independent_verdict, oracle_factory
 from test_view import dump
 
 from ip_runtime.lm import read_transcript
-from ip_runtime.records import read_jsonl, read_records
-from ip_runtime.runner import run
+from ip_runtime.records.episode import read_jsonl, read_records
+from ip_runtime.run.job import run
 from ip_runtime.sim.model import Task
 from ip_runtime.view import align_calls, build_view, collect
 
@@ -217,7 +217,7 @@ def test_transcripts_without_the_tags_still_align_by_order(symbolic_run: Path) -
 
 
 def test_saving_frames_or_not_is_the_same_config() -> None:
-    from ip_runtime.runner import config_hash, settings_from
+    from ip_runtime.run.job import config_hash, settings_from
 
     def h(*extra: str) -> str:
         return config_hash(settings_from(composed(["runtime=pybullet", "execute=true", *extra])))
@@ -228,8 +228,8 @@ def test_saving_frames_or_not_is_the_same_config() -> None:
 
 def test_a_refused_action_is_recorded_with_its_unsatisfied_preconditions() -> None:
     from ip_runtime.domains import load_domain
-    from ip_runtime.execution import executed_step
-    from ip_runtime.generators import generate
+    from ip_runtime.runtime.execution import executed_step
+    from ip_runtime.planning.generators import generate
     from ip_runtime.runtime import SymbolicRuntime
 
     domain = load_domain("blocksworld")

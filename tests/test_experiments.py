@@ -17,8 +17,8 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
-from ip_runtime.records import read_jsonl
-from ip_runtime.runner import settings_from
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import settings_from
 
 REPO = Path(__file__).resolve().parents[1]
 CONF = REPO / "conf"
@@ -164,7 +164,7 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     import threading
     import time
 
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     run_dir = tmp_path / "w8"
     # the breaker is off: until an episode has run it lets at most lm.breaker (5) start (tests/test_campaign.py)

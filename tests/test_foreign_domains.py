@@ -28,11 +28,11 @@ from sim_helpers import up_problem, up_verdict
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate, read_problem_set
-from ip_runtime.planner import default_planner
-from ip_runtime.records import read_jsonl
-from ip_runtime.runner import run
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate, read_problem_set
+from ip_runtime.planning.planner import default_planner
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import run
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
 from ip_runtime.sim.model import ProblemModel
 from pipelines.demos import load_demos
@@ -190,7 +190,7 @@ def test_demos_built_by_the_simulator(tmp_path, name):
     assert set(SIGNATURES) - set(demos) <= {"replan_whole"}
     for step, examples in demos.items():
         assert set(examples[0].keys()) <= set(SIGNATURES[step].fields), step
-    from ip_runtime.sim.demos import build_demos
+    from ip_runtime.planning.demos import build_demos
 
     raw = build_demos(d, problems)
     t = raw["translate"][0]

@@ -28,10 +28,10 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from ip_runtime.domains import DOMAINS_DIR, _load, load_domain
-from ip_runtime.errors import MAX_MESSAGE, InputError
-from ip_runtime.generators import generate
-from ip_runtime.plans import read_plan
-from ip_runtime.records import INFRASTRUCTURE, append_jsonl, read_jsonl, read_records
+from ip_runtime.core.errors import MAX_MESSAGE, InputError
+from ip_runtime.planning.generators import generate
+from ip_runtime.sim.plans import read_plan
+from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl, read_jsonl, read_records
 from ip_runtime.sim.model import DomainModel, ProblemModel
 
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
@@ -181,7 +181,7 @@ def test_domain_yaml_loader(data: bytes) -> None:
 
 # ---------------------------------------------------------------------------------------- JSONL records
 def _record_lines() -> list[bytes]:
-    from ip_runtime.records import EpisodeRecord
+    from ip_runtime.records.episode import EpisodeRecord
 
     rec = EpisodeRecord(domain="blocksworld", n=3, problem_id="p01", seed=0, method="no_validator", model="m",
                         success=False, validator_accepted=None, attempts=1, plan=["(pickup b1)"], key="k")
@@ -194,7 +194,7 @@ SEEDS["jsonl"] = [b"".join(_record_lines())]
 
 @given(inputs("jsonl"))
 def test_jsonl_reader(data: bytes) -> None:
-    from ip_runtime.report import load_records
+    from ip_runtime.report.tables import load_records
 
     path = _file("episodes.jsonl", data)
     objs = list(read_jsonl(path))
@@ -280,7 +280,7 @@ def _garble(answer: dict, how: tuple, salt: int):
                                    "inverse_prompt_whole"]), st.booleans())
 def test_model_answers_end_as_a_record(plan: list, method: str, translate: bool) -> None:
     from fakes import Oracle, scripted_lm
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     oracle = Oracle(_domain, {_problem.text: _task})
     counter = itertools.count()

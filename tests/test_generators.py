@@ -12,9 +12,9 @@ import pytest
 from sim_helpers import DOMAINS, up_problem, up_verdict
 
 from ip_runtime.domains import load_domain
-from ip_runtime.external_validator import validate_plan
-from ip_runtime.generators import generate, read_problem_set, write_problem_set
-from ip_runtime.plans import parse_plan
+from ip_runtime.validation.external import validate_plan
+from ip_runtime.planning.generators import generate, read_problem_set, write_problem_set
+from ip_runtime.sim.plans import parse_plan
 from ip_runtime.sim.model import State, Task, parse_atom
 
 REPO = Path(__file__).resolve().parent.parent
@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parent.parent
 _WRITE_SETS = """
 import sys
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import generate, write_problem_set
+from ip_runtime.planning.generators import generate, write_problem_set
 out = sys.argv[1]
 for name, n in [("blocksworld", 4), ("ballmoving", 3), ("cooking", 3)]:
     d = load_domain(name)

@@ -24,10 +24,10 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import MAX_MESSAGE, InputError, OutputError, bound_message, clip, quote
-from ip_runtime.generators import generate
-from ip_runtime.records import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_jsonl, read_records
-from ip_runtime.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
+from ip_runtime.core.errors import MAX_MESSAGE, InputError, OutputError, bound_message, clip, quote
+from ip_runtime.planning.generators import generate
+from ip_runtime.records.episode import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_jsonl, read_records
+from ip_runtime.core.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -85,7 +85,7 @@ def test_lock_refuses_a_second_holder_and_names_the_owner(tmp_path: Path) -> Non
 
 
 def test_kill_9_releases_the_lock(tmp_path: Path) -> None:
-    code = ("import sys; from ip_runtime.runlock import hold_run_dir\n"
+    code = ("import sys; from ip_runtime.core.runlock import hold_run_dir\n"
             "with hold_run_dir(sys.argv[1]):\n    print('held', flush=True); sys.stdin.read()")  # until killed
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True, env=ENV)
@@ -128,7 +128,7 @@ def test_two_ip_runs_into_one_directory(tmp_path: Path) -> None:
         first.wait()
     before = keys(episodes)
     assert len(before) == 1 and before[0].split("/")[2] == "p01", before  # the second did not write either
-    from ip_runtime.runner import run  # the rerun in this process: the lock died with the first
+    from ip_runtime.run.job import run  # the rerun in this process: the lock died with the first
 
     summary = run(composed(run_args(run_dir, count=3)[:-1] + [f"run_dir={run_dir}"]),
                   lm_factory=oracle_factory(count=3))
@@ -168,7 +168,7 @@ def test_invalid_utf8_line_is_skipped_with_a_warning(tmp_path: Path, caplog) -> 
 
 def test_report_and_resume_read_past_invalid_utf8(tmp_path: Path, capsys) -> None:
     from ip_runtime.cli.report import main as report
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     run_dir = tmp_path / "run"
     cfg = composed(["method=no_validator", "count=2", "translate=false", "cache=false", "progress=false",
@@ -186,7 +186,7 @@ def test_report_and_resume_read_past_invalid_utf8(tmp_path: Path, capsys) -> Non
 
 
 def test_a_json_line_that_is_no_record_does_not_stop_a_resume(tmp_path: Path) -> None:
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     run_dir = tmp_path / "run"
     run_dir.mkdir()
@@ -207,7 +207,7 @@ def test_transcript_reader_skips_an_invalid_utf8_line(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------------------------------- 3. full disk
 class _FullDiskOS:
-    """`os` for ip_runtime.records, whose `write` reaches the disk `room` more times, short-writes once,
+    """`os` for ip_runtime.records.episode, whose `write` reaches the disk `room` more times, short-writes once,
     then fails with ENOSPC (only the record writer sees it: nothing else in the process is touched)."""
 
     def __init__(self, room: int) -> None:
@@ -226,7 +226,7 @@ class _FullDiskOS:
 
 
 def test_short_write_is_undone_and_reported(tmp_path: Path, monkeypatch) -> None:
-    import ip_runtime.records as records
+    import ip_runtime.records.episode as records
 
     path = tmp_path / "episodes.jsonl"
     append_jsonl(path, record("p01"))
@@ -243,7 +243,7 @@ def test_short_write_is_undone_and_reported(tmp_path: Path, monkeypatch) -> None
 def test_ctrl_c_after_a_whole_write_keeps_the_record(tmp_path: Path, monkeypatch) -> None:
     """A Ctrl-C during the fsync: the line is whole and a reader may have seen it, so it stays (an earlier
     version took it back, and test_resume.py's ctrl-c case saw its only record vanish)."""
-    import ip_runtime.records as records
+    import ip_runtime.records.episode as records
 
     class _InterruptedFsync(_FullDiskOS):
         def fsync(self, fd):
@@ -266,8 +266,8 @@ def test_full_disk_during_a_run_then_rerun(tmp_path: Path, monkeypatch, capsys) 
     """ENOSPC on the third record: one line, exit 2, two whole records and nothing torn; a rerun after
     space is freed completes exactly the planned episodes (main: a traceback, and a short write went
     undetected and was counted as done)."""
-    import ip_runtime.records as records
-    import ip_runtime.session as session
+    import ip_runtime.records.episode as records
+    import ip_runtime.lm.session as session
     from ip_runtime.cli.run import _job
 
     run_dir = tmp_path / "run"
@@ -307,7 +307,7 @@ def test_a_really_full_disk(size: str, tmp_path: Path, monkeypatch, capsys) -> N
     """ip-run and ip-generate on a small tmpfs: one line and exit 2, no temporary file left; after the
     mount grows, the same commands complete exactly the planned episodes and problems (main: exit 1 with
     1 to 38 tracebacks, pNN.pddl.tmp left behind, a torn record)."""
-    import ip_runtime.session as session
+    import ip_runtime.lm.session as session
     from ip_runtime.cli.generate import main as ip_generate
     from ip_runtime.cli.run import _job
 
@@ -447,7 +447,7 @@ def test_generation_reports_progress(capsys) -> None:
 # ------------------------------------------------------------------------------ 6. bounded error text
 def test_a_megabytes_long_action_name_gives_a_short_error() -> None:
     """main: a 50 MB name gave a 100 MB one-line error (5 MB here, to keep the test quick)."""
-    from ip_runtime.plans import parse_plan
+    from ip_runtime.sim.plans import parse_plan
 
     domain = load_domain("blocksworld")
     task = generate(domain, 3, 1, 0)[0].task(domain)
@@ -500,7 +500,7 @@ def _down_lm(transcript=None):
 
 
 def test_ip_run_exits_3_when_every_episode_hit_infrastructure(tmp_path: Path, monkeypatch, capsys) -> None:
-    import ip_runtime.session as session
+    import ip_runtime.lm.session as session
     from ip_runtime.cli.run import EXIT_INFRASTRUCTURE, _job
 
     monkeypatch.setattr(session, "build_lm", lambda cfg, transcript=None, **kw: _down_lm(transcript))
@@ -515,7 +515,7 @@ def test_ip_run_exits_3_when_every_episode_hit_infrastructure(tmp_path: Path, mo
 
 
 def test_ip_run_exits_0_when_the_model_only_planned_badly(tmp_path: Path, monkeypatch) -> None:
-    import ip_runtime.session as session
+    import ip_runtime.lm.session as session
     from ip_runtime.cli.run import _job
 
     bad = lambda step, x: {"action": "(done)", "next_state": []}  # noqa: E731: parses, plans nothing
@@ -532,7 +532,7 @@ def test_an_atomic_write_that_fails_leaves_the_old_file_and_no_temporary(tmp_pat
     keeps the old content and removes its temporary file (main left `.summary.json.PID.tmp` behind)."""
     import errno
 
-    import ip_runtime.atomic as atomic
+    import ip_runtime.core.atomic as atomic
 
     target = tmp_path / "summary.json"
     target.write_text("old\n", encoding="utf-8")
@@ -607,7 +607,7 @@ def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None
     import signal
 
     from ip_runtime.lm import current_tags
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     domain = load_domain("blocksworld")
     oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, 3, 10, 0)})

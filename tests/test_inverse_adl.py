@@ -16,8 +16,8 @@ import pytest
 import yaml
 
 from ip_runtime.domains import _load, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import problem_files
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import problem_files
 from ip_runtime.sim.checks import check_inverse_map, sample_states
 from ip_runtime.sim.inverse import derive_inverse_map
 from ip_runtime.sim.model import ProblemModel, Task
@@ -245,9 +245,9 @@ def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_
 
     from fakes import Oracle, scripted_lm
     from ip_runtime.cli.run import CONF_DIR
-    from ip_runtime.generators import read_problem_set
-    from ip_runtime.records import read_jsonl
-    from ip_runtime.runner import run
+    from ip_runtime.planning.generators import read_problem_set
+    from ip_runtime.records.episode import read_jsonl
+    from ip_runtime.run.job import run
 
     problem = WORKSHOP_P.replace("(:goal (and (hot c1) (not (on l1))))",
                                  "(:goal (and (hot c2) (not (dirty c1)) (not (on l1))))")

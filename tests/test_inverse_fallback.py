@@ -17,11 +17,11 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import NoInverseError, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import read_problem_set
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.lm import read_transcript
-from ip_runtime.records import read_jsonl
-from ip_runtime.runner import run
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import run
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
 from pipelines.config import MethodConfig, load_method
 

@@ -22,7 +22,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ip_runtime.records import read_jsonl
+from ip_runtime.records.episode import read_jsonl
 from procutil import default_sigint
 
 TESTS = Path(__file__).resolve().parent

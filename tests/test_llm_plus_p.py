@@ -22,14 +22,14 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.fast_downward import fd_version
-from ip_runtime.generators import generate, read_problem_set
-from ip_runtime.planner import BUILTIN
-from ip_runtime.records import EpisodeRecord, read_jsonl
-from ip_runtime.report import METHOD_LABELS, build_report
-from ip_runtime.report_render import render_markdown
-from ip_runtime.runner import run
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.fast_downward import fd_version
+from ip_runtime.planning.generators import generate, read_problem_set
+from ip_runtime.planning.planner import BUILTIN
+from ip_runtime.records.episode import EpisodeRecord, read_jsonl
+from ip_runtime.report.tables import METHOD_LABELS, build_report
+from ip_runtime.report.render import render_markdown
+from ip_runtime.run.job import run
 from pipelines.config import load_method
 
 DATA = Path(__file__).resolve().parent / "data" / "llmpddl"

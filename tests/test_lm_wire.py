@@ -373,8 +373,8 @@ def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path):
     from hydra.core.global_hydra import GlobalHydra
 
     from ip_runtime.cli.run import CONF_DIR
-    from ip_runtime.records import read_jsonl
-    from ip_runtime.runner import run
+    from ip_runtime.records.episode import read_jsonl
+    from ip_runtime.run.job import run
 
     with LoopbackLLM(delay_s=0.0, faults=["500"] * 100, lifetime_s=120) as srv:
         GlobalHydra.instance().clear()

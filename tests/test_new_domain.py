@@ -26,11 +26,11 @@ from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.cli.validate import main as validate_main
 from ip_runtime.domains import DOMAINS_DIR, available_domains, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.external_validator import check_rules, validate_plan
-from ip_runtime.generators import generate, read_problem_set
-from ip_runtime.records import EpisodeRecord, read_jsonl
-from ip_runtime.runner import run
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.external import check_rules, validate_plan
+from ip_runtime.planning.generators import generate, read_problem_set
+from ip_runtime.records.episode import EpisodeRecord, read_jsonl
+from ip_runtime.run.job import run
 from ip_runtime.sim.model import ProblemModel
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
 

@@ -17,12 +17,12 @@ from ip_runtime.cli.optimize import compose_config
 from ip_runtime.cli.optimize import main as optimize_cli
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate
 from ip_runtime.lm import TranscriptWriter, read_transcript
 from ip_runtime.optimize import StepMetric, build_examples, optimize
-from ip_runtime.planner import optimal_plan
-from ip_runtime.runner import settings_from as run_settings
+from ip_runtime.planning.planner import optimal_plan
+from ip_runtime.run.job import settings_from as run_settings
 from ip_runtime.sim.model import ProblemModel
 from pipelines.config import MethodConfig, Schedule
 from pipelines.program import MethodProgram, ProgramSettings
@@ -194,7 +194,7 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys):
 def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path):
     from ip_runtime.optimize.job import _problems
     from ip_runtime.optimize.job import settings_from as optimize_settings
-    from ip_runtime.runner import run
+    from ip_runtime.run.job import run
 
     out = tmp_path / "ip.json"
     overrides = ["target=program", "method=inverse_prompt", "count=3", "max_bootstrapped_demos=1",

@@ -11,7 +11,7 @@ import pytest
 
 from fakes import Oracle, scripted_lm
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import generate
+from ip_runtime.planning.generators import generate
 from ip_runtime.runtime import SymbolicRuntime
 from ip_runtime.scoring import score_episode
 from pipelines.config import MethodConfig, Ramp, Schedule

@@ -19,13 +19,13 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 
-from ip_runtime import fast_downward
+from ip_runtime.planning import fast_downward
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.fast_downward import fd_plan, fd_version
-from ip_runtime.generators import generate, read_problem_set, write_problem_set
-from ip_runtime.plans import read_plan
-from ip_runtime.planner import BUILTIN, default_planner, plan_task
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.fast_downward import fd_plan, fd_version
+from ip_runtime.planning.generators import generate, read_problem_set, write_problem_set
+from ip_runtime.sim.plans import read_plan
+from ip_runtime.planning.planner import BUILTIN, default_planner, plan_task
 from ip_runtime.sim.model import ProblemModel
 
 DATA = Path(__file__).resolve().parent / "data" / "llmpddl"

@@ -20,10 +20,10 @@ from hydra import compose, initialize_config_dir
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import REPO_ROOT, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate
 from ip_runtime.lm import TranscriptWriter, read_transcript
-from ip_runtime.runner import settings_from
+from ip_runtime.run.job import settings_from
 from ip_runtime.scoring import score_episode
 from pipelines.config import MethodConfig, Schedule, load_method
 from pipelines.contract import STEPS, register_step

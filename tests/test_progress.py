@@ -14,7 +14,7 @@ from types import SimpleNamespace
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 from ip_runtime.lm import UsageMeter
-from ip_runtime.progress import Progress, format_duration
+from ip_runtime.core.progress import Progress, format_duration
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -88,8 +88,8 @@ def test_ip_run_redirected_logs_progress(tmp_path: Path) -> None:
         "import sys; sys.path[:0] = [%r, %r]\n"
         "from synthetic_runs import composed, Flawed\n"
         "from fakes import Oracle, scripted_lm\n"
-        "from ip_runtime.domains import load_domain\nfrom ip_runtime.generators import generate\n"
-        "from ip_runtime.runner import run, format_summary\n"
+        "from ip_runtime.domains import load_domain\nfrom ip_runtime.planning.generators import generate\n"
+        "from ip_runtime.run.job import run, format_summary\n"
         "d = load_domain('blocksworld')\n"
         "o = Oracle(d, {p.text: p.task(d) for p in generate(d, 3, 2, 0)})\n"
         "s = run(composed(['count=2', 'run_dir=%s']), lm_factory=lambda w: scripted_lm(o, w)[0])\n"

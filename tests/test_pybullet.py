@@ -13,8 +13,8 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 
 from ip_runtime.domains import load_domain  # noqa: E402
-from ip_runtime.errors import InputError  # noqa: E402
-from ip_runtime.generators import generate  # noqa: E402
+from ip_runtime.core.errors import InputError  # noqa: E402
+from ip_runtime.planning.generators import generate  # noqa: E402
 from ip_runtime.runtime.base import build_runtime  # noqa: E402
 from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime  # noqa: E402
 from ip_runtime.runtime.pybullet_world import write_png  # noqa: E402

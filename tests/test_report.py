@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from ip_runtime.cli.report import main as report_cli
-from ip_runtime.errors import InputError
-from ip_runtime.records import EpisodeRecord, StepRecord, append_jsonl, read_records
-from ip_runtime.report import CostRow, Rate, build_report, load_records, order_methods, wilson
-from ip_runtime.report_render import fmt_rate, render_markdown
+from ip_runtime.core.errors import InputError
+from ip_runtime.records.episode import EpisodeRecord, StepRecord, append_jsonl, read_records
+from ip_runtime.report.tables import CostRow, Rate, build_report, load_records, order_methods, wilson
+from ip_runtime.report.render import fmt_rate, render_markdown
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -114,13 +114,13 @@ def test_load_dedupes_and_skips_bad_lines(run_dir: Path) -> None:
 def test_one_reader_counts_what_it_skips_for_the_report_and_the_viewer(run_dir: Path, caplog) -> None:
     """`read_episode_records` is what `ip-report`, the viewer and the runner read records with: the same
     records, the same counts, warnings naming the file and line, bounded per file."""
-    from ip_runtime.report import load_record_set
+    from ip_runtime.report.tables import load_record_set
     from ip_runtime.view import collect
 
     bad = run_dir / "1" / "episodes.jsonl"
     for k in range(7):  # JSON objects that are not records: more than the per-file warning bound
         append_jsonl(bad, {"domain": "blocksworld", "n": k})
-    with caplog.at_level("WARNING", logger="ip_runtime.records"):
+    with caplog.at_level("WARNING", logger="ip_runtime.records.episode"):
         found = load_record_set([run_dir])
     assert len(found) == len(fixture_records()) and (found.invalid, found.duplicates) == (8, 1)
     assert found.files[0] == run_dir / "0" / "episodes.jsonl" and found.files[-1] == bad

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from ip_runtime.records import read_jsonl
+from ip_runtime.records.episode import read_jsonl
 from procutil import default_sigint
-from ip_runtime.report import load_records
+from ip_runtime.report.tables import load_records
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent

@@ -17,11 +17,11 @@ from hydra.core.global_hydra import GlobalHydra
 from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate, read_problem_set
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.lm import read_transcript
-from ip_runtime.records import EpisodeRecord, read_jsonl
-from ip_runtime.runner import run, settings_from
+from ip_runtime.records.episode import EpisodeRecord, read_jsonl
+from ip_runtime.run.job import run, settings_from
 
 METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
 DOMAINS = sorted(p.stem for p in (CONF_DIR / "domain").glob("*.yaml"))
@@ -154,7 +154,7 @@ def test_cli_errors_are_one_line_exit_2(args, message, tmp_path):
 
 
 def test_config_hash_follows_a_saved_programs_content(tmp_path):
-    from ip_runtime.runner import config_hash
+    from ip_runtime.run.job import config_hash
 
     prog = tmp_path / "verify.json"
     prog.write_text('{"a": 1}')

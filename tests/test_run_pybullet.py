@@ -12,8 +12,8 @@ pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 
 from test_run import composed, independent_verdict, oracle_factory  # noqa: E402
 
-from ip_runtime.records import read_jsonl  # noqa: E402
-from ip_runtime.runner import run  # noqa: E402
+from ip_runtime.records.episode import read_jsonl  # noqa: E402
+from ip_runtime.run.job import run  # noqa: E402
 
 
 def test_accepted_plan_runs_on_the_arm(tmp_path):

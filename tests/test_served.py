@@ -26,8 +26,8 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.cli.run import CONF_DIR  # noqa: E402
 from ip_runtime.domains import load_domain  # noqa: E402
 from ip_runtime.lm import TypedJSONAdapter, read_transcript  # noqa: E402
-from ip_runtime.records import read_jsonl  # noqa: E402
-from ip_runtime.runner import run  # noqa: E402
+from ip_runtime.records.episode import read_jsonl  # noqa: E402
+from ip_runtime.run.job import run  # noqa: E402
 from signatures import SIGNATURES, constrained, vocabulary  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

@@ -10,7 +10,7 @@ import yaml
 
 import signatures as S
 from ip_runtime.domains import available_domains, load_domain
-from ip_runtime.generators import generate
+from ip_runtime.planning.generators import generate
 from ip_runtime.sim.model import diff_states
 from pipelines.demos import load_demos
 
@@ -109,7 +109,7 @@ def test_demos_none_and_a_bad_file(tmp_path):
     assert load_demos(domain, "none") == {}
     bad = tmp_path / "d.yaml"
     bad.write_text("plan_next:\n  - {goal: [], action: '(pickup b1)'}\n")
-    from ip_runtime.errors import InputError
+    from ip_runtime.core.errors import InputError
 
     with pytest.raises(InputError, match="missing output fields"):
         load_demos(domain, str(bad))

@@ -8,8 +8,8 @@ import pytest
 from sim_helpers import DOMAINS, make_task
 
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate
 from ip_runtime.sim.compiled import CompiledTask
 from ip_runtime.sim.model import GroundAction, Task
 

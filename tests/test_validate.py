@@ -12,9 +12,9 @@ from sim_helpers import DOMAINS, make_task, up_problem, up_verdict
 
 from ip_runtime.cli.validate import main
 from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.external_validator import goal_feedback, step_feedback, validate_plan
-from ip_runtime.generators import generate
-from ip_runtime.plans import parse_plan
+from ip_runtime.validation.external import goal_feedback, step_feedback, validate_plan
+from ip_runtime.planning.generators import generate
+from ip_runtime.sim.plans import parse_plan
 
 REPO = Path(__file__).resolve().parent.parent
 SCRIPT = REPO / ".venv" / "bin" / "ip-validate"

@@ -1,6 +1,6 @@
 """Validation at scale: ``ip-validate --batch``, the Python API, plans as planners write them, parse errors.
 
-Batch mode and `ip_runtime.validation.validate_plan` are compared with unified-planning on the agreement
+Batch mode and `ip_runtime.validation.validator.validate_plan` are compared with unified-planning on the agreement
 corpus of test_validate.py (reference, random, walked and mutated plans) over the built-in domains and
 the IPC domains of tests/data/ipc, first failing step included.
 """
@@ -21,10 +21,10 @@ from test_validate import _plans
 
 from ip_runtime.cli.validate import batch, main
 from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate, read_problem_set
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.sim.model import DomainModel, ProblemModel
-from ip_runtime.validation import Validator, validate_plan
+from ip_runtime.validation.validator import Validator, validate_plan
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data" / "ipc"
@@ -185,7 +185,7 @@ def test_the_api_does_not_load_the_model_stack(tmp_path):
     d, prob, good = _files(tmp_path)
     code = (
         "import sys\n"
-        "from ip_runtime.validation import validate_plan\n"
+        "from ip_runtime.validation.validator import validate_plan\n"
         "from ip_runtime.cli.validate import main\n"
         f"r = validate_plan({str(d.pddl_path)!r}, {str(prob)!r}, {str(good)!r})\n"
         f"bad = validate_plan('blocksworld', {str(prob)!r}, '(pickup b2)')\n"

@@ -29,10 +29,10 @@ from test_validate import _plans
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.cli.validate import batch
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate, read_problem_set
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.lm import current_tags
-from ip_runtime.records import read_jsonl
+from ip_runtime.records.episode import read_jsonl
 from ip_runtime.sim.model import Task
 from ip_runtime.verify import read_verifications, run
 
@@ -171,7 +171,7 @@ def test_a_model_that_accepts_everything(tmp_path):
         assert r.lm_calls == len(plan) + 1  # one call per step and the goal check
     row = s.rows[0]
     assert (row.false_accepts, row.false_rejects, row.agree) == (want_fa, 0, len(known) - want_fa)
-    from ip_runtime.report_verify import build_verify_report
+    from ip_runtime.report.verify import build_verify_report
 
     rep = build_verify_report(list(recs.values()))
     protocol, st = rep.steps[0]
@@ -359,8 +359,8 @@ def _bad_claims_planner(oracle):
 
 
 def test_a_run_directory_with_its_recorded_claims(tmp_path):
-    from ip_runtime.runner import run as run_episodes
-    from ip_runtime.records import read_records
+    from ip_runtime.run.job import run as run_episodes
+    from ip_runtime.records.episode import read_records
 
     d = load_domain("blocksworld")
     problems = generate(d, 3, 2, seed=0)
@@ -546,7 +546,7 @@ def test_a_sweep_over_the_claims_protocol_is_reported_per_protocol(tmp_path):
     for claims in ("effects", "true"):
         run(composed([f"plans={manifest}", "method=external_validator", f"run_dir={tmp_path / 'sweep' / claims}",
                       "progress=false", f"verify.claims={claims}"]))
-    from ip_runtime.report_verify import build_verify_report, load_verifications
+    from ip_runtime.report.verify import build_verify_report, load_verifications
 
     recs = load_verifications([tmp_path / "sweep"])
     assert len(recs) == 2 * len(known)  # the same plans under two configs: both counted, apart

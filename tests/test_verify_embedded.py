@@ -12,8 +12,8 @@ from pathlib import Path
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 from ip_runtime.domains import load_domain
-from ip_runtime.generators import generate
-from ip_runtime.records import read_jsonl
+from ip_runtime.planning.generators import generate
+from ip_runtime.records.episode import read_jsonl
 
 BIN = Path(sys.executable).parent
 

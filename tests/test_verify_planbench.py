@@ -19,9 +19,9 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 
 from ip_runtime.domains import load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import generate
-from ip_runtime.manifest import NameMap, load_names
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import generate
+from ip_runtime.validation.manifest import NameMap, load_names
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent

@@ -21,7 +21,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 
-from ip_runtime.records import read_jsonl
+from ip_runtime.records.episode import read_jsonl
 from ip_runtime.sim.model import canonical
 from ip_runtime.view import PAGE, align_calls, build_view, collect
 from synthetic_runs import make_run
@@ -142,7 +142,7 @@ def test_cli_bad_input_is_one_line_exit_2(args: list[str], tmp_path: Path) -> No
 
 
 def test_the_runner_writes_the_page_and_the_summary_names_it(tmp_path: Path) -> None:
-    from ip_runtime.runner import format_summary
+    from ip_runtime.run.job import format_summary
 
     summary = make_run(tmp_path, count=1)
     assert summary.files["view"] == PAGE and (tmp_path / PAGE).is_file()

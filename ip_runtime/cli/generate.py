@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 from statistics import mean
 
-from ip_runtime.cli._common import cli_main
-from ip_runtime.errors import InputError
+from ip_runtime.cli.common import cli_main
+from ip_runtime.core.errors import InputError
 
 DEFAULTS = {"domain": "blocksworld", "n": 3, "count": 20, "seed": 0, "out": None}
 USAGE = "usage: ip-generate [domain=NAME|PATH] [n=N] [count=K] [seed=S] [out=DIR] [planner.KEY=VALUE ...]"
@@ -49,7 +49,7 @@ def _planner(overrides: dict[str, str]):
     import yaml
     from pydantic import ValidationError
 
-    from ip_runtime.planner import PlannerConfig, default_planner
+    from ip_runtime.planning.planner import PlannerConfig, default_planner
 
     data = default_planner().model_dump()
     for key, value in overrides.items():
@@ -65,7 +65,7 @@ def _planner(overrides: dict[str, str]):
 
 def generate_main(argv: list[str]) -> int:
     from ip_runtime.domains import load_domain
-    from ip_runtime.generators import generate, write_problem_set
+    from ip_runtime.planning.generators import generate, write_problem_set
     from ip_runtime.sim.checks import require_inverse_map
 
     cfg = parse_overrides(argv, DEFAULTS)

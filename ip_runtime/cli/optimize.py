@@ -10,13 +10,13 @@ from __future__ import annotations
 import logging
 import sys
 
-from ip_runtime.cli._common import cli_main
-from ip_runtime.domains import REPO_ROOT
-from ip_runtime.errors import InputError
+from ip_runtime.cli.common import cli_main
+from ip_runtime.core.paths import CONF_DIR
+from ip_runtime.core.errors import InputError
 
 __all__ = ["main", "compose_config"]
 
-CONF_DIR = REPO_ROOT / "conf"
+
 USAGE = ("usage: ip-optimize [step=verify|plan|translate|inverse_validate|...] [optimizer=bootstrap|gepa|mipro] "
          "[domain=D] [n=N] [count=K] [seed=S] [lm=NAME] [reflection_lm=NAME] [out=FILE.json] [key=value ...]")
 

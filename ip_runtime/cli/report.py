@@ -7,7 +7,7 @@ is given, ``./report`` for several). The Markdown is printed too. ``--html`` als
 (``view.html`` and ``view_files/``, as ``ip-view`` does) into the same folder.
 
 Verification runs (``ip-verify``, ``verifications.jsonl``) get their own tables: ``verify.md``,
-``verify_plans.csv`` and ``verify_steps.csv`` (`ip_runtime.report_verify`).
+``verify_plans.csv`` and ``verify_steps.csv`` (`ip_runtime.report.verify`).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ip_runtime.cli._common import cli_main
-from ip_runtime.errors import InputError, OutputError
+from ip_runtime.cli.common import cli_main
+from ip_runtime.core.errors import InputError, OutputError
 
 __all__ = ["main", "report_main"]
 
@@ -36,12 +36,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def report_main(argv: list[str]) -> int:
-    from ip_runtime.report import build_report, load_record_set
-    from ip_runtime.report_render import render_markdown, write_report
+    from ip_runtime.report.tables import build_report, load_record_set
+    from ip_runtime.report.render import render_markdown, write_report
 
     args = _parser().parse_args(argv)
     out = Path(args.out) if args.out else Path(args.run_dirs[0]) if len(args.run_dirs) == 1 else Path("report")
-    if report_verifications(args.run_dirs, out, args.quiet):  # ip-verify runs (ip_runtime.report_verify)
+    if report_verifications(args.run_dirs, out, args.quiet):  # ip-verify runs (ip_runtime.report.verify)
         found = load_record_set_if_any(args.run_dirs)
     else:
         found = load_record_set(args.run_dirs)
@@ -69,7 +69,7 @@ def report_main(argv: list[str]) -> int:
 def report_verifications(run_dirs: list[str], out: Path, quiet: bool) -> bool:
     """The verification report (verify.md, verify_plans.csv, verify_steps.csv) of the ip-verify runs among
     `run_dirs`; False when there are none."""
-    from ip_runtime.report_verify import build_verify_report, load_verifications, render_verify_markdown, \
+    from ip_runtime.report.verify import build_verify_report, load_verifications, render_verify_markdown, \
         write_verify_report
 
     for d in run_dirs:
@@ -91,8 +91,8 @@ def report_verifications(run_dirs: list[str], out: Path, quiet: bool) -> bool:
 
 def load_record_set_if_any(run_dirs: list[str]):
     """The episode records among `run_dirs` (a `records.RecordSet`), or None (ip-verify runs only)."""
-    from ip_runtime.report import find_episode_files
-    from ip_runtime.records import read_episode_records
+    from ip_runtime.report.tables import find_episode_files
+    from ip_runtime.records.episode import read_episode_records
 
     files = [f for d in run_dirs for f in (sorted(Path(d).rglob("episodes.jsonl")) if Path(d).is_dir() else [])]
     return read_episode_records(find_episode_files(files)) if files else None

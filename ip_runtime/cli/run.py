@@ -1,7 +1,7 @@
 """``ip-run``: the main job (Hydra). ``ip-run`` alone runs the default method on generated problems with
 the embedded offline model; ``ip-run -m method=a,b domain=x,y`` sweeps.
 
-The entry point is thin: `@hydra.main` calls `ip_runtime.runner.run`. Before Hydra starts, the command
+The entry point is thin: `@hydra.main` calls `ip_runtime.run.job.run`. Before Hydra starts, the command
 line is composed once per swept value and the config validated, so a typo or a bad override ends as one
 line on stderr and exit code 2, never a traceback.
 
@@ -22,12 +22,11 @@ from pathlib import Path
 
 from hydra.experimental.callback import Callback
 
-from ip_runtime.domains import REPO_ROOT
-from ip_runtime.errors import InputError, OutputError
+from ip_runtime.core.paths import CONF_DIR
+from ip_runtime.core.errors import InputError, OutputError
 
 __all__ = ["main", "CONF_DIR", "preflight"]
 
-CONF_DIR = REPO_ROOT / "conf"
 PROG = "ip-run"
 EXIT_INFRASTRUCTURE = 3
 _broken_jobs: list[str] = []  # run directories of sweep jobs whose every episode hit an infrastructure error
@@ -36,7 +35,7 @@ _PASS = ("-h", "--help", "--hydra-help", "--info", "-i", "--cfg", "-c", "--resol
          "--shell-completion", "-sc", "--version", "--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd")
 
 
-def _overrides(argv: list[str]) -> list[str] | None:
+def command_overrides(argv: list[str]) -> list[str] | None:
     """The key=value overrides of a command line; None when it asks Hydra for help or info only."""
     out: list[str] = []
     skip_next = False
@@ -80,7 +79,7 @@ def preflight(overrides: list[str], config_name: str = "config", check=None) -> 
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from ip_runtime.runner import settings_from
+    from ip_runtime.run.job import settings_from
 
     try:
         combos = _combinations(overrides)
@@ -104,7 +103,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _job(cfg) -> None:
-    from ip_runtime.runner import format_summary, run
+    from ip_runtime.run.job import format_summary, run
 
     try:
         summary = run(cfg)
@@ -118,7 +117,7 @@ def _job(cfg) -> None:
         else:
             print(f"{PROG}: error: all {summary.done} episode(s) ended in an infrastructure error (see `error` in "
                   f"{summary.run_dir}/episodes.jsonl; rerun the same command to retry them)", file=sys.stderr)
-        if not _in_sweep():
+        if not in_sweep():
             raise SystemExit(EXIT_INFRASTRUCTURE)
         # a sweep's jobs may run in other processes (the joblib launcher): `SweepOutcome` reads their
         # summaries in this one when the sweep ends
@@ -154,7 +153,7 @@ class SweepOutcome(Callback):
                 _broken_jobs.append(str(data.get("run_dir") or path.parent))
 
 
-def _output_dir() -> str | None:
+def hydra_output_dir() -> str | None:
     from hydra.core.hydra_config import HydraConfig
 
     try:
@@ -163,7 +162,7 @@ def _output_dir() -> str | None:
         return None
 
 
-def _in_sweep() -> bool:
+def in_sweep() -> bool:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
@@ -177,7 +176,7 @@ def main() -> None:
     logging.raiseExceptions = False  # a log file on a full disk must not print a traceback per message
     logging.getLogger("httpx").setLevel(logging.WARNING)
     argv = sys.argv[1:]
-    overrides = _overrides(argv)
+    overrides = command_overrides(argv)
     if overrides is not None:
         try:
             preflight(overrides)
@@ -193,7 +192,7 @@ def main() -> None:
         print("interrupted (run the same command with hydra.run.dir=<run dir> to resume)", file=sys.stderr)
         raise SystemExit(130) from None
     except OSError as exc:  # Hydra cannot write the run directory (a full or read-only disk)
-        print(f"{PROG}: error: {OutputError.of(exc, exc.filename or _output_dir(), 'cannot write')}", file=sys.stderr)
+        print(f"{PROG}: error: {OutputError.of(exc, exc.filename or hydra_output_dir(), 'cannot write')}", file=sys.stderr)
         raise SystemExit(2) from None
     if _broken_jobs:
         print(f"{PROG}: error: {len(_broken_jobs)} job(s) ended in infrastructure errors only: "

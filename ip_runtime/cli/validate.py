@@ -16,7 +16,7 @@ number of actions) and ``cost_kind`` (``"action-costs"`` or ``"unit"``).
 
 Batch mode: each manifest line is a JSON object ``{"domain": path, "problem": path, "plan": path}`` (or
 ``"plan_text"`` instead of ``"plan"``; an optional ``"id"`` is echoed back; an optional ``"task_text"`` is
-ignored here and ``"names"`` maps a benchmark's names to the domain's, see `ip_runtime.manifest`, the
+ignored here and ``"names"`` maps a benchmark's names to the domain's, see `ip_runtime.validation.manifest`, the
 format ``ip-verify`` reads too); relative paths are read from
 the manifest's folder (the working directory for stdin). One JSON line per input is printed, in order,
 with the keys of ``--json`` plus ``id`` and ``error`` (null, or the one-line bad-input message of that
@@ -32,8 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-from ip_runtime.cli._common import cli_main
-from ip_runtime.errors import InputError
+from ip_runtime.cli.common import cli_main
+from ip_runtime.core.errors import InputError
 
 __all__ = ["main", "resolve_domain", "batch"]
 
@@ -67,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def resolve_domain(arg: str):
     """``(Domain or None, DomainModel)`` for the DOMAIN argument; None means generic feedback only."""
-    from ip_runtime.validation import Validator
+    from ip_runtime.validation.validator import Validator
 
     ref = Validator().domain_ref(arg)
     return ref.domain(), ref.model
@@ -90,7 +90,7 @@ def validate_main(argv: list[str]) -> int:
                          f"(usage: ip-validate {USAGE})")
     if len(args.args) > 3:
         raise InputError(f"unrecognized arguments: {' '.join(args.args[3:])} (usage: ip-validate {USAGE})")
-    from ip_runtime.validation import Validator
+    from ip_runtime.validation.validator import Validator
 
     domain, problem, plan = args.args
     result = Validator().validate(domain, problem, Path(plan))
@@ -132,8 +132,8 @@ def _one_line(text: str) -> str:
 
 def batch(manifest: str, out=None, err=None) -> int:
     """Validate every line of a manifest; see the module docstring. Returns the exit status."""
-    from ip_runtime.manifest import ManifestError, open_manifest, parse_line
-    from ip_runtime.validation import Validator
+    from ip_runtime.validation.manifest import ManifestError, open_manifest, parse_line
+    from ip_runtime.validation.validator import Validator
 
     out = out or sys.stdout
     err = err or sys.stderr
@@ -150,7 +150,7 @@ def batch(manifest: str, out=None, err=None) -> int:
             try:
                 line = parse_line(raw, src, lineno, base)  # the manifest format ip-verify reads too
                 ident = line.ident
-                if line.names:  # a benchmark's names turned into the domain's (ip_runtime.manifest.NameMap)
+                if line.names:  # a benchmark's names turned into the domain's (ip_runtime.validation.manifest.NameMap)
                     result = v.validate(line.domain, line.problem, plan_text=line.read_plan_text(src))
                 elif line.plan is not None:
                     result = v.validate(line.domain, line.problem, Path(line.plan))
@@ -193,7 +193,7 @@ def batch(manifest: str, out=None, err=None) -> int:
 # ---------------------------------------------------------------------------------------- inverse map
 def inverse_map_main(domain_arg: str, problems: list[str]) -> int:
     from ip_runtime.domains import load_domain
-    from ip_runtime.generators import problem_files
+    from ip_runtime.planning.generators import problem_files
     from ip_runtime.sim.inverse import format_inverse_map
     from ip_runtime.sim.model import ProblemModel
 

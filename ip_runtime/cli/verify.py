@@ -20,8 +20,8 @@ import os
 import sys
 
 from ip_runtime.cli import run as run_cli
-from ip_runtime.cli.run import CONF_DIR, EXIT_INFRASTRUCTURE, _in_sweep, _output_dir, _overrides, preflight
-from ip_runtime.errors import InputError, OutputError
+from ip_runtime.cli.run import CONF_DIR, EXIT_INFRASTRUCTURE, in_sweep, hydra_output_dir, command_overrides, preflight
+from ip_runtime.core.errors import InputError, OutputError
 
 __all__ = ["main"]
 
@@ -47,7 +47,7 @@ def _job(cfg) -> None:
     if summary.done and summary.infrastructure_errors == summary.done:
         print(f"{PROG}: error: all {summary.done} plan(s) ended in an infrastructure error (see `error` in "
               f"{summary.run_dir}/verifications.jsonl)", file=sys.stderr)
-        if not _in_sweep():
+        if not in_sweep():
             raise SystemExit(EXIT_INFRASTRUCTURE)
         # in a sweep, ip-run's SweepOutcome callback reads every job's summary.json when the sweep ends
 
@@ -57,7 +57,7 @@ def main() -> None:
     os.environ.setdefault("HYDRA_FULL_ERROR", "1")
     logging.raiseExceptions = False
     logging.getLogger("httpx").setLevel(logging.WARNING)
-    overrides = _overrides(sys.argv[1:])
+    overrides = command_overrides(sys.argv[1:])
     if overrides is not None:
         try:
             preflight(overrides, config_name=CONFIG, check=_check)
@@ -73,7 +73,7 @@ def main() -> None:
         print("interrupted (run the same command with hydra.run.dir=<run dir> to resume)", file=sys.stderr)
         raise SystemExit(130) from None
     except OSError as exc:
-        print(f"{PROG}: error: {OutputError.of(exc, exc.filename or _output_dir(), 'cannot write')}", file=sys.stderr)
+        print(f"{PROG}: error: {OutputError.of(exc, exc.filename or hydra_output_dir(), 'cannot write')}", file=sys.stderr)
         raise SystemExit(2) from None
     if run_cli._broken_jobs:
         print(f"{PROG}: error: {len(run_cli._broken_jobs)} job(s) ended in infrastructure errors only: "

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ip_runtime.cli._common import cli_main
+from ip_runtime.cli.common import cli_main
 
 __all__ = ["main", "view_main"]
 

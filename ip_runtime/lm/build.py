@@ -12,6 +12,7 @@ from typing import Any, Literal
 import pydantic
 import yaml
 
+from ip_runtime.core.paths import CONF_DIR
 from ip_runtime.lm.errors import LMConfigError
 from ip_runtime.lm.recording import TranscribedLM
 from ip_runtime.lm.structured import MODES, dialect_of, plan_for
@@ -23,9 +24,7 @@ MISSING = "???"  # Hydra's spelling of a mandatory value
 
 
 def conf_dir() -> Path:
-    import ip_runtime
-
-    return Path(ip_runtime.__file__).resolve().parent.parent / "conf" / "lm"
+    return CONF_DIR / "lm"
 
 
 def available() -> list[str]:

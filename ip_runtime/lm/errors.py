@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dspy.utils.exceptions import LMError
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 
 
 class LMConfigError(InputError, ValueError):
@@ -44,7 +44,7 @@ def is_infrastructure(exc: BaseException) -> bool:
     classify (dspy's `LMTransportError`, `LMTimeoutError`, `LMRateLimitError`, `LMServerError`,
     `LMAuthError`, `LMBillingError`, `LMUnexpectedError`; an `OSError` or an httpx transport error anywhere
     in the exception's chain). Such an episode never got the model's answers: it is no result, and a rerun
-    retries it (`ip_runtime.runner`).
+    retries it (`ip_runtime.run.job`).
 
     Not infrastructure: an answer that could not be parsed (the program records it as the episode's result
     and never raises it), a request the provider refuses for its shape (`LMInvalidRequestError`, a context

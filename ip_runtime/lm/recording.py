@@ -30,7 +30,7 @@ from dspy.clients.backend_selection import CLIENT_KEYS
 from dspy.utils.callback import with_callbacks
 from dspy.utils.exceptions import LMTimeoutError, is_retryable_lm_error
 
-from ip_runtime.errors import OutputError
+from ip_runtime.core.errors import OutputError
 from ip_runtime.lm.errors import TemperatureError
 from ip_runtime.lm.structured import Structured, StructuredPlan
 from ip_runtime.lm.transcripts import SCHEMA_VERSION, TranscriptWriter, current_scope, request_key, scrub

@@ -21,7 +21,7 @@ from typing import Any
 
 import dspy
 
-from ip_runtime.errors import OutputError
+from ip_runtime.core.errors import OutputError
 
 log = logging.getLogger(__name__)
 
@@ -137,7 +137,7 @@ class UsageMeter:
                     "lm_errors": self.errors, "lm_latency_s": round(self.latency_s, 6)}
 
 
-def _secret_values() -> list[str]:
+def secret_values() -> list[str]:
     return sorted({value for name, value in os.environ.items()
                    if _SECRET_ENV.search(name) and value and len(value) >= 8}, key=len, reverse=True)
 
@@ -185,7 +185,7 @@ class TranscriptWriter:
 
     def write(self, record: Mapping[str, Any]) -> None:
         line = json.dumps(scrub(record), ensure_ascii=False, sort_keys=False, default=str)
-        for secret in _secret_values():
+        for secret in secret_values():
             line = line.replace(secret, "***")
         with self._lock:
             try:

@@ -7,7 +7,7 @@
 3. Run the optimizer on train only (BootstrapFewShot, GEPA, MIPROv2), score the result on dev.
 4. Save the step module (``module.save(out)``: demos and instruction) and ``<out>.meta.json``.
 
-`optimize(cfg, lm_factory=None)` takes a composed config, as `ip_runtime.runner.run` does.
+`optimize(cfg, lm_factory=None)` takes a composed config, as `ip_runtime.run.job.run` does.
 """
 
 from __future__ import annotations
@@ -27,14 +27,16 @@ from omegaconf import DictConfig
 from pydantic import BaseModel, Field, field_validator
 
 from ip_runtime.domains import Domain, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import Problem, generate
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import Problem, generate
 from ip_runtime.lm import TranscriptWriter, UsageMeter, available, build_lm, transcript_context
+from ip_runtime.optimize.config import (OptimizeConfig, OptimizeResult, compile_program, draw_problems,
+                                        reflection_lm, settings_from, split_problems)
 from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
 from ip_runtime.optimize.trainset import build_examples, input_key, resolve_step
-from ip_runtime.configs import validated
-from ip_runtime.runner import EpisodeConfig
-from ip_runtime.session import open_session
+from ip_runtime.core.config import validated
+from ip_runtime.run.job import EpisodeConfig
+from ip_runtime.lm.session import open_session
 from pipelines.steps import STEP_MODULES, StepFailure
 from signatures import SIGNATURES, Vocabulary, vocabulary
 
@@ -42,69 +44,6 @@ __all__ = ["OptimizeConfig", "OptimizeResult", "StepProgram", "optimize", "setti
            "evaluate", "format_result"]
 
 log = logging.getLogger(__name__)
-
-OPTIMIZERS = ("bootstrap", "gepa", "mipro")
-
-
-# ip-run keys that config.yaml brings along and that ip-optimize does not use
-_RUN_ONLY = ("problems", "workers", "run_dir", "retry_errors")
-
-
-class OptimizeConfig(EpisodeConfig):
-    """The config of `ip-optimize` (conf/optimize.yaml, which includes ip-run's config.yaml for the episode
-    settings). Unknown keys are errors; defaults live in the YAML files only."""
-
-    target: Literal["step", "program"]
-    step: str
-    optimizer: Literal["bootstrap", "gepa", "mipro"]
-    n: int = Field(ge=1)
-    count: int = Field(ge=2)  # problems, split into train and dev
-    seed: int
-    per_problem: int = Field(ge=1)  # examples per problem (translate: always one)
-    dev_fraction: float = Field(gt=0, lt=1)
-    exclude_seed: int | None  # leave out the problems ip-run draws with this seed ...
-    exclude_count: int = Field(ge=0)  # ... and this count
-    max_bootstrapped_demos: int = Field(ge=0)
-    max_labeled_demos: int = Field(ge=0)
-    max_rounds: int = Field(ge=1)
-    reflection_lm: str | None  # gepa (required) and mipro (optional): a conf/lm name
-    budget: Literal["light", "medium", "heavy"]  # gepa / mipro `auto`
-    max_metric_calls: int | None = Field(ge=1)  # gepa: overrides budget
-    temperature: float = Field(ge=0)
-    out: str | None  # null: outputs/optimize/<domain>-n<N>-<step or method>-<optimizer>-s<seed>.json
-    progress: bool
-
-    @field_validator("step")
-    @classmethod
-    def _known_step(cls, v: str) -> str:
-        return resolve_step(v)
-
-    @property
-    def out_path(self) -> Path:
-        if self.out:
-            return Path(self.out)
-        what = self.step if self.target == "step" else self.method.name
-        return Path("outputs/optimize") / f"{self.domain.name}-n{self.n}-{what}-{self.optimizer}-s{self.seed}.json"
-
-
-def settings_from(cfg: DictConfig | dict) -> OptimizeConfig:
-    """The validated config; a typo or a bad value is an InputError naming the key."""
-    s = validated(OptimizeConfig, cfg, drop=_RUN_ONLY)
-    _check_optimizer(s)
-    return s
-
-
-def _check_optimizer(s: OptimizeConfig) -> None:
-    if s.optimizer == "gepa" and not s.reflection_lm:
-        raise InputError("optimizer=gepa needs a reflection model: reflection_lm=<conf/lm name> "
-                         f"(one of {', '.join(available())})")
-    if s.reflection_lm and s.reflection_lm not in available():
-        raise InputError(f"reflection_lm: no lm config {s.reflection_lm!r} (one of {', '.join(available())})")
-    if s.optimizer == "mipro" and importlib.util.find_spec("optuna") is None:
-        raise InputError("optimizer=mipro needs optuna: .venv/bin/pip install 'dspy[optuna]'")
-    if s.optimizer == "gepa" and importlib.util.find_spec("gepa") is None:
-        raise InputError("optimizer=gepa needs the gepa package: .venv/bin/pip install gepa")
-
 
 class _Shared:
     """Held by reference through DSPy's deep copies (the vocabulary keys a cache of typed signatures)."""
@@ -137,43 +76,6 @@ class StepProgram(dspy.Module):
             return self.module(vocab=self._vocab.value, temperature=self.temperature, **inputs)
         except StepFailure as exc:
             return dspy.Prediction(failure=exc.reason, **{k: None for k in SIGNATURES[self.step_name].output_fields})
-
-
-# ----------------------------------------------------------------------------------------------- data
-def _key(p: Problem) -> tuple:
-    return frozenset(p.init), frozenset(p.goal_pos), frozenset(p.goal_neg)
-
-
-def _problems(domain: Domain, s: OptimizeConfig) -> tuple[list[Problem], int]:
-    """`count` problems of the seed, none of them one of the excluded set; and how many were left out."""
-    excluded: set[tuple] = set()
-    if s.exclude_seed is not None and s.exclude_count:
-        excluded = {_key(p) for p in generate(domain, s.n, s.exclude_count, s.exclude_seed)}
-    want = s.count
-    while True:
-        drawn = generate(domain, s.n, want, s.seed)  # a larger count extends the same sequence
-        kept = [p for p in drawn if _key(p) not in excluded]
-        if len(kept) >= s.count or want >= s.count + len(excluded):
-            break
-        want += s.count - len(kept)
-    if len(kept) < s.count:
-        raise InputError(f"count: only {len(kept)} problems outside the excluded set; lower count or exclude_count")
-    return kept[: s.count], len(drawn) - len(kept)
-
-
-def split_problems(problems: list[Problem], dev_fraction: float) -> tuple[list[Problem], list[Problem]]:
-    k = min(len(problems) - 1, max(1, math.ceil(len(problems) * dev_fraction)))
-    return problems[: len(problems) - k], problems[len(problems) - k:]
-
-
-def _datasets(domain: Domain, s: OptimizeConfig, problems: list[Problem]):
-    train_p, dev_p = split_problems(problems, s.dev_fraction)
-    train = build_examples(domain, train_p, s.step, s.per_problem, s.seed)
-    seen = {input_key(e) for e in train}
-    dev = [e for e in build_examples(domain, dev_p, s.step, s.per_problem, s.seed + 1_000_003) if input_key(e) not in seen]
-    if not train or not dev:
-        raise InputError(f"count: {len(train)} train and {len(dev)} dev examples; raise count or per_problem")
-    return train_p, dev_p, train, dev
 
 
 # ---------------------------------------------------------------------------------------------- score
@@ -213,54 +115,6 @@ def _majority(step: str, dev: list[dspy.Example]) -> float | None:
     return round(100.0 * max(c.values()) / len(dev), 2)
 
 
-# ------------------------------------------------------------------------------------------ optimise
-def _compile(s: OptimizeConfig, program: StepProgram, train: list[dspy.Example], metric: StepMetric,
-             reflection: dspy.LM | None) -> StepProgram:
-    if s.optimizer == "bootstrap":
-        opt = dspy.BootstrapFewShot(metric=metric, max_bootstrapped_demos=s.max_bootstrapped_demos,
-                                    max_labeled_demos=s.max_labeled_demos, max_rounds=s.max_rounds)
-        return opt.compile(program, trainset=train)
-    if s.optimizer == "gepa":
-        budget = {"max_metric_calls": s.max_metric_calls} if s.max_metric_calls else {"auto": s.budget}
-        opt = dspy.GEPA(metric=metric.feedback, reflection_lm=reflection, num_threads=1, seed=s.seed,
-                        track_stats=False, **budget)
-        return opt.compile(program, trainset=train)  # valset None: GEPA selects on train; dev stays held out
-    opt = dspy.MIPROv2(metric=metric, auto=s.budget, num_threads=1, seed=s.seed, prompt_model=reflection,
-                       max_bootstrapped_demos=s.max_bootstrapped_demos, max_labeled_demos=s.max_labeled_demos)
-    return opt.compile(program, trainset=train)
-
-
-def reflection_lm(s: OptimizeConfig, writer: TranscriptWriter,
-                  factory: Callable[[TranscriptWriter], dspy.LM] | None) -> dspy.LM | None:
-    if factory:
-        return factory(writer)
-    return build_lm(s.reflection_lm, transcript=writer) if s.reflection_lm else None
-
-
-class OptimizeResult(BaseModel):
-    step: str
-    optimizer: str
-    domain: str
-    n: int
-    seed: int
-    program: str
-    sidecar: str
-    transcripts: str
-    train_examples: int
-    dev_examples: int
-    kinds: dict[str, int]
-    excluded_problems: int
-    majority_baseline: float | None
-    before: float
-    after: float
-    before_failures: int
-    after_failures: int
-    demos: int
-    instruction_changed: bool
-    usage: dict[str, dict[str, Any]]
-    wall_s: dict[str, float]
-
-
 def optimize(cfg: DictConfig | dict,
              lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None,
              reflection_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> OptimizeResult:
@@ -278,7 +132,7 @@ def optimize(cfg: DictConfig | dict,
 
         return optimize_program(s, out, sidecar, transcripts, lm_factory, reflection_factory, started)
     domain = load_domain(s.domain.path or s.domain.name)
-    problems, excluded = _problems(domain, s)
+    problems, excluded = draw_problems(domain, s)
     train_p, dev_p, train, dev = _datasets(domain, s, problems)
     vocab = vocabulary(domain, s.n)
     metric = StepMetric(domain, s.n, s.step)
@@ -294,7 +148,7 @@ def optimize(cfg: DictConfig | dict,
             log.info("dev before: %.1f%% over %d examples", before.score, len(dev))
             t0 = time.perf_counter()
             with UsageMeter() as opt_usage, transcript_context(phase="optimize"):
-                compiled = _compile(s, student, train, metric, reflection)
+                compiled = compile_program(s, student, train, metric, reflection)
             wall["optimize"] = round(time.perf_counter() - t0, 3)
             after = evaluate(compiled, dev, metric, s.progress, "dev_after")
         wall["dev_before"], wall["dev_after"] = before.wall_s, after.wall_s

@@ -20,8 +20,8 @@ from typing import Any
 import dspy
 
 from ip_runtime.domains import Domain
-from ip_runtime.errors import InputError
-from ip_runtime.planner import PlanningError, optimal_plan
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.planner import PlanningError, optimal_plan
 from ip_runtime.sim.model import ProblemModel, State, Task, canonical
 from signatures import DONE
 

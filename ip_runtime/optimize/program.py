@@ -27,11 +27,12 @@ from typing import Any, Callable
 import dspy
 
 from ip_runtime.domains import Domain, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.generators import Problem
+from ip_runtime.core.errors import InputError
+from ip_runtime.planning.generators import Problem
 from ip_runtime.lm import TranscriptWriter, UsageMeter, transcript_context
 from ip_runtime.scoring import score_episode
-from ip_runtime.session import open_session
+from ip_runtime.lm.session import open_session
+from ip_runtime.optimize.config import OptimizeResult, compile_program, draw_problems, reflection_lm, split_problems
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram
 from signatures import vocabulary
@@ -138,11 +139,10 @@ def _instructions(program: MethodProgram) -> dict[str, str]:
 def optimize_program(s: Any, out: Path, sidecar: Path, transcripts: Path,
                      lm_factory: Callable[[TranscriptWriter], dspy.LM] | None,
                      reflection_factory: Callable[[TranscriptWriter], dspy.LM] | None, started: float):
-    from ip_runtime.optimize.job import OptimizeResult, _compile, _problems, reflection_lm, split_problems
-    from ip_runtime.runner import build_program
+    from ip_runtime.run.job import build_program
 
     domain = load_domain(s.domain.path or s.domain.name)
-    problems, excluded = _problems(domain, s)
+    problems, excluded = draw_problems(domain, s)
     train_p, dev_p = split_problems(problems, s.dev_fraction)
     if not train_p or not dev_p:
         raise InputError(f"count: {len(train_p)} train and {len(dev_p)} dev problems; raise count")
@@ -160,7 +160,7 @@ def optimize_program(s: Any, out: Path, sidecar: Path, transcripts: Path,
             before = _evaluate(student, dev, metric, "dev_before", s.progress)
             t0 = time.perf_counter()
             with UsageMeter() as opt_usage, transcript_context(phase="optimize"):
-                compiled = _compile(s, student, train, metric, reflection)
+                compiled = compile_program(s, student, train, metric, reflection)
             wall["optimize"] = round(time.perf_counter() - t0, 3)
             _keep_step_demos(compiled, student)
             after = _evaluate(compiled, dev, metric, "dev_after", s.progress)

@@ -25,7 +25,7 @@ from typing import Any, Iterator
 import dspy
 
 from ip_runtime.domains import Domain
-from ip_runtime.generators import Problem
+from ip_runtime.planning.generators import Problem
 from ip_runtime.sim.model import GroundAction, State, Task, diff_states
 from pipelines import contract
 from pipelines.program import describe_domain, describe_vocabulary

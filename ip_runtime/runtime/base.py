@@ -7,7 +7,7 @@ import random
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Protocol
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import GroundAction, State, Task
 
 __all__ = ["Observation", "Runtime", "SymbolicRuntime", "build_runtime"]

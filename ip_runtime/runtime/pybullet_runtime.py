@@ -25,7 +25,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.runtime.base import Observation
 from ip_runtime.sim.model import GroundAction, State, Task
 

@@ -20,16 +20,22 @@ A scene never trusts the planner: `PyBulletRuntime` checks an action's precondit
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable, Protocol
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.runtime.pybullet_world import FINGER_OPEN, TABLE_Z, World
 from ip_runtime.sim.model import GroundAction, State, Task, atom, parse_atom
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime
 
-__all__ = ["Scene", "BlocksScene", "BallsScene", "CookingScene", "SCENES"]
+
+class Tolerances(Protocol):
+    """What a scene reads of the runtime that drives it (`PyBulletRuntime`): how close is close enough."""
+
+    tolerance: float
+    align_tolerance: float
+
+
+__all__ = ["Tolerances", "Scene", "BlocksScene", "BallsScene", "CookingScene", "SCENES"]
 
 PALETTE = [
     (0.90, 0.20, 0.20, 1), (0.20, 0.60, 0.90, 1), (0.20, 0.80, 0.30, 1), (0.95, 0.80, 0.20, 1),
@@ -46,7 +52,7 @@ class Scene:
 
     grasp_actions: tuple[str, ...] = ()
 
-    def __init__(self, world: World, task: Task, rt: "PyBulletRuntime") -> None:
+    def __init__(self, world: World, task: Task, rt: Tolerances) -> None:
         self.w = world
         self.task = task
         self.tol = rt.tolerance
@@ -122,7 +128,7 @@ class BlocksScene(Scene):
     MAX_BLOCKS = 9
     grasp_actions = ("pickup", "unstack")
 
-    def __init__(self, world: World, task: Task, rt: "PyBulletRuntime") -> None:
+    def __init__(self, world: World, task: Task, rt: Tolerances) -> None:
         super().__init__(world, task, rt)
         self.blocks = task.objects_of("block")
         n = len(self.blocks)
@@ -232,7 +238,7 @@ class BallsScene(Scene):
     ROOM_RGBA = ((1.0, 0.75, 0.75, 1), (0.75, 0.85, 1.0, 1), (0.78, 1.0, 0.78, 1), (1.0, 0.95, 0.7, 1))
     grasp_actions = ("pick",)
 
-    def __init__(self, world: World, task: Task, rt: "PyBulletRuntime") -> None:
+    def __init__(self, world: World, task: Task, rt: Tolerances) -> None:
         super().__init__(world, task, rt)
         self.rooms = task.objects_of("room")
         self.balls = task.objects_of("ball")
@@ -353,7 +359,7 @@ class CookingScene(Scene):
     POT_HALF, POT_H, WALL = 0.06, 0.07, 0.008
     grasp_actions = ("pick",)
 
-    def __init__(self, world: World, task: Task, rt: "PyBulletRuntime") -> None:
+    def __init__(self, world: World, task: Task, rt: Tolerances) -> None:
         super().__init__(world, task, rt)
         self.pots = task.objects_of("pot")
         self.items = task.objects_of("ingredient")
@@ -451,7 +457,7 @@ class CookingScene(Scene):
         raise InputError(f"runtime=pybullet: cooking has no action {name!r}")
 
 
-SCENES: dict[str, Callable[[World, Task, "PyBulletRuntime"], Scene]] = {
+SCENES: dict[str, Callable[[World, Task, Tolerances], Scene]] = {
     "blocksworld": BlocksScene,
     "ballmoving": BallsScene,
     "cooking": CookingScene,

@@ -12,7 +12,7 @@ import logging
 import random
 from typing import Iterable, Iterator
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import GroundAction, State, Task, diff_states, format_state
 
 __all__ = ["check_inverse_map", "require_inverse_map", "sample_states"]
@@ -33,7 +33,7 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
 def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[GroundAction, str]]:
     from dataclasses import replace
 
-    from ip_runtime.sim.inverse import _reads, _Step
+    from ip_runtime.sim.inverse import predicates_read, SampledStep
 
     derived = set(task.domain.derived) if task.axioms is not None else set()
     no_inverse = getattr(domain, "no_inverse", lambda _: None)
@@ -43,12 +43,12 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
                 continue
             if no_inverse(ga.name) is not None:
                 continue  # declared or derived without inverse: the method's no_inverse setting judges its steps
-            step = _Step(ga, state, task)
+            step = SampledStep(ga, state, task)
             if not step.changes:  # nothing changed: nothing to undo
                 continue
             inv = domain.inverse(ga, task)
             # derived atoms follow from the basic ones: an inverse that reads none is applied without them
-            raw = not (derived and _reads(domain.inverse_schema(ga.name)) & derived)
+            raw = not (derived and predicates_read(domain.inverse_schema(ga.name)) & derived)
             if raw and inv.axioms is not None:
                 inv = replace(inv, axioms=None)
             after = step.raw if raw else step.full

@@ -71,7 +71,7 @@ def _changed(a: Schema, conditional_only: bool = False) -> set[str]:
     return out
 
 
-def _reads(s: Schema) -> set[str]:
+def predicates_read(s: Schema) -> set[str]:
     """The predicates ``s``'s precondition and effect conditions read."""
     out = {p for p, _ in (*s.pre_pos, *s.pre_neg)}
     for f in (s.pre_rest, *(e.condition for e in s.effects)):
@@ -213,10 +213,10 @@ class _Grounder:
         return ga
 
     def needs_derived(self, schema: Schema) -> bool:
-        return bool(self.derived) and bool(_reads(schema) & self.derived)
+        return bool(self.derived) and bool(predicates_read(schema) & self.derived)
 
 
-class _Step:
+class SampledStep:
     """One sampled application: the state before, the state after (derived atoms recomputed only when
     asked: ``full``) and its basic atoms."""
 
@@ -246,7 +246,7 @@ class _Step:
         return inv.apply(after) if inv.applicable(after) else None
 
 
-def _undoes(ground: _Grounder, task: Task, inv_schema: Schema, args: Sequence[int], step: _Step) -> bool:
+def _undoes(ground: _Grounder, task: Task, inv_schema: Schema, args: Sequence[int], step: SampledStep) -> bool:
     raw = not ground.needs_derived(inv_schema)
     inv = ground(inv_schema, [step.ga.args[i] for i in args], task, raw=raw)
     back = step.back(inv, raw)
@@ -357,7 +357,7 @@ def derive_inverse_map(
                 for ga in task.ground_actions:
                     if ga.name not in alive or not ga.applicable(state):
                         continue
-                    step = _Step(ga, state, task)
+                    step = SampledStep(ga, state, task)
                     if not step.changes:
                         continue
                     checked[ga.name] += 1

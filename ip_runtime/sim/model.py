@@ -56,7 +56,7 @@ from pddl.logic.base import And, Not
 from pddl.logic.predicates import Predicate
 from pddl.logic.terms import Constant, Variable
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim import logic
 
 __all__ = [

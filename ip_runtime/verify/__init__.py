@@ -7,7 +7,7 @@ would, beside the simulator's truth (docs/verify.md).
 
 from ip_runtime.verify.config import VerifyConfig, VerifyOptions, settings_from
 from ip_runtime.verify.job import VerifySummary, check_settings, format_summary, run
-from ip_runtime.verify.records import VERIFICATIONS, VerificationRecord, read_verifications
+from ip_runtime.records.verification import VERIFICATIONS, VerificationRecord, read_verifications
 
 __all__ = ["run", "settings_from", "check_settings", "format_summary", "VerifyConfig", "VerifyOptions",
            "VerifySummary", "VerificationRecord", "read_verifications", "VERIFICATIONS"]

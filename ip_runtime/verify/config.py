@@ -8,8 +8,8 @@ from typing import Literal
 from omegaconf import DictConfig
 from pydantic import Field, field_validator
 
-from ip_runtime.configs import Strict, validated
-from ip_runtime.runner import EpisodeConfig, RunConfig
+from ip_runtime.core.config import Strict, validated
+from ip_runtime.run.job import EpisodeConfig, RunConfig
 
 __all__ = ["VerifyOptions", "VerifyConfig", "settings_from"]
 

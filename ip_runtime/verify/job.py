@@ -1,6 +1,6 @@
 """The job behind ``ip-verify``: judge given plans with a method's validator into one run directory.
 
-`run(cfg, lm_factory=None)` takes a composed Hydra config, as `ip_runtime.runner.run` does, and shares the
+`run(cfg, lm_factory=None)` takes a composed Hydra config, as `ip_runtime.run.job.run` does, and shares the
 runner's mechanisms: the run-directory lock (`runlock.hold_run_dir`), the session (`session.open_session`:
 DSPy's cache, the adapter, the model and its transcript), whole-record appends, the config hash, the
 program builder and the run viewer. So:
@@ -29,19 +29,20 @@ import dspy
 from omegaconf import DictConfig
 from pydantic import BaseModel
 
+from ip_runtime.core.atomic import write_json_atomic
 from ip_runtime.domains import Domain
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.lm import TranscriptWriter, UsageMeter
-from ip_runtime.progress import Progress
-from ip_runtime.records import INFRASTRUCTURE, append_jsonl_many
-from ip_runtime.runlock import hold_run_dir
-from ip_runtime.runner import EpisodeConfig, _run_dir, _write_json_atomic, build_program, config_hash
-from ip_runtime.session import configure_cache, open_session
+from ip_runtime.core.progress import Progress
+from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl_many
+from ip_runtime.core.runlock import hold_run_dir
+from ip_runtime.run.job import EpisodeConfig, run_dir_of, build_program, config_hash
+from ip_runtime.lm.session import configure_cache, open_session
 from ip_runtime.sim.checks import require_inverse_map
 from ip_runtime.verify.config import VerifyConfig, settings_from
 from ip_runtime.verify.judge import judge_plan
 from ip_runtime.verify.plans import DomainCache, PlanItem, load_plans, problems_of
-from ip_runtime.verify.records import (VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications,
+from ip_runtime.records.verification import (VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications,
                                        verification_key)
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram
@@ -126,7 +127,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
     `lm_factory(writer)` replaces `build_lm(cfg.lm, transcript=writer)` (tests plug in scripted models)."""
     s = settings_from(cfg)
     check_settings(s)
-    with hold_run_dir(_run_dir(s)):  # type: ignore[arg-type]  # one process per run directory
+    with hold_run_dir(run_dir_of(s)):  # type: ignore[arg-type]  # one process per run directory
         return _run(s, lm_factory)
 
 
@@ -158,7 +159,7 @@ class _Appender:
 
 def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> VerifySummary:
     started = time.perf_counter()
-    run_dir = Path(_run_dir(s))  # type: ignore[arg-type]
+    run_dir = Path(run_dir_of(s))  # type: ignore[arg-type]
     opts = s.verify
     cache = DomainCache()
     items = load_plans(s.plans, cache, attempts=opts.attempts, claims=opts.claims, names=opts.names,
@@ -297,7 +298,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
         plans_per_s=round(len(todo) / judge_s, 1) if todo and judge_s > 0 else None,
     )
-    _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
+    write_json_atomic(run_dir / SUMMARY, summary.model_dump())
     return summary
 
 

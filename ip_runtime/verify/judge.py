@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ip_runtime.lm import transcript_context
-from ip_runtime.records import StepRecord
+from ip_runtime.records.episode import StepRecord
 from ip_runtime.verify.plans import PlanItem
 from pipelines.program import MethodProgram
 

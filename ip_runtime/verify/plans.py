@@ -1,4 +1,4 @@
-"""The plans ip-verify judges: from a manifest (``ip-validate --batch``'s format, `ip_runtime.manifest`) or
+"""The plans ip-verify judges: from a manifest (``ip-validate --batch``'s format, `ip_runtime.validation.manifest`) or
 from an ip-run run directory (the final plan of each episode, or every attempt's steps).
 
 Everything is read and checked before any model call: a domain or problem that does not parse, a plan
@@ -15,19 +15,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from ip_runtime.domains import REPO_ROOT, Domain, DomainSpec, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.manifest import ManifestError, ManifestLine, NameMap, load_names, read_manifest
-from ip_runtime.plans import parse_plan
-from ip_runtime.records import EpisodeRecord, StepRecord, read_records
+from ip_runtime.core.paths import DOMAINS_DIR
+from ip_runtime.domains import Domain, DomainSpec, load_domain
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.manifest import ManifestError, ManifestLine, NameMap, load_names, read_manifest
+from ip_runtime.sim.plans import parse_plan
+from ip_runtime.records.episode import EpisodeRecord, StepRecord, read_records
 from ip_runtime.sim.model import DomainModel, GroundAction, ProblemModel, State, Task
-from ip_runtime.validation import _key as file_key
+from ip_runtime.validation.validator import file_key as file_key
 
 __all__ = ["PlanItem", "DomainCache", "load_plans", "manifest_items", "run_dir_items"]
 
 log = logging.getLogger(__name__)
 
-BUILTIN = REPO_ROOT / "domains"
+BUILTIN = DOMAINS_DIR
 MAX_REPORTED = 1  # bad lines named in the message (the count of the others follows)
 
 

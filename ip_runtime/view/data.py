@@ -1,6 +1,6 @@
 """What the run viewer shows, gathered from run directories: pure data, no HTML.
 
-For every episode (deduplicated by key as `ip_runtime.report` does) the viewer needs a small index row
+For every episode (deduplicated by key as `ip_runtime.report.tables` does) the viewer needs a small index row
 (the Episodes table), a detail object (opened on demand: task text, translation against the true problem,
 attempts, the final plan on the simulator, the calls' headlines) and the calls themselves (requests and
 answers from `transcripts.jsonl`, opened on demand). The calls are tied to the steps they served by
@@ -16,10 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from ip_runtime.lm.transcripts import _secret_values, scrub
-from ip_runtime.records import EpisodeRecord, episode_key, read_jsonl
-from ip_runtime.report import load_record_set
-from ip_runtime.view.episode import align_by_tags, tagged
+from ip_runtime.lm.transcripts import secret_values, scrub
+from ip_runtime.records.episode import EpisodeRecord, episode_key, read_jsonl
+from ip_runtime.report.tables import load_record_set
+from ip_runtime.view.episode import EpisodeData, align_by_tags, tagged
+from ip_runtime.view.verify import verification_episodes
 
 __all__ = ["EpisodeData", "ViewData", "collect", "attach_calls", "by_run", "align_calls", "PLANNER_STEPS"]
 
@@ -29,26 +30,6 @@ TRANSCRIPTS_FILE = "transcripts.jsonl"
 PLANNER_STEPS = frozenset({"plan_next", "replan_next", "plan_whole", "replan_whole"})
 WHOLE_PLANNERS = frozenset({"plan_whole", "replan_whole"})
 ERROR_CHARS = 300  # the index row's error text; the episode shows all of it
-
-
-@dataclass
-class EpisodeData:
-    """One episode: its record, where it came from, and its calls (transcript lines, in order)."""
-
-    index: int
-    record: EpisodeRecord
-    run_dir: Path
-    calls: list[dict[str, Any]] = field(default_factory=list)
-    verification: Any = None  # a plan judged by ip-verify (its VerificationRecord), shown as one attempt
-
-    @property
-    def kind(self) -> str:
-        return "episode" if self.verification is None else "verification"
-
-    @property
-    def key(self) -> str:
-        return self.record.key or episode_key(self.record.domain, self.record.n, self.record.problem_id,
-                                              self.record.method, self.record.model, self.record.seed)
 
 
 @dataclass
@@ -66,7 +47,6 @@ def collect(run_dirs: Sequence[str | Path], calls: bool = True) -> ViewData:
     """Every episode under the run or sweep directories, with its calls (`calls=False`: without them, for
     `attach_calls` to read one run at a time: a sweep's transcripts can be far bigger than memory should
     hold). Bad input is an `InputError`."""
-    from ip_runtime.view.verify import verification_episodes
 
     found = _episode_records(run_dirs)  # the report's records: the same episodes, deduplicated the same way
     episodes = [EpisodeData(k, rec, path.parent) for k, (rec, path) in enumerate(zip(found.records, found.files))]
@@ -84,8 +64,8 @@ def collect(run_dirs: Sequence[str | Path], calls: bool = True) -> ViewData:
 
 def _episode_records(run_dirs: Sequence[str | Path]) -> Any:
     """`load_record_set` over the directories that hold episodes (ip-verify's hold verifications only)."""
-    from ip_runtime.records import RecordSet
-    from ip_runtime.report_verify import find_verification_files
+    from ip_runtime.records.episode import RecordSet
+    from ip_runtime.report.verify import find_verification_files
 
     with_episodes = [d for d in run_dirs if not Path(d).is_dir() or any(Path(d).rglob("episodes.jsonl"))
                      or not find_verification_files([d])]
@@ -119,7 +99,7 @@ def attach_calls(episodes: Sequence[EpisodeData]) -> None:
 def _transcript_lines(path: Path) -> Iterator[dict[str, Any]]:
     """Transcript lines, scrubbed again (credential-like keys, secret environment values): a transcript
     never holds them, and a page must not be the place where one would leak."""
-    secrets = _secret_values()
+    secrets = secret_values()
     for obj in read_jsonl(path):
         if not isinstance(obj, dict):
             continue

@@ -10,11 +10,14 @@ page turns them into paths relative to itself (`run_hrefs`), so it opens from di
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 from urllib.parse import quote
 
-__all__ = ["tagged", "align_by_tags", "run_href"]
+from ip_runtime.records.episode import EpisodeRecord, episode_key
+
+__all__ = ["EpisodeData", "tagged", "align_by_tags", "run_href"]
 
 _PLANNERS = frozenset({"plan_next", "replan_next", "plan_whole", "replan_whole"})
 
@@ -55,3 +58,23 @@ def run_href(run_dir: Path, out: Path) -> str:
         return Path(run_dir).resolve().as_uri() + "/"
     rel = Path(rel).as_posix()
     return "" if rel == "." else quote(rel) + "/"
+
+
+@dataclass
+class EpisodeData:
+    """One episode: its record, where it came from, and its calls (transcript lines, in order)."""
+
+    index: int
+    record: EpisodeRecord
+    run_dir: Path
+    calls: list[dict[str, Any]] = field(default_factory=list)
+    verification: Any = None  # a plan judged by ip-verify (its VerificationRecord), shown as one attempt
+
+    @property
+    def kind(self) -> str:
+        return "episode" if self.verification is None else "verification"
+
+    @property
+    def key(self) -> str:
+        return self.record.key or episode_key(self.record.domain, self.record.n, self.record.problem_id,
+                                              self.record.method, self.record.model, self.record.seed)

@@ -22,9 +22,9 @@ from html import escape
 from pathlib import Path
 from typing import Any, Sequence
 
-from ip_runtime.errors import InputError
-from ip_runtime.report import METHOD_LABELS, Report, build_report
-from ip_runtime.report_render import fmt_rate, not_run_note
+from ip_runtime.core.errors import InputError
+from ip_runtime.report.tables import METHOD_LABELS, Report, build_report
+from ip_runtime.report.render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
 

@@ -1,6 +1,6 @@
 """Verified plans (`ip-verify`, verifications.jsonl) in the run viewer: each one is shown like an episode with
 one attempt, whose steps are the episode page's step cards (the validator beside the simulator's truth),
-and the overview gets the verification tables of `ip_runtime.report_verify`.
+and the overview gets the verification tables of `ip_runtime.report.verify`.
 
 A verification record becomes an `EpisodeRecord` for the page (success = the simulator's `valid`,
 validator_accepted = `accepted`, one attempt); what only a verification has (claims protocol, first invalid
@@ -12,10 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-from ip_runtime.records import EpisodeRecord
-from ip_runtime.report_verify import (PLAN_HEADER, PLAN_NOTE, STEP_HEADER, STEP_NOTE, build_verify_report,
+from ip_runtime.records.episode import EpisodeRecord
+from ip_runtime.report.verify import (PLAN_HEADER, PLAN_NOTE, STEP_HEADER, STEP_NOTE, build_verify_report,
                                       find_verification_files, plan_row, step_row)
-from ip_runtime.verify.records import VerificationRecord, read_verifications
+from ip_runtime.records.verification import VerificationRecord, read_verifications
+from ip_runtime.view.episode import EpisodeData
 
 __all__ = ["verification_episodes", "verification_tables", "as_episode_record", "verification_extra"]
 
@@ -37,8 +38,6 @@ def verification_extra(r: VerificationRecord) -> dict[str, Any]:
 
 def verification_episodes(run_dirs: Sequence[str | Path], start: int) -> tuple[list[Any], list[VerificationRecord]]:
     """The verified plans under `run_dirs` as `EpisodeData` (indices from `start`), and their records."""
-    from ip_runtime.view.data import EpisodeData
-
     records, files, _ = read_verifications(find_verification_files(run_dirs))
     out = []
     for k, (rec, path) in enumerate(zip(records, files)):

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ip_runtime.errors import InputError
-from ip_runtime.records import EpisodeRecord, RecordSet, read_episode_records
+from ip_runtime.core.errors import InputError
+from ip_runtime.records.episode import EpisodeRecord, RecordSet, read_episode_records
 
 __all__ = [
     "METHOD_ORDER",

@@ -33,25 +33,25 @@ import dspy
 from omegaconf import DictConfig
 from pydantic import BaseModel, Field
 
-from ip_runtime.atomic import write_text_atomic
+from ip_runtime.core.atomic import write_json_atomic, write_text_atomic
 from ip_runtime.domains import Domain, load_domain
-from ip_runtime.errors import InputError
-from ip_runtime.execution import direct_frames, execution_record
-from ip_runtime.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
+from ip_runtime.core.errors import InputError
+from ip_runtime.runtime.execution import direct_frames, execution_record
+from ip_runtime.planning.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.lm.build import LMSettings, load_settings
 from ip_runtime.lm.errors import is_infrastructure
 from ip_runtime.lm.structured import dialect_of
-from ip_runtime.planner import PlannerConfig
-from ip_runtime.progress import Progress
-from ip_runtime.records import (INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, not_run, read_episode_records,
+from ip_runtime.planning.planner import PlannerConfig
+from ip_runtime.core.progress import Progress
+from ip_runtime.records.episode import (INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, not_run, read_episode_records,
                                 read_jsonl)
-from ip_runtime.runlock import hold_run_dir
+from ip_runtime.core.runlock import hold_run_dir
 from ip_runtime.runtime import build_runtime
 from ip_runtime.scoring import score_episode
-from ip_runtime.session import open_session
+from ip_runtime.lm.session import open_session
 from ip_runtime.sim.checks import require_inverse_map
-from ip_runtime.configs import Strict, validated
+from ip_runtime.core.config import Strict, validated
 from ip_runtime.view import write_run_view
 from pipelines.config import MethodConfig, Schedule
 from pipelines.demos import load_demos
@@ -160,7 +160,7 @@ def settings_from(cfg: DictConfig | dict) -> RunConfig:
     return validated(RunConfig, cfg)
 
 
-def _run_dir(settings: RunConfig) -> Path:
+def run_dir_of(settings: RunConfig) -> Path:
     if settings.run_dir:
         return Path(settings.run_dir)
     try:
@@ -187,10 +187,6 @@ def _static_atoms(domain: Domain, problems: list[Problem]) -> int:
     return most
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
-
-
 def build_program(s: EpisodeConfig, domain: Domain, vocab: Any, demos: Any) -> MethodProgram:
     """The method's program, with a saved whole program (`program=`) loaded over it."""
     program = MethodProgram(domain, vocab, s.method, s.schedule, s.program_settings(), demos)
@@ -204,7 +200,7 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
 
     `lm_factory(writer)` replaces `build_lm(cfg.lm, transcript=writer)` (tests plug in scripted models).
     """
-    with hold_run_dir(_run_dir(settings_from(cfg))):  # one process per run directory (ip_runtime.runlock)
+    with hold_run_dir(run_dir_of(settings_from(cfg))):  # one process per run directory (ip_runtime.core.runlock)
         return _run(cfg, lm_factory)
 
 
@@ -251,7 +247,7 @@ class Breaker:
 def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> Summary:
     started = time.perf_counter()
     s = settings_from(cfg)
-    run_dir = _run_dir(s)
+    run_dir = run_dir_of(s)
     run_dir.mkdir(parents=True, exist_ok=True)
     domain = load_domain(s.domain.path or s.domain.name)
     problems = _problems(domain, s)
@@ -388,7 +384,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3),
     )
-    _write_json_atomic(run_dir / SUMMARY, summary.model_dump())
+    write_json_atomic(run_dir / SUMMARY, summary.model_dump())
     return summary
 
 

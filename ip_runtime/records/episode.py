@@ -19,7 +19,7 @@ from typing import Iterable, Iterator
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic_core import PydanticSerializationError
 
-from ip_runtime.errors import InputError, OutputError, clip
+from ip_runtime.core.errors import InputError, OutputError, clip
 
 __all__ = ["INFRASTRUCTURE", "not_run", "StepRecord", "ExecutedStep", "Execution", "EpisodeRecord", "RecordSet", "append_jsonl",
            "append_jsonl_many",
@@ -229,11 +229,11 @@ def read_jsonl(path: str | Path) -> Iterator[dict]:
     object (invalid UTF-8, broken JSON, a bare value) is skipped with a warning naming the file and the
     line. A path that is a directory or cannot be read is an `InputError`.
     """
-    for _, obj in _numbered_jsonl(path):
+    for _, obj in numbered_jsonl(path):
         yield obj
 
 
-def _numbered_jsonl(path: str | Path) -> Iterator[tuple[int, dict]]:
+def numbered_jsonl(path: str | Path) -> Iterator[tuple[int, dict]]:
     """`read_jsonl` with the line number of each object."""
     p = Path(path)
     try:
@@ -338,7 +338,7 @@ def read_episode_records(paths: Iterable[str | Path], dedupe: bool = True) -> Re
         p = Path(path)
         invalid = 0
         mine: set[str] = set()  # identities first read from this file
-        for lineno, obj in _numbered_jsonl(p):
+        for lineno, obj in numbered_jsonl(p):
             try:
                 rec = EpisodeRecord.model_validate(obj)
             except ValidationError as exc:

@@ -6,17 +6,22 @@
 
 from __future__ import annotations
 
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, TypeVar
 
 from omegaconf import DictConfig, OmegaConf
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 
-__all__ = ["Strict", "validated"]
+__all__ = ["Strict", "validated", "SEARCH_PATH"]
 
 M = TypeVar("M", bound=BaseModel)
+
+#: The config directories of the composed job beside `conf/` (Hydra's `--config-dir`): where method
+#: files may come from; set while a config is validated, read when a method file is looked up.
+SEARCH_PATH: ContextVar[tuple[Path, ...]] = ContextVar("ip_method_search_path", default=())
 
 
 class Strict(BaseModel):
@@ -32,8 +37,6 @@ def _plain(cfg: DictConfig, key: str) -> Any:
 
 def validated(model: type[M], cfg: DictConfig | dict, drop: tuple[str, ...] = ()) -> M:
     """`model` validated from a composed config (its `hydra` node and the keys in `drop` left out)."""
-    from pipelines.config import SEARCH_PATH  # where method files may come from, for messages
-
     if isinstance(cfg, DictConfig):
         try:
             sources = OmegaConf.select(cfg, "hydra.runtime.config_sources", default=None) or []

@@ -14,7 +14,7 @@ from __future__ import annotations
 import random
 from typing import Any, Sequence
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, diff_states
 
 __all__ = ["build_demos", "demo_task"]
@@ -37,7 +37,7 @@ def _walk(task: Task, state: State, steps: int, rng: random.Random) -> tuple[Sta
 
 def demo_task(domain, problems: Sequence[Any]) -> tuple[Task, list[GroundAction]]:
     """(demo task, its plan), never one of ``problems`` (objects with `.task(domain)`, e.g. `Problem`)."""
-    from ip_runtime.planner import PlanningError, optimal_plan
+    from ip_runtime.planning.planner import PlanningError, optimal_plan
 
     if domain.spec.demo_problem:
         pm = ProblemModel.load(domain.folder / domain.spec.demo_problem)
@@ -128,7 +128,7 @@ def build_demos(domain, problems: Sequence[Any] = ()) -> dict[str, list[dict[str
             out["verdict"] = [{"current_state": sorted(sk), "action": str(ak), "state_correct": True,
                                "difference": only_a + only_b, "feasible": True, "reason": "ok"}]
         return out
-    from ip_runtime.external_validator import step_feedback
+    from ip_runtime.validation.external import step_feedback
 
     claimed = wrong.apply(s1)
     inv = domain.inverse(wrong, task)

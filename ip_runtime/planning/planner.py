@@ -25,8 +25,8 @@ from typing import Literal
 
 from pydantic import Field
 
-from ip_runtime.configs import Strict
-from ip_runtime.errors import InputError, IPError
+from ip_runtime.core.config import Strict
+from ip_runtime.core.errors import InputError, IPError
 from ip_runtime.sim.compiled import CompiledTask
 from ip_runtime.sim.model import GroundAction, Task
 
@@ -34,6 +34,8 @@ __all__ = ["PlanningError", "optimal_plan", "PlannerConfig", "ReferencePlan", "p
            "BUILTIN"]
 
 log = logging.getLogger(__name__)
+
+MAX_GROUNDING = 300_000  # ground actions beyond which no reference plan is searched for a given problem
 
 BUILTIN = "builtin A* (optimal)"
 
@@ -75,7 +77,7 @@ class PlannerConfig(Strict):
 
     @property
     def fd_alias(self) -> str:
-        from ip_runtime.fast_downward import DEFAULT_ALIAS, OPTIMAL_ALIAS
+        from ip_runtime.planning.fast_downward import DEFAULT_ALIAS, OPTIMAL_ALIAS
 
         return self.alias or (OPTIMAL_ALIAS if self.optimal else DEFAULT_ALIAS)
 
@@ -85,7 +87,7 @@ def default_planner() -> PlannerConfig:
     """The `planner` defaults of conf/config.yaml (for callers without a composed config: ip-generate, tests)."""
     import yaml
 
-    from ip_runtime.domains import REPO_ROOT
+    from ip_runtime.core.paths import REPO_ROOT
 
     path = REPO_ROOT / "conf" / "config.yaml"
     try:
@@ -149,7 +151,7 @@ _MEMO: dict[tuple, ReferencePlan] = {}
 
 def _plan_task(task: Task, domain_text: str, problem_text: str, planner: PlannerConfig, max_expansions: int,
                time_bound: bool) -> ReferencePlan:
-    from ip_runtime.fast_downward import fd_available
+    from ip_runtime.planning.fast_downward import fd_available
 
     have_fd = fd_available()
     if planner.kind == "fast_downward" and not have_fd:
@@ -169,7 +171,6 @@ def _plan_task(task: Task, domain_text: str, problem_text: str, planner: Planner
     if fd.solved or fd.status != "error" or planner.kind == "fast_downward":
         return fd
     # Fast Downward could not read or run the task (e.g. a quirk it refuses): the built-in search, bounded
-    from ip_runtime.generators import MAX_GROUNDING
 
     if size > MAX_GROUNDING:
         return fd
@@ -196,7 +197,7 @@ def _builtin(task: Task, max_expansions: int, deadline_s: float | None) -> Refer
 
 
 def _fast_downward(task: Task, domain_text: str, problem_text: str, planner: PlannerConfig) -> ReferencePlan:
-    from ip_runtime.fast_downward import fd_plan
+    from ip_runtime.planning.fast_downward import fd_plan
 
     domain_text, problem_text = _fd_inputs(task, domain_text, problem_text)
     res = fd_plan(domain_text, problem_text, time_limit_s=planner.time_limit_s, alias=planner.fd_alias)

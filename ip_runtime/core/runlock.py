@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from ip_runtime.errors import InputError, OutputError
+from ip_runtime.core.errors import InputError, OutputError
 
 __all__ = ["LOCK_FILE", "RunDirBusy", "hold_run_dir"]
 

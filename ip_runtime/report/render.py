@@ -10,7 +10,7 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ip_runtime.report import METHOD_LABELS, Rate, Report, Scenario
+from ip_runtime.report.tables import METHOD_LABELS, Rate, Report, Scenario
 
 __all__ = ["not_run_note", "render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
 
@@ -19,7 +19,7 @@ OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv"
 DASH = "—"
 
 
-def _label(method: str) -> str:
+def method_label(method: str) -> str:
     return METHOD_LABELS.get(method, method)
 
 
@@ -49,13 +49,13 @@ def _with_not_run(text: str, n: int) -> str:
     return f"{text}; {not_run_note(n)}" if n else text
 
 
-def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+def md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return lines
 
 
-def _num(x: float | None, digits: int = 1) -> str:
+def fmt_num(x: float | None, digits: int = 1) -> str:
     return DASH if x is None else f"{x:,.{digits}f}"
 
 
@@ -82,14 +82,14 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
 
         out += [f"## Table I: success rate — {model}", ""]
         cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
-        out += _table(["scenario", *map(_label, methods)],
+        out += md_table(["scenario", *map(method_label, methods)],
                       ([_scenario(sc), *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
                                           if (sc, m) in cell else DASH for m in methods)] for sc in rows_sc))
         out.append("")
 
         out += [f"## Table II: self-correction accuracy (TP+TN)/M — {model}", ""]
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
-        out += _table(["scenario", *map(_label, methods)],
+        out += md_table(["scenario", *map(method_label, methods)],
                       ([_scenario(sc), *(_with_not_run(fmt_rate(acc[(sc, m)].accuracy), acc[(sc, m)].not_run)
                                           if (sc, m) in acc else DASH for m in methods)] for sc in rows_sc))
         out += ["", "TP: a successful plan the validator accepted; TN: a failed plan it rejected. "
@@ -100,13 +100,13 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
         for s in rep.steps:
             if s.model != model or s.steps == 0:
                 continue
-            rows.append([_label(s.method), s.domain or "all", str(s.steps),
+            rows.append([method_label(s.method), s.domain or "all", str(s.steps),
                          str(s.truly_bad), fmt_rate(s.false_accept_rate, 1, counts=True),
                          fmt_rate(s.inapplicable_accept_rate, 1, counts=True),
                          str(s.truly_ok), fmt_rate(s.false_reject_rate, 1, counts=True),
                          fmt_rate(s.accuracy, 1, counts=True)])
         if rows:
-            out += _table(["method", "domain", "steps judged", "truly infeasible", "false accepts",
+            out += md_table(["method", "domain", "steps judged", "truly infeasible", "false accepts",
                            "inapplicable accepted", "truly feasible", "false rejects", "step accuracy"], rows)
             out += ["", "A step is truly feasible when its action is applicable and the claimed state is "
                     "right. False accepts are over the truly infeasible steps; false rejects over the truly "
@@ -116,19 +116,19 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
             out += ["No step carries a validator verdict.", ""]
 
         out += [f"## Cost — {model}", ""]
-        out += _table(
+        out += md_table(
             ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved", "tokens",
              "tokens / solved", "mean wall s", "mean attempts"],
-            ([_label(c.method), str(c.episodes), str(c.not_run), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
-              _num(c.calls_per_solved), f"{c.tokens:,}", _num(c.tokens_per_solved, 0), _num(c.mean_wall_s, 2),
-              _num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
+            ([method_label(c.method), str(c.episodes), str(c.not_run), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
+              fmt_num(c.calls_per_solved), f"{c.tokens:,}", fmt_num(c.tokens_per_solved, 0), fmt_num(c.mean_wall_s, 2),
+              fmt_num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
         out += ["", "Per solved task: everything spent (failed episodes and those not run included) over the tasks "
                 "solved. Episodes: every episode once, those not run (infrastructure errors) included.", ""]
 
         out += [f"## Fig. 4: planning attempts — {model}", ""]
         att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
-        out += _table(["scenario", *map(_label, methods)],
-                      ([_scenario(sc), *(_num(att[(sc, m)].mean, 2) if (sc, m) in att else DASH
+        out += md_table(["scenario", *map(method_label, methods)],
+                      ([_scenario(sc), *(fmt_num(att[(sc, m)].mean, 2) if (sc, m) in att else DASH
                                           for m in methods)] for sc in scenarios))
         out.append("")
     if image:
@@ -136,14 +136,14 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
     return "\n".join(out)
 
 
-def _write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(rows)
 
 
-def _rate_cols(r: Rate | None) -> list[object]:
+def rate_cols(r: Rate | None) -> list[object]:
     if r is None or not r.n:
         return ["", "", ""]
     lo, hi = r.interval  # type: ignore[misc]
@@ -156,30 +156,30 @@ def _sc_cols(sc: Scenario | None) -> list[object]:
 
 def write_csvs(rep: Report, out: Path) -> list[Path]:
     paths = [out / n for n in ("table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv")]
-    _write_csv(paths[0], ["model", "scenario", "domain", "n", "method", "successes", "M", "rate", "ci_low", "ci_high",
+    write_csv(paths[0], ["model", "scenario", "domain", "n", "method", "successes", "M", "rate", "ci_low", "ci_high",
                           "not_run"],
-               ([c.model, *_sc_cols(c.scenario), c.method, c.success.k, c.success.n, *_rate_cols(c.success), c.not_run]
+               ([c.model, *_sc_cols(c.scenario), c.method, c.success.k, c.success.n, *rate_cols(c.success), c.not_run]
                 for c in rep.success))
-    _write_csv(paths[1], ["model", "scenario", "domain", "n", "method", "tp", "tn", "fp", "fn", "M",
+    write_csv(paths[1], ["model", "scenario", "domain", "n", "method", "tp", "tn", "fp", "fn", "M",
                           "accuracy", "ci_low", "ci_high", "not_run"],
-               ([c.model, *_sc_cols(c.scenario), c.method, c.tp, c.tn, c.fp, c.fn, c.m, *_rate_cols(c.accuracy),
+               ([c.model, *_sc_cols(c.scenario), c.method, c.tp, c.tn, c.fp, c.fn, c.m, *rate_cols(c.accuracy),
                  c.not_run] for c in rep.accuracy))
-    _write_csv(paths[2], ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject",
+    write_csv(paths[2], ["model", "method", "domain", "steps", "true_accept", "false_accept", "true_reject",
                           "false_reject", "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate",
                           "fr_ci_low", "fr_ci_high", "accuracy", "acc_ci_low", "acc_ci_high", "inapplicable",
                           "accepted_inapplicable", "inapplicable_accept_rate", "ia_ci_low", "ia_ci_high"],
                ([s.model, s.method, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
-                 s.false_reject, *_rate_cols(s.false_accept_rate), *_rate_cols(s.false_reject_rate),
-                 *_rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable,
-                 *_rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
-    _write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
+                 s.false_reject, *rate_cols(s.false_accept_rate), *rate_cols(s.false_reject_rate),
+                 *rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable,
+                 *rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
+    write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
                           "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
                           "wall_s_mean", "attempts_mean", "not_run"],
                ([c.model, c.method, c.episodes, c.solved, c.errors, c.lm_calls, c.prompt_tokens,
                  c.completion_tokens, c.tokens, "" if c.calls_per_solved is None else round(c.calls_per_solved, 4),
                  "" if c.tokens_per_solved is None else round(c.tokens_per_solved, 2), round(c.wall_s, 4),
                  round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run] for c in rep.cost))
-    _write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
+    write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
                ([a.model, *_sc_cols(a.scenario), a.method, a.episodes, round(a.mean, 4), round(a.sd, 4)]
                 for a in rep.attempts))
     return paths
@@ -206,7 +206,7 @@ def plot_attempts(rep: Report, path: Path) -> Path:
             shift = (j - (len(methods) - 1) / 2) * width
             cells = [(i + shift, att[(sc, m)]) for i, sc in enumerate(scenarios) if (sc, m) in att]
             ax.bar([x for x, _ in cells], [c.mean for _, c in cells], width,
-                   yerr=[c.sd for _, c in cells], capsize=2, label=_label(m))
+                   yerr=[c.sd for _, c in cells], capsize=2, label=method_label(m))
         ax.set_xticks(range(len(scenarios)), [_scenario(sc) for sc in scenarios], rotation=20, ha="right")
         ax.set_ylabel("planning attempts (mean ± sd)")
         ax.set_title(model)

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ip_runtime.report import Rate, StepConfusion, order_methods
-from ip_runtime.report_render import _label, _num, _rate_cols, _table, _write_csv, fmt_rate
-from ip_runtime.verify.records import VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications
+from ip_runtime.report.tables import Rate, StepConfusion, order_methods
+from ip_runtime.report.render import method_label, fmt_num, rate_cols, md_table, write_csv, fmt_rate
+from ip_runtime.records.verification import VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications
 
 __all__ = ["PlanCell", "VerifyReport", "find_verification_files", "load_verifications", "build_verify_report",
            "render_verify_markdown", "write_verify_report", "step_confusion", "VERIFY_FILES"]
@@ -187,14 +187,14 @@ STEP_HEADER = ["method", "claims", "domain", "steps judged", "truly infeasible",
 
 
 def plan_row(c: PlanCell) -> list[str]:
-    return [_label(c.method), c.protocol, c.domain or "all", str(c.plans), str(c.valid), fmt_rate(c.accuracy, 1, counts=True),
+    return [method_label(c.method), c.protocol, c.domain or "all", str(c.plans), str(c.valid), fmt_rate(c.accuracy, 1, counts=True),
             fmt_rate(c.false_accept_rate, 1, counts=True), fmt_rate(c.false_reject_rate, 1, counts=True),
-            fmt_rate(c.first_error_rate, 1, counts=True), _num(c.calls_per_plan, 2), _num(c.tokens_per_plan, 0),
+            fmt_rate(c.first_error_rate, 1, counts=True), fmt_num(c.calls_per_plan, 2), fmt_num(c.tokens_per_plan, 0),
             f"{c.errors}" + (f" ({c.infrastructure_errors} infrastructure)" if c.infrastructure_errors else "")]
 
 
 def step_row(protocol: str, s: StepConfusion) -> list[str]:
-    return [_label(s.method), protocol, s.domain or "all", str(s.steps), str(s.truly_bad),
+    return [method_label(s.method), protocol, s.domain or "all", str(s.steps), str(s.truly_bad),
             fmt_rate(s.false_accept_rate, 1, counts=True), fmt_rate(s.inapplicable_accept_rate, 1, counts=True),
             str(s.truly_ok), fmt_rate(s.false_reject_rate, 1, counts=True), fmt_rate(s.accuracy, 1, counts=True)]
 
@@ -214,11 +214,11 @@ def render_verify_markdown(rep: VerifyReport) -> str:
     out.append("")
     for model in rep.models:
         out += [f"## Plans: the validator against the simulator — {model}", ""]
-        out += _table(PLAN_HEADER, (plan_row(c) for c in rep.plans if c.model == model))
+        out += md_table(PLAN_HEADER, (plan_row(c) for c in rep.plans if c.model == model))
         out += ["", PLAN_NOTE, ""]
         rows = [step_row(pr, s) for pr, s in rep.steps if s.model == model and s.steps]
         out += [f"## Steps: the validator against the simulator — {model}", ""]
-        out += (_table(STEP_HEADER, rows) + ["", STEP_NOTE, ""]) if rows else ["No step carries a verdict.", ""]
+        out += (md_table(STEP_HEADER, rows) + ["", STEP_NOTE, ""]) if rows else ["No step carries a verdict.", ""]
     return "\n".join(out)
 
 
@@ -226,27 +226,27 @@ def write_verify_report(rep: VerifyReport, out: str | Path) -> dict[str, Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {n: out / n for n in VERIFY_FILES}
-    _write_csv(paths["verify_plans.csv"],
+    write_csv(paths["verify_plans.csv"],
                ["model", "method", "claims", "domain", "plans", "errors", "infrastructure_errors", "true_accept",
                 "false_accept", "true_reject", "false_reject", "accuracy", "acc_ci_low", "acc_ci_high",
                 "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate", "fr_ci_low", "fr_ci_high",
                 "first_error_found", "rejected_early", "rejected_late", "first_error_rate", "fe_ci_low",
                 "fe_ci_high", "lm_calls", "tokens", "calls_per_plan", "tokens_per_plan", "wall_s"],
                ([c.model, c.method, c.protocol, c.domain or "all", c.plans, c.errors, c.infrastructure_errors, c.true_accept,
-                 c.false_accept, c.true_reject, c.false_reject, *_rate_cols(c.accuracy),
-                 *_rate_cols(c.false_accept_rate), *_rate_cols(c.false_reject_rate), c.first_error_found,
-                 c.rejected_early, c.rejected_late, *_rate_cols(c.first_error_rate), c.lm_calls, c.tokens,
+                 c.false_accept, c.true_reject, c.false_reject, *rate_cols(c.accuracy),
+                 *rate_cols(c.false_accept_rate), *rate_cols(c.false_reject_rate), c.first_error_found,
+                 c.rejected_early, c.rejected_late, *rate_cols(c.first_error_rate), c.lm_calls, c.tokens,
                  "" if c.calls_per_plan is None else round(c.calls_per_plan, 4),
                  "" if c.tokens_per_plan is None else round(c.tokens_per_plan, 2), round(c.wall_s, 4)]
                 for c in rep.plans))
-    _write_csv(paths["verify_steps.csv"],
+    write_csv(paths["verify_steps.csv"],
                ["model", "method", "claims", "domain", "steps", "true_accept", "false_accept", "true_reject",
                 "false_reject",
                 "false_accept_rate", "fa_ci_low", "fa_ci_high", "false_reject_rate", "fr_ci_low", "fr_ci_high",
                 "accuracy", "acc_ci_low", "acc_ci_high", "inapplicable", "accepted_inapplicable"],
                ([s.model, s.method, pr, s.domain or "all", s.steps, s.true_accept, s.false_accept, s.true_reject,
-                 s.false_reject, *_rate_cols(s.false_accept_rate), *_rate_cols(s.false_reject_rate),
-                 *_rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable] for pr, s in rep.steps))
+                 s.false_reject, *rate_cols(s.false_accept_rate), *rate_cols(s.false_reject_rate),
+                 *rate_cols(s.accuracy), s.inapplicable, s.accepted_inapplicable] for pr, s in rep.steps))
     paths["verify.md"].write_text(render_verify_markdown(rep), encoding="utf-8")
     return paths
 

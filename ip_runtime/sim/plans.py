@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import GroundAction, Task, read_text
 
 __all__ = ["parse_plan", "read_plan"]

@@ -1,6 +1,6 @@
 """Plan validation as a library: ``validate_plan(domain, problem, plan) -> ValidationResult``.
 
-    >>> from ip_runtime.validation import validate_plan
+    >>> from ip_runtime.validation.validator import validate_plan
     >>> r = validate_plan("domains/blocksworld/domain.pddl", "p01.pddl", "p01.plan")
     >>> r.valid, r.first_failure, r.unsatisfied_goals, r.feedback
 
@@ -10,12 +10,12 @@
 - ``problem``: a problem file.
 - ``plan``: a plan file (a `pathlib.Path`, or a one-line ``str`` without ``(``), the plan's text (a
   ``str`` holding ``(`` or a newline, or empty), or a sequence of action strings. IPC/VAL step prefixes and durations, ``;`` comments
-  and upper case are read as planners write them (`ip_runtime.plans`).
+  and upper case are read as planners write them (`ip_runtime.sim.plans`).
 
-The result is an `ip_runtime.external_validator.ValidationResult` (typed fields: ``valid``,
+The result is an `ip_runtime.validation.external.ValidationResult` (typed fields: ``valid``,
 ``first_failure``, ``steps``, ``unsatisfied_goals``, ``feedback``, ``final_state``, ``plan_length``,
 ``total_cost``, ``cost_kind``; ``to_json()`` is the
-``ip-validate --json`` object). Bad input raises `ip_runtime.errors.InputError` with a one-line message
+``ip-validate --json`` object). Bad input raises `ip_runtime.core.errors.InputError` with a one-line message
 naming the file and line.
 
 A `Validator` keeps what it parsed: a domain file is parsed once and reused for all its problems, a
@@ -31,18 +31,19 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from ip_runtime.errors import InputError
-from ip_runtime.external_validator import StepCheck, ValidationResult
-from ip_runtime.external_validator import validate_plan as _simulate_and_explain
-from ip_runtime.plans import parse_plan
+from ip_runtime.core.paths import DOMAINS_DIR
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.external import StepCheck, ValidationResult
+from ip_runtime.validation.external import validate_plan as _simulate_and_explain
+from ip_runtime.sim.plans import parse_plan
 from ip_runtime.sim.model import DomainModel, GroundAction, ProblemModel, Task, read_text
 
 __all__ = ["Validator", "ValidationResult", "StepCheck", "validate_plan", "REPO_DOMAINS"]
 
-REPO_DOMAINS = Path(__file__).resolve().parent.parent / "domains"
+REPO_DOMAINS = DOMAINS_DIR
 
 
-def _key(path: str | Path) -> tuple:
+def file_key(path: str | Path) -> tuple:
     """A file's identity and version: device, inode, size, modification time (one stat call)."""
     try:
         st = os.stat(path)
@@ -126,7 +127,7 @@ class Validator:
         if kind is None:
             kind = self._kinds[arg] = self._classify(arg)
         spec, pddl = kind
-        key = ("spec", str(spec)) if pddl is None else _key(pddl)
+        key = ("spec", str(spec)) if pddl is None else file_key(pddl)
         ref = self._domains.get(key)
         if ref is None:
             if pddl is None:
@@ -171,7 +172,7 @@ class Validator:
     # ---- problems
     def task(self, domain: str | Path, problem: str | Path) -> tuple[_DomainRef, Task]:
         ref = self.domain_ref(domain)
-        pkey = (id(ref), str(problem), _key(problem))
+        pkey = (id(ref), str(problem), file_key(problem))
         task = self._tasks.get(pkey)
         if task is None:
             if len(self._tasks) > 4096:  # a bounded cache: a benchmark of many problems does not grow without end

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from ip_runtime.atomic import write_text_atomic
+from ip_runtime.core.atomic import write_text_atomic
 from ip_runtime.domains import (
     Domain,
     PlacementGenerator,
@@ -26,9 +26,9 @@ from ip_runtime.domains import (
     RecipesGenerator,
     TowersGenerator,
 )
-from ip_runtime.errors import InputError, OutputError
-from ip_runtime.planner import PlannerConfig, ReferencePlan, plan_task
-from ip_runtime.plans import read_plan
+from ip_runtime.core.errors import InputError, OutputError
+from ip_runtime.planning.planner import MAX_GROUNDING, PlannerConfig, ReferencePlan, plan_task
+from ip_runtime.sim.plans import read_plan
 from ip_runtime.sim.model import Atom, GroundAction, ProblemModel, Task, atom, read_text
 
 log = logging.getLogger(__name__)
@@ -36,7 +36,6 @@ log = logging.getLogger(__name__)
 __all__ = ["Problem", "generate", "write_problem_set", "read_problem_set"]
 
 MAX_DRAWS = 10_000
-MAX_GROUNDING = 300_000  # ground actions beyond which no reference plan is searched for a given problem
 
 
 @dataclass(frozen=True)
@@ -377,7 +376,7 @@ def _plan_all(domain: Domain, todo: list[tuple[Task, str]], planner: PlannerConf
     try:
         return list(pool.map(one, todo))
     except BaseException:  # Ctrl-C: the planners under way are killed, the queued ones never start
-        from ip_runtime.fast_downward import stop_all
+        from ip_runtime.planning.fast_downward import stop_all
 
         pool.shutdown(wait=False, cancel_futures=True)
         stop_all()

@@ -1,7 +1,7 @@
 """Verification records: one JSON line per judged plan in a run's ``verifications.jsonl``.
 
 The simulator's verdict (`valid`, `first_invalid_step`) is the truth; `accepted` and `first_rejected_step`
-are the validator's. Steps are `ip_runtime.records.StepRecord`s, as in an episode: the validator's fields
+are the validator's. Steps are `ip_runtime.records.episode.StepRecord`s, as in an episode: the validator's fields
 and verdict beside the simulator's truth (`applicable`, `unsatisfied`, `true_state`,
 `claimed_state_correct`), so the viewer shows a verified plan like an attempt.
 
@@ -18,8 +18,8 @@ from typing import Iterable
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ip_runtime.errors import clip
-from ip_runtime.records import INFRASTRUCTURE, StepRecord, _numbered_jsonl
+from ip_runtime.core.errors import clip
+from ip_runtime.records.episode import INFRASTRUCTURE, StepRecord, numbered_jsonl
 
 __all__ = ["VERIFICATIONS", "VerificationRecord", "read_verifications", "verification_key", "is_infrastructure"]
 
@@ -92,7 +92,7 @@ def read_verifications(paths: Iterable[str | Path]) -> tuple[list[VerificationRe
     for path in paths:
         p = Path(path)
         bad = 0
-        for lineno, obj in _numbered_jsonl(p):
+        for lineno, obj in numbered_jsonl(p):
             try:
                 rec = VerificationRecord.model_validate(obj)
             except ValidationError as exc:

@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
-from ip_runtime.errors import InputError
-from ip_runtime.validation import resolve_path
+from ip_runtime.core.errors import InputError
+from ip_runtime.validation.validator import resolve_path
 
 __all__ = ["KEYS", "ManifestError", "ManifestLine", "NameMap", "open_manifest", "parse_line", "read_manifest",
            "load_names", "resolve_path"]

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 from pathlib import Path
+from typing import Any
+
+__all__ = ["write_text_atomic", "write_json_atomic"]
 
 
 def write_text_atomic(path: Path, text: str, *, fsync: bool = True) -> None:
@@ -25,3 +29,8 @@ def write_text_atomic(path: Path, text: str, *, fsync: bool = True) -> None:
         except OSError:
             pass
         raise
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """`data` as indented, key-sorted JSON, written as `write_text_atomic` writes."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")

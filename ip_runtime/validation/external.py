@@ -13,7 +13,7 @@ conditional effect of the plan would have added gets a second sentence naming th
 unmet condition. The result carries the plan's ``total_cost`` and ``cost_kind`` (`Task.plan_cost`).
 
 Unlike ISR-LLM's validator: actions are parsed by name and arity (no fixed character offsets, no silently
-skipped unknown actions, see `ip_runtime.plans`), and a plan succeeds only if every step applies and the
+skipped unknown actions, see `ip_runtime.sim.plans`), and a plan succeeds only if every step applies and the
 goal holds after the last one, not as soon as an intermediate state satisfies the goal.
 
 Rule semantics:
@@ -40,7 +40,7 @@ import weakref
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import GroundAction, State, Task, atom, parse_atom
 
 __all__ = [

@@ -7,7 +7,7 @@ import os
 import sys
 from typing import Callable
 
-from ip_runtime.errors import InputError
+from ip_runtime.core.errors import InputError
 
 __all__ = ["cli_main", "EXIT_BAD_INPUT"]
 

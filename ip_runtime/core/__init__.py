@@ -1,0 +1,4 @@
+"""The foundation every other layer stands on: errors, atomic writes, run locks, progress, paths, config base.
+
+Nothing here imports another part of the project.
+"""
