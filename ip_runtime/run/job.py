@@ -1,7 +1,8 @@
 """The episode runner behind `ip-run`: one run directory, one (domain, n, method, model), many episodes.
 
 `run(cfg)` takes a composed Hydra config (tests compose one with `hydra.compose`), so the entry point
-stays thin. The runner is resumable and concurrent:
+stays thin. An episode is an item type (`Episodes`) of the one job engine (`ip_runtime.jobs`), which makes
+the job resumable and concurrent, as it does ip-verify's:
 
 - an episode whose key (`records.episode_key`) is already in the run directory's episodes.jsonl is
   skipped, so the same command with ``hydra.run.dir=<same dir>`` after a Ctrl-C or a kill finishes the
@@ -22,37 +23,33 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import threading
 import time
-from collections import deque
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Callable, Literal
 
 import dspy
 from omegaconf import DictConfig
 from pydantic import BaseModel, Field
 
-from ip_runtime.core.atomic import write_json_atomic, write_text_atomic
+from ip_runtime.core.atomic import write_json_atomic
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.runtime.execution import direct_frames, execution_record
 from ip_runtime.planning.generators import Problem, generate, problem_set_objects, read_problem_set, write_problem_set
 from ip_runtime.lm import TranscriptWriter, UsageMeter
 from ip_runtime.lm.build import LMSettings, load_settings
-from ip_runtime.lm.errors import is_infrastructure
 from ip_runtime.lm.structured import dialect_of
 from ip_runtime.planning.planner import PlannerConfig
 from ip_runtime.core.progress import Progress
-from ip_runtime.records.episode import (INFRASTRUCTURE, EpisodeRecord, append_jsonl, episode_key, not_run, read_episode_records,
-                                read_jsonl)
+from ip_runtime.jobs import Breaker, Engine, pending, refuse_other_config, write_view
+from ip_runtime.records.episode import EpisodeRecord, append_jsonl, episode_key, read_episode_records, read_jsonl
 from ip_runtime.core.runlock import hold_run_dir
 from ip_runtime.runtime import build_runtime
 from ip_runtime.scoring import score_episode
 from ip_runtime.lm.session import open_session
 from ip_runtime.sim.checks import require_inverse_map
 from ip_runtime.core.config import Strict, validated
-from ip_runtime.view import write_run_view
 from pipelines.config import MethodConfig, Schedule
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
@@ -204,46 +201,6 @@ def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM
         return _run(cfg, lm_factory)
 
 
-class Breaker:
-    """The circuit breaker of one job: after `limit` consecutive episodes (in the order they finish) ended
-    in an infrastructure error, the job takes no new episode (`tripped`); 0 disables it.
-
-    While the last episode to finish failed so (or before any episode ran), at most `limit - streak`
-    episodes run at once (`room`), so a job against an endpoint that is down from the start stops after
-    exactly `limit` episodes, whatever `workers`; one episode that runs restores `workers`. Episodes already
-    running when it trips finish and write their records."""
-
-    def __init__(self, limit: int) -> None:
-        self.limit = limit
-        self.streak = 0
-        self.last_error: str | None = None
-        self.healthy = False  # an episode ran since the last infrastructure error
-        self.tripped = False
-
-    def record(self, rec: EpisodeRecord) -> None:
-        """Count one finished episode (called in completion order, under the record lock)."""
-        if rec.not_run:
-            self.streak += 1
-            self.last_error = rec.error
-            self.healthy = False
-            self.tripped = self.tripped or (self.limit > 0 and self.streak >= self.limit)
-        else:
-            self.streak = 0
-            self.healthy = True
-
-    def room(self, workers: int) -> int:
-        """How many episodes may run at once now."""
-        if not self.limit or self.healthy:
-            return workers
-        return max(1, min(workers, self.limit - self.streak))
-
-    def message(self, not_started: int) -> str:
-        last = (self.last_error or "").removeprefix(INFRASTRUCTURE)
-        return (f"stopped: {self.streak} consecutive episodes ended in infrastructure errors (lm.breaker={self.limit}); "
-                f"last: {' '.join(last.split())[:200]}; {not_started} episode(s) not started: fix the endpoint and "
-                "rerun the same command to continue")
-
-
 def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None) -> Summary:
     started = time.perf_counter()
     s = settings_from(cfg)
@@ -262,124 +219,34 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     # the model is built (keys checked) before anything is written: bad input leaves no half result
     session = open_session(lm=s.lm, transcripts=run_dir / TRANSCRIPTS, cache=s.cache, cache_dir=s.cache_dir,
                            adapter=s.adapter, lm_factory=lm_factory)
-    lm, writer = session.lm, session.writer
+    writer = session.writer
     write_problem_set(domain, problems, run_dir / PROBLEMS_DIR)
-    model = str(s.lm.get("model") or getattr(lm, "model", "unknown"))
+    model = str(s.lm.get("model") or getattr(session.lm, "model", "unknown"))
     episodes_path = run_dir / EPISODES
     existing = list(read_jsonl(episodes_path))
-    other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in accepted_hashes})
-    if other:
-        session.close()
-        raise InputError(
-            f"{episodes_path}: holds episodes run with another config (hash {other[0]}, now {chash}); "
-            "resume with the same settings or use a new hydra.run.dir"
-        )
-    latest: dict[str, dict] = {}  # the last record of each key: the one that counts
-    for r in existing:
-        latest[r.get("key") or _key_of(r)] = r
-
-    def key_of(problem: Problem) -> str:
-        return episode_key(domain.name, problem.n, problem.problem_id, s.method.name, model, s.seed)
-
-    todo: list[tuple[Problem, int]] = []  # (problem, retry): retry > 0 reruns an infrastructure error
-    for p in problems:
-        prev = latest.get(key_of(p))
-        if prev is None:
-            todo.append((p, 0))
-        elif s.retry_errors and not_run(prev.get("error")):
-            todo.append((p, _int(prev.get("retry")) + 1))
-    skipped = len(problems) - len(todo)
-    write_lock = threading.Lock()
-    local = threading.local()
-    written: list[EpisodeRecord] = []  # this job's records, in completion order
-
-    def program() -> MethodProgram:
-        if getattr(local, "program", None) is None:  # one program per thread: predictors keep per-call history
-            local.program = build_program(s, domain, vocab, demos)
-        return local.program
-
-    def one(problem: Problem, retry: int) -> EpisodeRecord:
-        key = key_of(problem)
-        task = problem.task(domain)
-        t0 = time.perf_counter()
-        error = None
-        result = None
-        tags = {"retry": retry} if retry else {}  # a retry's calls are told from the superseded record's
-        with session.context(episode=key, problem_id=problem.problem_id, method=s.method.name, **tags), \
-                UsageMeter() as usage:
-            progress.watch(usage)
-            runtime = build_runtime(s.runtime, seed=s.seed)
-            direct_frames(runtime, run_dir)  # frames (runtime=pybullet, frames: true) go into the run directory
-            start = None
-            try:
-                if s.execute:
-                    start = runtime.reset(task)  # the world the plan executes in is the true problem
-                result = program()(
-                    problem.text, max_steps=s.max_steps_for(problem.steps_hint), problem_id=problem.problem_id,
-                    vocab=vocab, given_task=None if s.translate else task,
-                    external_task=task if s.method.reads_external and s.method.external_state == "truth" else None,
-                    runtime=runtime if s.execute else None)
-            except InputError:
-                raise
-            except Exception as exc:  # an LM or runtime failure ends this episode, not the run
-                log.warning("%s: %s: %s", key, type(exc).__name__, exc)
-                # the endpoint failed (no result: a rerun retries it) or something else did (a result)
-                prefix = INFRASTRUCTURE if is_infrastructure(exc) else "episode error: "
-                error = f"{prefix}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
-            finally:
-                runtime.close()
-        # the scorer labels the played episode with the simulator's truth; the program never saw it
-        score = score_episode(task, result.plan if result else [], result.steps if result else [],
-                              result.prefixes if result else [], result.translation if result else None,
-                              s.translate) if result is not None else None
-        u = usage.as_dict()
-        rec = EpisodeRecord(
-            domain=domain.name, domain_version=domain.spec.version, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
-            model=model, success=score.success if score else False,
-            validator_accepted=result.validator_accepted if result else None,
-            attempts=result.attempts if result else 0, plan=result.plan if result else [],
-            steps=score.steps if score else [],
-            goal_check=result.goal_check if result else None,
-            translation_ok=score.translation_ok if score else None,
-            execution_replans=result.execution_replans if result else 0,
-            execution=execution_record(runtime, start, result.execution, run_dir) if s.execute and result else None,
-            lm_calls=u["lm_calls"], lm_requests=u["lm_requests"], lm_failed_requests=u["lm_failed_requests"],
-            prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
-            wall_s=round(time.perf_counter() - t0, 3),
-            error=error or (result.error if result else None) or (score.error if score else None),
-            domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
-            reference_plan_length=problem.reference_length, reference_planner=problem.planner,
-            total_cost=score.total_cost if score else None, cost_kind=score.cost_kind if score else None,
-            planner_status=result.planner["planner_status"] if result and result.planner else None,
-            planner_run=result.planner if result else None,
-            translation=result.translation if result else None, key=key, config_hash=chash, retry=retry,
-        )
-        with write_lock:
-            append_jsonl(episodes_path, rec)
-            written.append(rec)
-            breaker.record(rec)
-        progress.episode_done(rec, usage)
-        return rec
-
-    progress = Progress(len(problems), skipped, f"{s.method.name} {domain.name} n={n}", enabled=s.progress)
-    queue = deque(todo)
     try:
-        if s.workers == 1:
-            while queue and not breaker.tripped:
-                one(*queue.popleft())
-        else:
-            _run_pool(one, queue, s.workers, breaker)
+        refuse_other_config(episodes_path, existing, accepted_hashes, chash, "episodes")
+    except InputError:
+        session.close()
+        raise
+    episodes = Episodes(s, domain, vocab, demos, session, model, chash, run_dir)
+    todo = pending(problems, episodes.key, existing, s.retry_errors, legacy_key=_key_of)
+    progress = Progress(len(problems), todo.skipped, f"{s.method.name} {domain.name} n={n}", enabled=s.progress)
+    episodes.progress = progress
+    engine = Engine(episodes, s.workers, breaker, watch=progress.watch)
+    try:
+        outcome = engine.run(todo.todo)
     finally:
         progress.close()
         writer.close()
     found = read_episode_records([episodes_path])  # the latest record of each episode
-    stopped = breaker.message(len(queue)) if breaker.tripped else None  # ip-run prints it as its error line
-    page = write_run_view(run_dir)  # the run viewer (view.html); never fails the run
+    page = write_view(run_dir)  # the run viewer (view.html); never fails the run
+    written = outcome.written
     summary = Summary(
-        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(written), skipped=skipped,
-        retried=sum(1 for r in written if r.retry), infrastructure_errors=sum(1 for r in written if r.not_run),
-        not_started=len(queue), stopped=stopped, superseded=found.superseded,
-        rows=summarize(found.records),
+        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(written), skipped=todo.skipped,
+        retried=outcome.retried, infrastructure_errors=outcome.infrastructure_errors,
+        not_started=outcome.not_started, stopped=outcome.stopped,  # ip-run prints `stopped` as its error line
+        superseded=found.superseded, rows=summarize(found.records),
         files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3),
@@ -388,33 +255,86 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
     return summary
 
 
-def _run_pool(one: Callable[[Problem, int], EpisodeRecord], queue: deque, workers: int, breaker: Breaker) -> None:
-    """Run the queued episodes on `workers` threads, as many at once as the breaker allows, until the queue
-    is empty or the breaker trips (what is left stays in `queue`)."""
-    pool = ThreadPoolExecutor(max_workers=workers)
-    running: set[Future] = set()
-    try:
-        while True:
-            while queue and not breaker.tripped and len(running) < breaker.room(workers):
-                running.add(pool.submit(one, *queue.popleft()))
-            if not running:
-                break
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
-            for f in finished:
-                f.result()
-    except BaseException:
-        # Ctrl-C or a failed episode: no queued episode starts (a rerun runs them); the running ones finish
-        # and write their records, which a thread cannot be stopped without tearing
-        if running:
-            log.warning("stopping: %d running episode(s) finish and write their records; queued ones "
-                        "are not started", len(running))
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+class Episodes:
+    """The episode as an item type of the job engine (`ip_runtime.jobs.ItemType`): one problem played by
+    the method's program, labelled by the scorer with the simulator's truth (the program never sees it)."""
 
+    uses_model = True
+    result_error = "episode error: "  # a failure that is not the endpoint's: a result
 
-def _int(value: Any) -> int:
-    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else 0
+    def __init__(self, s: RunConfig, domain: Domain, vocab: Any, demos: Any, session: Any, model: str, chash: str,
+                 run_dir: Path) -> None:
+        self.s, self.domain, self.vocab, self.demos = s, domain, vocab, demos
+        self.session, self.model, self.chash, self.run_dir = session, model, chash, run_dir
+        self.path = run_dir / EPISODES
+        self.progress: Progress | None = None
+
+    def key(self, problem: Problem) -> str:
+        return episode_key(self.domain.name, problem.n, problem.problem_id, self.s.method.name, self.model, self.s.seed)
+
+    def context(self, problem: Problem, key: str, retry: int) -> Any:
+        tags = {"retry": retry} if retry else {}  # a retry's calls are told from the superseded record's
+        return self.session.context(episode=key, problem_id=problem.problem_id, method=self.s.method.name, **tags)
+
+    def program_key(self, problem: Problem) -> None:
+        return None  # one program per thread: predictors keep per-call history
+
+    def build_program(self, problem: Problem) -> MethodProgram:
+        return build_program(self.s, self.domain, self.vocab, self.demos)
+
+    def play(self, problem: Problem, program: MethodProgram) -> SimpleNamespace:
+        s, task = self.s, problem.task(self.domain)
+        played = SimpleNamespace(runtime=build_runtime(s.runtime, seed=s.seed), start=None, result=None)
+        runtime = played.runtime
+        direct_frames(runtime, self.run_dir)  # frames (runtime=pybullet, frames: true) go into the run directory
+        try:
+            if s.execute:
+                played.start = runtime.reset(task)  # the world the plan executes in is the true problem
+            played.result = program(
+                problem.text, max_steps=s.max_steps_for(problem.steps_hint), problem_id=problem.problem_id,
+                vocab=self.vocab, given_task=None if s.translate else task,
+                external_task=task if s.method.reads_external and s.method.external_state == "truth" else None,
+                runtime=runtime if s.execute else None)
+        finally:
+            runtime.close()
+        return played
+
+    def record(self, problem: Problem, key: str, retry: int, played: SimpleNamespace | None, error: str | None,
+               u: dict[str, Any], wall_s: float) -> EpisodeRecord:
+        s, domain = self.s, self.domain
+        result = played.result if played is not None else None
+        # the scorer labels the played episode with the simulator's truth; the program never saw it
+        score = score_episode(problem.task(domain), result.plan, result.steps, result.prefixes, result.translation,
+                              s.translate) if result is not None else None
+        return EpisodeRecord(
+            domain=domain.name, domain_version=domain.spec.version, n=problem.n, problem_id=problem.problem_id, seed=s.seed, method=s.method.name,
+            model=self.model, success=score.success if score else False,
+            validator_accepted=result.validator_accepted if result else None,
+            attempts=result.attempts if result else 0, plan=result.plan if result else [],
+            steps=score.steps if score else [],
+            goal_check=result.goal_check if result else None,
+            translation_ok=score.translation_ok if score else None,
+            execution_replans=result.execution_replans if result else 0,
+            execution=execution_record(played.runtime, played.start, result.execution, self.run_dir)
+            if s.execute and result else None,
+            lm_calls=u["lm_calls"], lm_requests=u["lm_requests"], lm_failed_requests=u["lm_failed_requests"],
+            prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
+            wall_s=round(wall_s, 3),
+            error=error or (result.error if result else None) or (score.error if score else None),
+            domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
+            reference_plan_length=problem.reference_length, reference_planner=problem.planner,
+            total_cost=score.total_cost if score else None, cost_kind=score.cost_kind if score else None,
+            planner_status=result.planner["planner_status"] if result and result.planner else None,
+            planner_run=result.planner if result else None,
+            translation=result.translation if result else None, key=key, config_hash=self.chash, retry=retry,
+        )
+
+    def write(self, rec: EpisodeRecord) -> None:
+        append_jsonl(self.path, rec)
+
+    def done(self, rec: EpisodeRecord, usage: Any) -> None:
+        if self.progress is not None:
+            self.progress.episode_done(rec, usage)
 
 
 # ------------------------------------------------------------------------------------------- config hash

@@ -1,0 +1,315 @@
+"""The one job engine: every task type (an episode of `ip-run`, a verification of `ip-verify`, an episode of
+`ip-optimize`'s evaluation) runs its items through `Engine.run`, as inspect_ai runs every task through one
+`eval()`. A task type is an `ItemType`: how to key, play and record one item. The engine owns the rest, so
+the task types cannot drift apart:
+
+- the pending items (`pending`): an item whose key already has a record is skipped; one whose latest
+  record ended in an infrastructure error is run again (``retry_errors``), its record carrying
+  ``retry: k`` (k-th rerun) and superseding the earlier one, which stays in the file;
+- the config-hash guard (`refuse_other_config`): a directory of another config is refused in one line;
+- one program per worker thread (DSPy predictors keep per-call history), built on first use;
+- the thread pool and the circuit breaker (`Breaker`, ``lm.breaker``);
+- the one function that tells an infrastructure error from a result (`error_text`, through
+  `ip_runtime.lm.errors.is_infrastructure`) and the truncation of the error's text;
+- the figures every summary shares (`Outcome`) and the run viewer (`write_view`).
+
+This layer sits below the task types (`ip_runtime.run`, `.verify`, `.optimize`) and imports none of them:
+they hand it their item type.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, ContextManager, Generic, Hashable, Iterable, Protocol, TypeVar
+
+from ip_runtime.core.errors import InputError
+from ip_runtime.lm import UsageMeter
+from ip_runtime.lm.errors import is_infrastructure
+from ip_runtime.records.episode import INFRASTRUCTURE, not_run
+from ip_runtime.view import write_run_view
+
+__all__ = ["Breaker", "Engine", "ItemType", "Outcome", "Pending", "JobStopped", "error_text", "pending",
+           "refuse_other_config", "superseded", "write_view", "ERROR_CHARS"]
+
+log = logging.getLogger(__name__)
+
+ERROR_CHARS = 500  # of an exception's text in a record's `error`
+
+Item = TypeVar("Item")
+Rec = TypeVar("Rec")
+
+
+class JobStopped(RuntimeError):
+    """The breaker stopped a job whose caller cannot continue without every item (an evaluation)."""
+
+
+def error_text(exc: BaseException, result_prefix: str, model: bool = True) -> str:
+    """A record's `error` for an exception that ended an item: ``infrastructure error: ...`` when the way to
+    the model failed (no result: a rerun retries it), else `result_prefix` (a result, never retried). An
+    item that calls no model (`model` False) has no infrastructure to fail."""
+    prefix = INFRASTRUCTURE if model and is_infrastructure(exc) else result_prefix
+    return f"{prefix}{type(exc).__name__}: {' '.join(str(exc).split())[:ERROR_CHARS]}"
+
+
+# ---------------------------------------------------------------------------------------------- breaker
+class Breaker:
+    """The circuit breaker of one job: after `limit` consecutive items (in the order they finish) ended in
+    an infrastructure error, the job takes no new item (`tripped`); 0 disables it.
+
+    While the endpoint is not known to be alive, at most `limit - streak` items run at once (`room`), so a
+    job against an endpoint that is down from the start stops after exactly `limit` items, whatever
+    `workers`. It is known alive once an item finished with a result, or as soon as any LM call got an
+    answer (`answered`), so a job whose items take about equally long does not run in two rounds; an item
+    that ends in an infrastructure error makes it unknown again. Items already running when it trips
+    finish and write their records."""
+
+    def __init__(self, limit: int, noun: str = "episode") -> None:
+        self.limit = limit
+        self.noun = noun
+        self.streak = 0
+        self.last_error: str | None = None
+        self.healthy = False  # the endpoint answered since the last infrastructure error
+        self.tripped = False
+        self._on_change: Callable[[], None] | None = None
+
+    def record(self, rec: Any) -> None:
+        """Count one finished item (called in completion order, under the engine's record lock)."""
+        if not_run(getattr(rec, "error", None)):
+            self.streak += 1
+            self.last_error = rec.error
+            self.healthy = False
+            self.tripped = self.tripped or (self.limit > 0 and self.streak >= self.limit)
+        else:
+            self.streak = 0
+            self.healthy = True
+
+    def room(self, workers: int) -> int:
+        """How many items may run at once now."""
+        if not self.limit or self.healthy:
+            return workers
+        return max(1, min(workers, self.limit - self.streak))
+
+    def message(self, not_started: int) -> str:
+        last = (self.last_error or "").removeprefix(INFRASTRUCTURE)
+        return (f"stopped: {self.streak} consecutive {self.noun}s ended in infrastructure errors "
+                f"(lm.breaker={self.limit}); last: {' '.join(last.split())[:200]}; {not_started} {self.noun}(s) "
+                "not started: fix the endpoint and rerun the same command to continue")
+
+
+# ------------------------------------------------------------------------------------- pending and guard
+@dataclass
+class Pending(Generic[Item]):
+    todo: list[tuple[Item, int]]  # (item, retry): retry > 0 reruns an item whose record is an infrastructure error
+    skipped: int  # items that have a record and are not run again
+
+
+def pending(items: Iterable[Item], key_of: Callable[[Item], str], existing: Iterable[dict], retry_errors: bool,
+            legacy_key: Callable[[dict], str] | None = None) -> Pending[Item]:
+    """The items still to run, given the records already in the run directory (raw JSON lines, in file
+    order: the last record of a key is the one that counts). `legacy_key(line)` keys a line written
+    before records carried their key."""
+    latest: dict[str, dict] = {}
+    for r in existing:
+        latest[r.get("key") or (legacy_key(r) if legacy_key else "")] = r
+    todo: list[tuple[Item, int]] = []
+    every = list(items)
+    for it in every:
+        prev = latest.get(key_of(it))
+        if prev is None:
+            todo.append((it, 0))
+        elif retry_errors and not_run(prev.get("error")):
+            todo.append((it, _count(prev.get("retry")) + 1))
+    return Pending(todo, len(every) - len(todo))
+
+
+def _count(value: Any) -> int:
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else 0
+
+
+def refuse_other_config(path: Path, existing: Iterable[dict], accepted: set[str | None], now: str,
+                        noun: str) -> None:
+    """Raise InputError if the file holds records run with a config hash not in `accepted`."""
+    other = sorted({r.get("config_hash") for r in existing if r.get("config_hash") not in accepted}, key=str)
+    if other:
+        raise InputError(f"{path}: holds {noun} run with another config (hash {other[0]}, now {now}); "
+                         "resume with the same settings or use a new hydra.run.dir")
+
+
+def superseded(lines: Iterable[dict]) -> int:
+    """Records superseded by a later record of their key (and config) in the same file."""
+    seen: set[tuple[Any, Any]] = set()
+    n = 0
+    for r in lines:
+        ident = (r.get("key"), r.get("config_hash"))
+        n += ident in seen
+        seen.add(ident)
+    return n
+
+
+def write_view(run_dir: Path) -> Path | None:
+    """The run viewer (view.html) of a finished job; never fails the job."""
+    return write_run_view(run_dir)
+
+
+# ------------------------------------------------------------------------------------------- the engine
+class ItemType(Protocol[Item, Rec]):
+    """What a task type tells the engine about its items."""
+
+    uses_model: bool  # False: no LM call is made, so no exception is an infrastructure error
+    result_error: str  # the `error` prefix of an exception that is a result ("episode error: ")
+
+    def key(self, item: Item) -> str: ...
+
+    def context(self, item: Item, key: str, retry: int) -> ContextManager[Any] | None:
+        """The model and tags an item's calls run under; None: no model, and no usage is metered."""
+
+    def program_key(self, item: Item) -> Hashable: ...
+
+    def build_program(self, item: Item) -> Any: ...
+
+    def play(self, item: Item, program: Any) -> Any:
+        """Run the item; an exception ends it (InputError ends the job)."""
+
+    def record(self, item: Item, key: str, retry: int, played: Any, error: str | None, usage: dict[str, Any],
+               wall_s: float) -> Rec: ...
+
+    def write(self, rec: Rec) -> None:
+        """Append the record (called under the engine's record lock, in completion order)."""
+
+    def done(self, rec: Rec, usage: Any) -> None:
+        """After the record is written (progress)."""
+
+
+@dataclass
+class Outcome(Generic[Rec]):
+    written: list[Rec] = field(default_factory=list)  # this job's records, in completion order
+    not_started: int = 0  # items the breaker left (a rerun runs them)
+    stopped: str | None = None  # the breaker's one line, when it stopped the job
+
+    @property
+    def retried(self) -> int:
+        return sum(1 for r in self.written if getattr(r, "retry", 0))
+
+    @property
+    def infrastructure_errors(self) -> int:
+        return sum(1 for r in self.written if not_run(getattr(r, "error", None)))
+
+
+class Engine(Generic[Item, Rec]):
+    """Runs the pending items of one job on `workers` threads under `breaker`; see the module docstring."""
+
+    def __init__(self, kind: ItemType[Item, Rec], workers: int = 1, breaker: Breaker | None = None,
+                 watch: Callable[[UsageMeter], None] | None = None) -> None:
+        self.kind = kind
+        self.workers = workers
+        self.breaker = breaker or Breaker(0)
+        self.watch = watch  # told every item's usage meter as the item starts (progress)
+        self._lock = threading.Lock()
+        self._local = threading.local()
+        self._outcome: Outcome[Rec] = Outcome()
+
+    def program(self, item: Item) -> Any:
+        """This thread's program for the item (one per thread and `program_key`)."""
+        progs = getattr(self._local, "programs", None)
+        if progs is None:
+            progs = self._local.programs = {}
+        k = self.kind.program_key(item)
+        p = progs.get(k)
+        if p is None:
+            p = progs[k] = self.kind.build_program(item)
+        return p
+
+    def one(self, item: Item, retry: int = 0) -> Rec:
+        """Play one item and write its record."""
+        kind = self.kind
+        key = kind.key(item)
+        t0 = time.perf_counter()
+        error = None
+        played = None
+        ctx = kind.context(item, key, retry)
+        meter: Any = UsageMeter() if ctx is not None else None
+        with ctx if ctx is not None else contextlib.nullcontext(), meter if meter is not None else contextlib.nullcontext():
+            if meter is not None and self.watch is not None:
+                self.watch(meter)
+            try:
+                played = kind.play(item, self.program(item))
+            except InputError:
+                raise
+            except Exception as exc:  # the item's end, not the job's
+                log.warning("%s: %s: %s", key, type(exc).__name__, exc)
+                error = error_text(exc, kind.result_error, kind.uses_model)
+        usage = meter.as_dict() if meter is not None else {}
+        rec = kind.record(item, key, retry, played, error, usage, time.perf_counter() - t0)
+        with self._lock:
+            kind.write(rec)
+            self._outcome.written.append(rec)
+            self.breaker.record(rec)
+        kind.done(rec, meter)
+        return rec
+
+    def run(self, todo: Iterable[tuple[Item, int]]) -> Outcome[Rec]:
+        """Run `todo` ((item, retry) pairs) until done or the breaker trips; Ctrl-C and a failed item end
+        the job after the running items finished and wrote their records."""
+        queue = deque(todo)
+        if self.workers == 1:
+            while queue and not self.breaker.tripped:
+                self.one(*queue.popleft())
+        else:
+            self._pool(queue)
+        out = self._outcome
+        out.not_started = len(queue)
+        out.stopped = self.breaker.message(len(queue)) if self.breaker.tripped else None
+        return out
+
+    def _pool(self, queue: deque) -> None:
+        """As many items at once as the breaker allows; it wakes the scheduler when it learns more."""
+        cond = threading.Condition()
+        running = 0
+        failed: list[BaseException] = []
+
+        def work(item: Item, retry: int) -> None:
+            nonlocal running
+            try:
+                self.one(item, retry)
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the scheduling thread
+                failed.append(exc)
+            finally:
+                with cond:
+                    running -= 1
+                    cond.notify_all()
+
+        def wake() -> None:
+            with cond:
+                cond.notify_all()
+
+        self.breaker._on_change = wake
+        pool = ThreadPoolExecutor(max_workers=self.workers)
+        try:
+            with cond:
+                while True:
+                    while queue and not failed and not self.breaker.tripped and running < self.breaker.room(self.workers):
+                        running += 1
+                        pool.submit(work, *queue.popleft())
+                    if not running:
+                        break
+                    cond.wait(1.0)
+        except BaseException:
+            # Ctrl-C: no queued item starts (a rerun runs them); the running ones finish and write their
+            # records, which a thread cannot be stopped without tearing
+            if running:
+                log.warning("stopping: %d running item(s) finish and write their records; queued ones are not "
+                            "started", running)
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            self.breaker._on_change = None
+        pool.shutdown(wait=True)
+        if failed:
+            raise failed[0]
