@@ -258,14 +258,14 @@ def test_infrastructure_errors_are_judged_again_on_a_rerun(tmp_path):
     def down(step, x):
         raise ConnectionError("endpoint down")
 
-    s1 = run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={run_dir}", "progress=false"]),
-             lm_factory=factory(down))
+    s1 = run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={run_dir}", "progress=false",
+                       "lm.breaker=0"]), lm_factory=factory(down))  # the breaker would stop after 5 (below)
     assert s1.done == s1.infrastructure_errors == len(known)
     assert all(r.error.startswith("infrastructure error: ") and r.accepted is None for r in records(run_dir).values())
     s2 = run(composed([f"plans={manifest}", "method=self_correction", f"run_dir={run_dir}", "progress=false"]),
              lm_factory=factory(_accept_all(oracle_for(d, problems))))
-    assert s2.done == len(known) and s2.infrastructure_errors == 0
-    assert all(r.error is None and r.accepted is True for r in records(run_dir).values())
+    assert s2.done == s2.retried == len(known) and s2.infrastructure_errors == 0
+    assert all(r.error is None and r.accepted is True and r.retry == 1 for r in records(run_dir).values())
 
 
 # -------------------------------------------------------------------------------- bad input
@@ -582,3 +582,101 @@ def test_an_endpoint_that_is_down_exits_3(tmp_path):
     assert "all 3 plan(s) ended in an infrastructure error" in p.stderr
     recs = records(tmp_path / "r")
     assert len(recs) == 3 and all(r.error.startswith("infrastructure error: ") for r in recs.values())
+
+
+# ------------------------------------------------------------- the job engine: breaker, retries, bugs
+# ip-verify runs its plans through ip-run's job engine (`ip_runtime.jobs`): the same breaker, retry counter
+# and superseded records, and the same line between an endpoint that failed and a bug
+
+
+def _first_lines(manifest: Path, k: int, out: Path) -> Path:
+    lines = manifest.read_text().splitlines(keepends=True)
+    assert len(lines) >= k
+    out.write_text("".join(lines[:k]))
+    return out
+
+
+def _loopback(api_base: str) -> list[str]:
+    return ["lm=vllm", f"lm.api_base={api_base}", "lm.model=hosted_vllm/loopback", "lm.num_retries=0",
+            "lm.timeout_s=8", "method=self_correction", "progress=false", "cache=false"]
+
+
+def test_a_dead_endpoint_stops_after_the_breaker(tmp_path):
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from flaky_llm import FlakyLLM, refused_api_base
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=3)
+    plans, breaker = _first_lines(manifest, 12, tmp_path / "twelve.jsonl"), 5  # lm.breaker's default
+    run_dir = tmp_path / "r"
+    p = _cli([f"plans={plans}", *_loopback(refused_api_base()), "workers=8", f"hydra.run.dir={run_dir}"], tmp_path)
+    assert p.returncode == 3, p.stderr[-2000:]
+    assert "Traceback" not in p.stderr
+    errors = [x for x in p.stderr.splitlines() if x.startswith("ip-verify: error:")]
+    assert len(errors) == 1, p.stderr[-2000:]
+    assert f"stopped: {breaker} consecutive plans ended in infrastructure errors (lm.breaker={breaker})" in errors[0]
+    assert f"{12 - breaker} plan(s) not started" in errors[0]
+    lines = list(read_jsonl(run_dir / "verifications.jsonl"))  # workers=8, but at most lm.breaker at once
+    assert len(lines) == breaker and all(r["error"].startswith("infrastructure error: ") for r in lines)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert (summary["done"], summary["not_started"], summary["infrastructure_errors"]) == (breaker, 12 - breaker, breaker)
+    # the endpoint is back at another address: the same command judges the rest and retries the five
+    with FlakyLLM() as healthy:
+        s = run(composed([f"plans={plans}", *_loopback(healthy.api_base), "workers=8", f"run_dir={run_dir}"]))
+    assert (s.done, s.retried, s.skipped, s.stopped, s.infrastructure_errors) == (12, breaker, 0, None, 0)
+    assert {r["retry"] for r in read_jsonl(run_dir / "verifications.jsonl")} == {0, 1}
+
+
+def test_a_flaky_endpoint_then_a_healthy_one_retries_every_infrastructure_error(tmp_path):
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from flaky_llm import FlakyLLM
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=3)
+    plans = _first_lines(manifest, 8, tmp_path / "eight.jsonl")
+    run_dir = tmp_path / "r"
+    faults = ["429", "500", "reset", "truncate", "500"]  # each ends its plan (lm.num_retries=0)
+    with FlakyLLM(script=list(faults)) as flaky:
+        s1 = run(composed([f"plans={plans}", *_loopback(flaky.api_base), "workers=2", "lm.breaker=0",
+                           f"run_dir={run_dir}"]))
+        first_port = flaky.port
+    assert (s1.done, s1.infrastructure_errors, s1.retried) == (8, len(faults), 0)
+    broken = {r["key"] for r in read_jsonl(run_dir / "verifications.jsonl") if r["error"]}
+    assert len(broken) == len(faults)
+    assert all(r["error"].startswith("infrastructure error: ") and r["retry"] == 0
+               for r in read_jsonl(run_dir / "verifications.jsonl") if r["error"])
+    with FlakyLLM() as healthy:
+        assert healthy.port != first_port
+        s2 = run(composed([f"plans={plans}", *_loopback(healthy.api_base), "workers=2", "lm.breaker=0",
+                           f"run_dir={run_dir}"]))
+    assert (s2.done, s2.retried, s2.skipped, s2.infrastructure_errors, s2.superseded) == (
+        len(faults), len(faults), 8 - len(faults), 0, len(faults))
+    every = list(read_jsonl(run_dir / "verifications.jsonl"))
+    assert len(every) == 8 + len(faults)  # nothing rewritten: the superseded records stay
+    retried = [r for r in every if r["retry"]]
+    assert {r["key"] for r in retried} == broken and all(r["retry"] == 1 and r["error"] is None for r in retried)
+    latest = records(run_dir)
+    assert len(latest) == 8 and all(r.error is None and r.accepted is not None for r in latest.values())
+
+
+def test_a_bug_in_a_model_judged_plan_is_reported_not_retried(tmp_path, monkeypatch):
+    import ip_runtime.verify.job as job
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=1)
+
+    def bug(*args, **kwargs):
+        raise TypeError("a bug, not the endpoint")
+
+    monkeypatch.setattr(job, "judge_plan", bug)
+    cfg = composed([f"plans={manifest}", "method=self_correction", f"run_dir={tmp_path / 'r'}", "progress=false"])
+    s1 = run(cfg, lm_factory=factory(_accept_all(oracle_for(d, problems))))
+    assert (s1.done, s1.infrastructure_errors, s1.stopped) == (len(known), 0, None)  # a bug trips no breaker
+    recs = records(tmp_path / "r")
+    assert all(r.error == "internal error: TypeError: a bug, not the endpoint" for r in recs.values())
+    monkeypatch.setattr(job, "judge_plan", judge_plan_of_the_module())
+    s2 = run(cfg, lm_factory=factory(_accept_all(oracle_for(d, problems))))
+    assert (s2.done, s2.skipped) == (0, len(known))  # a result: never judged again
+
+
+def judge_plan_of_the_module():
+    from ip_runtime.verify.judge import judge_plan
+
+    return judge_plan

@@ -10,7 +10,8 @@ a method without a validator or a missing ``plans=`` is one line on stderr and e
 is one line naming the file, the line and the field, exit 2, before any model call.
 
 Exit codes (ip-run's): 0 done; 2 bad input, an unwritable or full output folder, or a run directory
-another process owns; 3 every plan the job judged ended in an infrastructure error; 130 interrupted.
+another process owns; 3 every plan the job judged ended in an infrastructure error, or the circuit breaker
+stopped the job (`lm.breaker` model-judged plans in a row did); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -44,9 +45,12 @@ def _job(cfg) -> None:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     print(format_summary(summary))
-    if summary.done and summary.infrastructure_errors == summary.done:
-        print(f"{PROG}: error: all {summary.done} plan(s) ended in an infrastructure error (see `error` in "
-              f"{summary.run_dir}/verifications.jsonl)", file=sys.stderr)
+    if summary.stopped or (summary.done and summary.infrastructure_errors == summary.done):
+        if summary.stopped:  # the breaker: one line naming the last error
+            print(f"{PROG}: error: {summary.run_dir}: {summary.stopped}", file=sys.stderr)
+        else:
+            print(f"{PROG}: error: all {summary.done} plan(s) ended in an infrastructure error (see `error` in "
+                  f"{summary.run_dir}/verifications.jsonl; rerun the same command to retry them)", file=sys.stderr)
         if not in_sweep():
             raise SystemExit(EXIT_INFRASTRUCTURE)
         # in a sweep, ip-run's SweepOutcome callback reads every job's summary.json when the sweep ends

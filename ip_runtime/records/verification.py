@@ -63,6 +63,9 @@ class VerificationRecord(BaseModel):
     task_text: str | None = None
     names: bool = False  # a name map rewrote the plan
     config_hash: str = ""
+    # 0: the plan's first record in its run directory; k: its k-th judgement again after records that ended in
+    # an infrastructure error (readers take the one that ran; nothing is deleted)
+    retry: int = Field(0, ge=0)
 
     @property
     def infrastructure_error(self) -> bool:

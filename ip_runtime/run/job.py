@@ -56,7 +56,7 @@ from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_whole_program, resolve_program
 from signatures import vocabulary
 
-__all__ = ["RunConfig", "Summary", "Breaker", "run", "settings_from", "summarize", "format_summary", "config_hash",
+__all__ = ["RunConfig", "Summary", "Breaker", "Episodes", "run", "file_digest", "settings_from", "summarize", "format_summary", "config_hash",
            "HASH_VERSION", "RUN_NOT_HASHED", "LM_HASHED", "LM_NOT_HASHED", "RUNTIME_NOT_HASHED"]
 
 log = logging.getLogger(__name__)
@@ -371,7 +371,7 @@ def _lm_identity(lm: dict[str, Any]) -> dict[str, Any]:
         data["model_path"] = Path(settings.model_path).name  # the same file elsewhere is the same model
     if settings.path:
         recording = Path(settings.path)
-        data["path"] = _file_digest(str(recording / TRANSCRIPTS if recording.is_dir() else recording))
+        data["path"] = file_digest(str(recording / TRANSCRIPTS if recording.is_dir() else recording))
     return data
 
 
@@ -382,9 +382,9 @@ def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
     data["hash_version"] = HASH_VERSION
     data["domain_version"] = domain_version
     # a saved step program counts by its content, not its path: rewriting the file is another config
-    data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
+    data["method"]["programs"] = {step: file_digest(path) for step, path in s.method.programs.items()}
     if s.program:
-        data["program"] = _file_digest(str(resolve_program(s.program)))
+        data["program"] = file_digest(str(resolve_program(s.program)))
     data["lm"] = _lm_identity(s.lm)
     data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
@@ -396,15 +396,15 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
     data = s.model_dump(exclude={"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems",
                                  "retry_errors", "planner"} | (set() if s.program else {"program"}))
     data["domain_version"] = domain_version
-    data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
+    data["method"]["programs"] = {step: file_digest(path) for step, path in s.method.programs.items()}
     if s.program:
-        data["program"] = _file_digest(str(resolve_program(s.program)))
+        data["program"] = file_digest(str(resolve_program(s.program)))
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache", "breaker")}
     data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
-def _file_digest(path: str) -> str:
+def file_digest(path: str) -> str:
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
     except OSError:

@@ -39,6 +39,7 @@ class VerifyConfig(EpisodeConfig):
     workers: int = Field(ge=1)
     run_dir: str | None
     progress: bool
+    retry_errors: bool  # judge again the plans whose record ended in an infrastructure error (false: skip them)
 
 
 def _run_only() -> tuple[str, ...]:

@@ -1,13 +1,16 @@
 """The job behind ``ip-verify``: judge given plans with a method's validator into one run directory.
 
-`run(cfg, lm_factory=None)` takes a composed Hydra config, as `ip_runtime.run.job.run` does, and shares the
-runner's mechanisms: the run-directory lock (`runlock.hold_run_dir`), the session (`session.open_session`:
-DSPy's cache, the adapter, the model and its transcript), whole-record appends, the config hash, the
-program builder and the run viewer. So:
+`run(cfg, lm_factory=None)` takes a composed Hydra config, as `ip_runtime.run.job.run` does. A verification is
+an item type (`Verifications`) of the one job engine (`ip_runtime.jobs`), which runs ip-run's episodes too,
+so resuming, retries, the breaker and workers are ip-run's:
 
-- a plan whose key (`records.verification_key`) is in verifications.jsonl without an infrastructure error
-  is skipped: the same command with ``hydra.run.dir=<same dir>`` resumes, none twice, and plans that hit
-  an infrastructure error are judged again; resuming with another config is refused;
+- a plan whose key (`records.verification_key`) is in verifications.jsonl is skipped: the same command
+  with ``hydra.run.dir=<same dir>`` resumes, none twice; a plan whose latest record ended in an
+  infrastructure error is judged again (``retry_errors=false``: skipped), its record carrying ``retry: k``
+  and superseding the earlier one; resuming with another config is refused;
+- an exception that is not the endpoint's (a bug) is recorded as ``internal error: ...``: reported, never
+  retried; the circuit breaker (``lm.breaker``) stops a model-judged job after that many plans in a row
+  ended in infrastructure errors (`VerifySummary.stopped`, exit 3);
 - records are appended whole; plans judged by computed steps only are appended in batches (one write and
   one fsync per batch, at least every `FLUSH_S` seconds), a model-judged plan as soon as it is judged;
 - ``workers=k`` judges k plans at once in threads (one program per thread and domain).
@@ -20,7 +23,6 @@ import json
 import logging
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Callable
@@ -32,11 +34,13 @@ from pydantic import BaseModel
 from ip_runtime.core.atomic import write_json_atomic
 from ip_runtime.domains import Domain
 from ip_runtime.core.errors import InputError
-from ip_runtime.lm import TranscriptWriter, UsageMeter
+from ip_runtime.lm import TranscriptWriter
 from ip_runtime.core.progress import Progress
-from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl_many
+from ip_runtime.jobs import Breaker, Engine, pending, refuse_other_config, superseded, write_view
+from ip_runtime.lm.build import load_settings
+from ip_runtime.records.episode import append_jsonl_many, read_jsonl
 from ip_runtime.core.runlock import hold_run_dir
-from ip_runtime.run.job import EpisodeConfig, run_dir_of, build_program, config_hash
+from ip_runtime.run.job import EpisodeConfig, build_program, config_hash, file_digest, run_dir_of
 from ip_runtime.lm.session import configure_cache, open_session
 from ip_runtime.sim.checks import require_inverse_map
 from ip_runtime.verify.config import VerifyConfig, settings_from
@@ -84,8 +88,12 @@ class VerifySummary(BaseModel):
     claims: str
     planned: int
     done: int
-    skipped: int  # already in verifications.jsonl when the run started
+    skipped: int  # already in verifications.jsonl when the run started (and not to be retried)
+    retried: int = 0  # of the `done` plans, those judged again because their record was an infrastructure error
     infrastructure_errors: int = 0  # of the `done` plans, those that ended in an infrastructure error
+    not_started: int = 0  # planned but not started: the breaker stopped the job (a rerun judges them)
+    stopped: str | None = None  # the breaker's one line, when it stopped the job
+    superseded: int = 0  # records in verifications.jsonl superseded by a later record of their plan
     rows: list[VerifyRow]
     files: dict[str, str]
     wall_s: float
@@ -110,15 +118,8 @@ def verify_hash(s: VerifyConfig, versions: dict[str, int]) -> str:
     what can change a verdict (not the plans' path, workers, the cache)."""
     episode = EpisodeConfig.model_validate(s.model_dump(include=set(EpisodeConfig.model_fields)))
     data = {"episode": config_hash(episode), "verify": s.verify.model_dump(exclude={"names"}),
-            "names": _digest(s.verify.names) if s.verify.names else None, "domains": dict(sorted(versions.items()))}
+            "names": file_digest(s.verify.names) if s.verify.names else None, "domains": dict(sorted(versions.items()))}
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
-
-
-def _digest(path: str) -> str:
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-    except OSError:
-        return f"missing:{path}"
 
 
 def run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.LM] | None = None) -> VerifySummary:
@@ -178,11 +179,8 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     for k, d in domains.items():  # a bad saved program fails before anything is written
         build_program(s, d, _vocab(d, next(it for it in items if it.domain is d)) if uses_model else None, demos[k])
     path = run_dir / VERIFICATIONS
-    existing, _, _ = read_verifications([path])
-    other = sorted({r.config_hash for r in existing if r.config_hash not in ("", chash)})
-    if other:
-        raise InputError(f"{path}: holds verifications run with another config (hash {other[0]}, now {chash}); "
-                         "resume with the same settings or use a new hydra.run.dir")
+    existing = list(read_jsonl(path))
+    refuse_other_config(path, existing, {"", None, chash}, chash, "verifications")
     # the model is built (keys checked) before any record is written; a method of computed steps only
     # needs none (its transcript stays empty)
     if uses_model:
@@ -194,51 +192,77 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
         configure_cache(s.cache, s.cache_dir)
         session, writer = None, TranscriptWriter(run_dir / TRANSCRIPTS)
         model = str(s.lm.get("model") or "unknown")
-    done = {r.key for r in existing if not is_infrastructure(r.error)}
-    todo = [it for it in items if verification_key(it.id, s.method.name, model) not in done]
-    skipped = len(items) - len(todo)
-    appender = _Appender(path, immediate=uses_model)
-    produced: list[VerificationRecord] = []  # this run's records (list.append is atomic across threads)
-    local = threading.local()
+    kind = Verifications(s, session, model, chash, demos, _Appender(path, immediate=uses_model))
+    todo = pending(items, kind.key, existing, s.retry_errors)
+    # the breaker counts plans judged by the model (computed steps have no endpoint to be down)
+    breaker = Breaker(load_settings(s.lm).breaker if uses_model else 0, noun="plan")
+    progress = Progress(len(items), todo.skipped, s.method.name, enabled=s.progress, prog="ip-verify", unit="plans",
+                        good="agreed with the simulator", line_per_item=uses_model)
+    kind.progress = progress
+    t_judge, cpu_judge = time.perf_counter(), time.process_time()
+    try:
+        outcome = Engine(kind, s.workers, breaker, watch=progress.watch).run(todo.todo)
+    finally:
+        kind.appender.flush()  # every judged plan's record is on disk, Ctrl-C or not
+        progress.close()
+        writer.close()
+    judge_s, judge_cpu_s = time.perf_counter() - t_judge, time.process_time() - cpu_judge
+    lines = list(read_jsonl(path))
+    records, _, _ = read_verifications([path])  # a plan judged again (after an infrastructure error) replaces
+    page = write_view(run_dir)
+    done = len(outcome.written)
+    summary = VerifySummary(
+        run_dir=str(run_dir), plans_source=str(s.plans), method=s.method.name, claims=opts.claims,
+        planned=len(items), done=done, skipped=todo.skipped, infrastructure_errors=outcome.infrastructure_errors,
+        retried=outcome.retried, not_started=outcome.not_started, stopped=outcome.stopped,
+        superseded=superseded(lines), rows=summarize(records),
+        files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
+               "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
+        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
+        plans_per_s=round(done / judge_s, 1) if done and judge_s > 0 else None,
+    )
+    write_json_atomic(run_dir / SUMMARY, summary.model_dump())
+    return summary
 
-    def program(d: Domain) -> MethodProgram:
-        progs = getattr(local, "programs", None)
-        if progs is None:
-            progs = local.programs = {}
-        p = progs.get(id(d))
-        if p is None:  # one program per thread and domain: predictors keep per-call history
-            p = progs[id(d)] = build_program(s, d, None, demos[id(d)])
-        return p
 
-    def one(it: PlanItem) -> VerificationRecord:
-        key = verification_key(it.id, s.method.name, model)
-        t0 = time.perf_counter()
-        error = None
-        result = None
-        vocab = _vocab(it.domain, it) if uses_model else None
-        if session is not None:
-            with session.context(episode=key, problem_id=it.id, method=s.method.name), UsageMeter() as usage:
-                progress.watch(usage)
-                try:
-                    result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps)
-                except InputError:
-                    raise
-                except Exception as exc:  # an LM failure ends this plan's judgement, not the run
-                    log.warning("%s: %s: %s", key, type(exc).__name__, exc)
-                    error = f"{INFRASTRUCTURE}{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
-            u = usage.as_dict()
-        else:
-            usage = None
-            try:
-                result = judge_plan(program(it.domain), it, vocab, opts.claims, opts.all_steps, tag=False)
-            except InputError:
-                raise
-            except Exception as exc:
-                log.warning("%s: %s: %s", key, type(exc).__name__, exc)
-                error = f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
-            u = {}
-        rec = VerificationRecord(
-            id=it.id, key=key, method=s.method.name, model=model, domain=it.domain.name,
+class Verifications:
+    """A verification as an item type of the job engine (`ip_runtime.jobs.ItemType`): one given plan judged
+    by the method's validator chain (`judge_plan`), beside the simulator's truth."""
+
+    result_error = "internal error: "  # a failure that is not the endpoint's: reported, never retried
+
+    def __init__(self, s: VerifyConfig, session: Any, model: str, chash: str, demos: dict[int, Any],
+                 appender: "_Appender") -> None:
+        self.s, self.session, self.model, self.chash, self.demos = s, session, model, chash, demos
+        self.uses_model = session is not None
+        self.appender = appender
+        self.progress: Progress | None = None
+
+    def key(self, it: PlanItem) -> str:
+        return verification_key(it.id, self.s.method.name, self.model)
+
+    def context(self, it: PlanItem, key: str, retry: int) -> Any:
+        if self.session is None:
+            return None  # computed steps: no model, no usage to meter
+        tags = {"retry": retry} if retry else {}  # a retry's calls are told from the superseded record's
+        return self.session.context(episode=key, problem_id=it.id, method=self.s.method.name, **tags)
+
+    def program_key(self, it: PlanItem) -> int:
+        return id(it.domain)  # one program per thread and domain: predictors keep per-call history
+
+    def build_program(self, it: PlanItem) -> MethodProgram:
+        return build_program(self.s, it.domain, None, self.demos[id(it.domain)])
+
+    def play(self, it: PlanItem, program: MethodProgram) -> Any:
+        opts = self.s.verify
+        vocab = _vocab(it.domain, it) if self.uses_model else None
+        return judge_plan(program, it, vocab, opts.claims, opts.all_steps, tag=self.uses_model)
+
+    def record(self, it: PlanItem, key: str, retry: int, result: Any, error: str | None, u: dict[str, Any],
+               wall_s: float) -> VerificationRecord:
+        opts = self.s.verify
+        return VerificationRecord(
+            id=it.id, key=key, method=self.s.method.name, model=self.model, domain=it.domain.name,
             n=it.domain.size_of(it.task.problem), source=it.source, claims=opts.claims, all_steps=opts.all_steps,
             plan=[str(a) for a in it.actions] + ([it.unreadable[0], *it.rest] if it.unreadable else []),
             valid=result.valid if result else None, goal_reached=result.goal_reached if result else None,
@@ -248,58 +272,18 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
             steps=result.steps if result else [],
             lm_calls=u.get("lm_calls", 0), lm_requests=u.get("lm_requests", 0),
             lm_failed_requests=u.get("lm_failed_requests", 0), prompt_tokens=u.get("prompt_tokens", 0),
-            completion_tokens=u.get("completion_tokens", 0), wall_s=round(time.perf_counter() - t0, 4),
+            completion_tokens=u.get("completion_tokens", 0), wall_s=round(wall_s, 4),
             error=error, domain_file=it.domain_file, problem_file=it.problem_file,
-            task_text=it.task_text, names=it.names, config_hash=chash)
-        appender.add(rec)
-        produced.append(rec)
-        progress.episode_done(SimpleNamespace(success=rec.accepted == rec.valid, problem_id=it.id,
-                                              lm_calls=rec.lm_calls, prompt_tokens=rec.prompt_tokens,
-                                              completion_tokens=rec.completion_tokens), usage)
-        return rec
+            task_text=it.task_text, names=it.names, config_hash=self.chash, retry=retry)
 
-    progress = Progress(len(items), skipped, s.method.name, enabled=s.progress, prog="ip-verify", unit="plans",
-                        good="agreed with the simulator", line_per_item=uses_model)
-    t_judge, cpu_judge = time.perf_counter(), time.process_time()
-    try:
-        if s.workers == 1:
-            for it in todo:
-                one(it)
-        else:
-            pool, futures = ThreadPoolExecutor(max_workers=s.workers), []
-            try:
-                futures = [pool.submit(one, it) for it in todo]
-                for f in as_completed(futures):
-                    f.result()
-            except BaseException:
-                # Ctrl-C or a failed plan: queued plans are cancelled (a rerun resumes them); running ones finish
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
-            pool.shutdown(wait=True)
-    finally:
-        appender.flush()  # every judged plan's record is on disk, Ctrl-C or not
-        progress.close()
-        writer.close()
-    judge_s, judge_cpu_s = time.perf_counter() - t_judge, time.process_time() - cpu_judge
-    by_key = {r.key: r for r in existing}
-    by_key.update((r.key, r) for r in produced)  # a plan judged again (after an infrastructure error) replaces
-    records = list(by_key.values())
-    run_now = {verification_key(it.id, s.method.name, model) for it in todo}
-    broken = sum(1 for r in records if r.key in run_now and is_infrastructure(r.error))
-    from ip_runtime.view import write_run_view
+    def write(self, rec: VerificationRecord) -> None:
+        self.appender.add(rec)
 
-    page = write_run_view(run_dir)
-    summary = VerifySummary(
-        run_dir=str(run_dir), plans_source=str(s.plans), method=s.method.name, claims=opts.claims,
-        planned=len(items), done=len(todo), skipped=skipped, infrastructure_errors=broken,
-        rows=summarize(records),
-        files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
-               "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
-        wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
-        plans_per_s=round(len(todo) / judge_s, 1) if todo and judge_s > 0 else None,
-    )
-    write_json_atomic(run_dir / SUMMARY, summary.model_dump())
-    return summary
+    def done(self, rec: VerificationRecord, usage: Any) -> None:
+        if self.progress is not None:
+            self.progress.episode_done(SimpleNamespace(success=rec.accepted == rec.valid, problem_id=rec.id,
+                                                       lm_calls=rec.lm_calls, prompt_tokens=rec.prompt_tokens,
+                                                       completion_tokens=rec.completion_tokens), usage)
 
 
 def _vocab(domain: Domain, item: PlanItem) -> Any:
@@ -338,8 +322,12 @@ def format_summary(summary: VerifySummary) -> str:
         lines.append(f"{r.method:<24} {r.model[:24]:<24} {r.plans:>6} {r.valid:>6} {r.accepted:>8} {agree:>7} "
                      f"{r.false_accepts:>5} {r.false_rejects:>5} {r.lm_calls:>7} {r.errors:>6}")
     rate = f", {summary.plans_per_s:,.0f} plans/s" if summary.plans_per_s else ""
-    lines.append(f"{summary.done} plan(s) judged, {summary.skipped} already done (claims={summary.claims}), "
-                 f"{summary.wall_s:.1f} s{rate}")
+    retried = f" ({summary.retried} retried after an infrastructure error)" if summary.retried else ""
+    broken = f", {summary.infrastructure_errors} ended in an infrastructure error" if summary.infrastructure_errors else ""
+    lines.append(f"{summary.done} plan(s) judged{retried}, {summary.skipped} already done (claims={summary.claims})"
+                 f"{broken}, {summary.wall_s:.1f} s{rate}")
+    if summary.stopped:
+        lines.append(summary.stopped)
     lines.append(f"run directory: {summary.run_dir}  (verifications.jsonl, transcripts.jsonl, summary.json, .hydra/)")
     if "view" in summary.files:
         lines.append(f"viewer: {Path(summary.run_dir) / summary.files['view']}  (open it in a browser; no server needed)")
