@@ -2,7 +2,9 @@
 
 Composes conf/optimize.yaml (groups ``domain=``, ``lm=`` as in ip-run) with Hydra-style overrides, runs
 `ip_runtime.optimize.optimize`, and prints the dev metric before and after. Bad input (an unknown step,
-optimizer or key, a missing optional dependency) is one line on stderr and exit code 2.
+optimizer or key, a missing optional dependency) is one line on stderr and exit code 2; an endpoint that is
+down (the breaker stopped an evaluation: `lm.breaker` examples in a row ended in infrastructure errors) is
+one line and exit code 3, as in ip-run.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from ip_runtime.core.paths import CONF_DIR
 from ip_runtime.core.errors import InputError
 
 __all__ = ["main", "compose_config"]
+
+EXIT_INFRASTRUCTURE = 3  # ip-run's
 
 
 USAGE = ("usage: ip-optimize [step=verify|plan|translate|inverse_validate|...] [optimizer=bootstrap|gepa|mipro] "
@@ -49,7 +53,14 @@ def optimize_main(argv: list[str]) -> int:
     cfg = compose_config(argv)
     settings_from(cfg)  # fail on bad input before anything loads
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    print(format_result(optimize(cfg)))
+    from ip_runtime.jobs import JobStopped
+
+    try:
+        result = optimize(cfg)
+    except JobStopped as exc:
+        print(f"ip-optimize: error: {exc}", file=sys.stderr)
+        return EXIT_INFRASTRUCTURE
+    print(format_result(result))
     return 0
 
 

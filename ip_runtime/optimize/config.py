@@ -169,6 +169,8 @@ class OptimizeResult(BaseModel):
     after: float
     before_failures: int
     after_failures: int
+    before_errors: int = 0  # dev examples an exception ended (scored 0; the log names each)
+    after_errors: int = 0
     demos: int
     instruction_changed: bool
     usage: dict[str, dict[str, Any]]

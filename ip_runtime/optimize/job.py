@@ -18,7 +18,6 @@ import logging
 import math
 import time
 from collections import Counter
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Literal
 
@@ -30,8 +29,10 @@ from ip_runtime.domains import Domain, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import Problem, generate
 from ip_runtime.lm import TranscriptWriter, UsageMeter, available, build_lm, transcript_context
+from ip_runtime.lm.build import load_settings
 from ip_runtime.optimize.config import (OptimizeConfig, OptimizeResult, compile_program, draw_problems,
                                         reflection_lm, settings_from, split_problems)
+from ip_runtime.optimize.evaluation import Evaluation, evaluate_examples
 from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
 from ip_runtime.optimize.trainset import build_examples, input_key, resolve_step
 from ip_runtime.core.config import validated
@@ -79,32 +80,11 @@ class StepProgram(dspy.Module):
 
 
 # ---------------------------------------------------------------------------------------------- score
-@dataclass
-class Evaluation:
-    score: float  # percent
-    scores: list[float] = field(default_factory=list)
-    failures: int = 0
-    usage: dict[str, Any] = field(default_factory=dict)
-    wall_s: float = 0.0
-
-
 def evaluate(program: StepProgram, devset: list[dspy.Example], metric: StepMetric, progress: bool = False,
-             phase: str = "dev") -> Evaluation:
-    """The mean metric over `devset` in percent, one example at a time (local models are serial)."""
-    t0 = time.perf_counter()
-    scores, failures = [], 0
-    items = devset
-    if progress:
-        from tqdm import tqdm
-
-        items = tqdm(devset, desc=phase, unit="ex", disable=None)
-    with UsageMeter() as usage, transcript_context(phase=phase):
-        for ex in items:
-            pred = program(**ex.inputs())
-            failures += bool(getattr(pred, "failure", None))
-            scores.append(metric(ex, pred))
-    mean = 100.0 * sum(scores) / len(scores) if scores else 0.0
-    return Evaluation(round(mean, 2), scores, failures, usage.as_dict(), round(time.perf_counter() - t0, 3))
+             phase: str = "dev", breaker: int = 0) -> Evaluation:
+    """The mean metric over `devset` in percent, one example at a time, through the job engine
+    (`evaluation.evaluate_examples`)."""
+    return evaluate_examples(program, devset, metric, phase, progress, breaker)
 
 
 def _majority(step: str, dev: list[dspy.Example]) -> float | None:
@@ -144,13 +124,14 @@ def optimize(cfg: DictConfig | dict,
         wall: dict[str, float] = {"data": round(time.perf_counter() - started, 3)}
         with session.context(optimize=s.step, optimizer=s.optimizer):
             student = StepProgram(s.step, vocab, s.temperature, s.max_tokens)
-            before = evaluate(student, dev, metric, s.progress, "dev_before")
+            limit = load_settings(s.lm).breaker
+            before = evaluate(student, dev, metric, s.progress, "dev_before", limit)
             log.info("dev before: %.1f%% over %d examples", before.score, len(dev))
             t0 = time.perf_counter()
             with UsageMeter() as opt_usage, transcript_context(phase="optimize"):
                 compiled = compile_program(s, student, train, metric, reflection)
             wall["optimize"] = round(time.perf_counter() - t0, 3)
-            after = evaluate(compiled, dev, metric, s.progress, "dev_after")
+            after = evaluate(compiled, dev, metric, s.progress, "dev_after", limit)
         wall["dev_before"], wall["dev_after"] = before.wall_s, after.wall_s
     finally:
         writer.close()
@@ -162,6 +143,7 @@ def optimize(cfg: DictConfig | dict,
         kinds=dict(Counter(_kind(s.step, e) for e in train + dev)), excluded_problems=excluded,
         majority_baseline=_majority(s.step, dev), before=before.score, after=after.score,
         before_failures=before.failures, after_failures=after.failures,
+        before_errors=before.errors, after_errors=after.errors,
         demos=len(compiled.module.predict.demos),
         instruction_changed=compiled.module.predict.signature.instructions != base,
         usage={"dev_before": before.usage, "optimize": opt_usage.as_dict(), "dev_after": after.usage},

@@ -31,7 +31,9 @@ from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import Problem
 from ip_runtime.lm import TranscriptWriter, UsageMeter, transcript_context
 from ip_runtime.scoring import score_episode
+from ip_runtime.lm.build import load_settings
 from ip_runtime.lm.session import open_session
+from ip_runtime.optimize.evaluation import evaluate_examples
 from ip_runtime.optimize.config import OptimizeResult, compile_program, draw_problems, reflection_lm, split_problems
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram
@@ -94,29 +96,6 @@ def episode_examples(s: Any, domain: Domain, problems: list[Problem]) -> list[ds
     return out
 
 
-def _evaluate(program: MethodProgram, examples: list[dspy.Example], metric: EpisodeMetric, phase: str,
-              progress: bool) -> dict[str, Any]:
-    t0 = time.perf_counter()
-    scores: list[float] = []
-    items = examples
-    if progress:
-        from tqdm import tqdm
-
-        items = tqdm(examples, desc=phase, unit="ep", disable=None)
-    with UsageMeter() as usage, transcript_context(phase=phase):
-        for ex in items:
-            try:
-                pred = program(**ex.inputs())
-            except Exception as exc:  # an LM failure scores 0 for this episode
-                log.warning("%s: %s: %s", ex.problem.problem_id, type(exc).__name__, exc)
-                scores.append(0.0)
-                continue
-            scores.append(metric(ex, pred))
-    mean = 100.0 * sum(scores) / len(scores) if scores else 0.0
-    return {"score": round(mean, 2), "scores": scores, "usage": usage.as_dict(),
-            "wall_s": round(time.perf_counter() - t0, 3)}
-
-
 def _keep_step_demos(program: MethodProgram, student: MethodProgram) -> None:
     """Keep a predictor's bootstrapped demos; drop "labelled" ones (an optimiser tops demos up with raw
     training examples, which here are whole episodes, not answers of that step). A predictor the optimiser
@@ -157,14 +136,15 @@ def optimize_program(s: Any, out: Path, sidecar: Path, transcripts: Path,
         reflection = reflection_lm(s, session.writer, reflection_factory)
         wall: dict[str, float] = {"data": round(time.perf_counter() - started, 3)}
         with session.context(optimize="program", method=s.method.name, optimizer=s.optimizer):
-            before = _evaluate(student, dev, metric, "dev_before", s.progress)
+            limit = load_settings(s.lm).breaker
+            before = evaluate_examples(student, dev, metric, "dev_before", s.progress, limit, unit="ep")
             t0 = time.perf_counter()
             with UsageMeter() as opt_usage, transcript_context(phase="optimize"):
                 compiled = compile_program(s, student, train, metric, reflection)
             wall["optimize"] = round(time.perf_counter() - t0, 3)
             _keep_step_demos(compiled, student)
-            after = _evaluate(compiled, dev, metric, "dev_after", s.progress)
-        wall["dev_before"], wall["dev_after"] = before["wall_s"], after["wall_s"]
+            after = evaluate_examples(compiled, dev, metric, "dev_after", s.progress, limit, unit="ep")
+        wall["dev_before"], wall["dev_after"] = before.wall_s, after.wall_s
     finally:
         session.close()
     compiled.save(str(out))
@@ -173,10 +153,11 @@ def optimize_program(s: Any, out: Path, sidecar: Path, transcripts: Path,
         step="program", optimizer=s.optimizer, domain=domain.name, n=s.n, seed=s.seed, program=str(out),
         sidecar=str(sidecar), transcripts=str(transcripts), train_examples=len(train), dev_examples=len(dev),
         kinds={"episode": len(train) + len(dev)}, excluded_problems=excluded, majority_baseline=None,
-        before=before["score"], after=after["score"], before_failures=0, after_failures=0,
+        before=before.score, after=after.score, before_failures=0, after_failures=0,
+        before_errors=before.errors, after_errors=after.errors,
         demos=sum(_demos(compiled).values()),
         instruction_changed=_instructions(compiled) != base_instr,
-        usage={"dev_before": before["usage"], "optimize": opt_usage.as_dict(), "dev_after": after["usage"]},
+        usage={"dev_before": before.usage, "optimize": opt_usage.as_dict(), "dev_after": after.usage},
         wall_s={**wall, "total": round(time.perf_counter() - started, 3)},
     )
     meta = {
@@ -186,7 +167,7 @@ def optimize_program(s: Any, out: Path, sidecar: Path, transcripts: Path,
         "predictors": {"demos": _demos(compiled), "instructions": _instructions(compiled)},
         "config": s.model_dump(mode="json"),
         "problems": {"train": [p.problem_id for p in train_p], "dev": [p.problem_id for p in dev_p]},
-        "dev_scores": {"before": before["scores"], "after": after["scores"]},
+        "dev_scores": {"before": before.scores, "after": after.scores},
         "versions": {"dspy": dspy.__version__},
         "load_with": f"program={out}",
     }
