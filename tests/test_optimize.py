@@ -192,7 +192,7 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys):
 
 
 def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path):
-    from ip_runtime.optimize.job import _problems
+    from ip_runtime.optimize.config import draw_problems as _problems
     from ip_runtime.optimize.job import settings_from as optimize_settings
     from ip_runtime.run.job import run
 

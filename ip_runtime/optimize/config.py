@@ -117,16 +117,6 @@ def split_problems(problems: list[Problem], dev_fraction: float) -> tuple[list[P
     return problems[: len(problems) - k], problems[len(problems) - k:]
 
 
-def _datasets(domain: Domain, s: OptimizeConfig, problems: list[Problem]):
-    train_p, dev_p = split_problems(problems, s.dev_fraction)
-    train = build_examples(domain, train_p, s.step, s.per_problem, s.seed)
-    seen = {input_key(e) for e in train}
-    dev = [e for e in build_examples(domain, dev_p, s.step, s.per_problem, s.seed + 1_000_003) if input_key(e) not in seen]
-    if not train or not dev:
-        raise InputError(f"count: {len(train)} train and {len(dev)} dev examples; raise count or per_problem")
-    return train_p, dev_p, train, dev
-
-
 # ------------------------------------------------------------------------------------------ optimise
 def compile_program(s: OptimizeConfig, program: dspy.Module, train: list[dspy.Example], metric: StepMetric,
              reflection: dspy.LM | None) -> dspy.Module:

@@ -12,30 +12,24 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
-import math
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Callable
 
 import dspy
 from omegaconf import DictConfig
-from pydantic import BaseModel, Field, field_validator
 
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.core.errors import InputError
-from ip_runtime.planning.generators import Problem, generate
-from ip_runtime.lm import TranscriptWriter, UsageMeter, available, build_lm, transcript_context
+from ip_runtime.planning.generators import Problem
+from ip_runtime.lm import TranscriptWriter, UsageMeter, transcript_context
 from ip_runtime.optimize.config import (OptimizeConfig, OptimizeResult, compile_program, draw_problems,
                                         reflection_lm, settings_from, split_problems)
 from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
-from ip_runtime.optimize.trainset import build_examples, input_key, resolve_step
-from ip_runtime.core.config import validated
-from ip_runtime.run.job import EpisodeConfig
+from ip_runtime.optimize.trainset import build_examples, input_key
 from ip_runtime.lm.session import open_session
 from pipelines.steps import STEP_MODULES, StepFailure
 from signatures import SIGNATURES, Vocabulary, vocabulary
@@ -76,6 +70,16 @@ class StepProgram(dspy.Module):
             return self.module(vocab=self._vocab.value, temperature=self.temperature, **inputs)
         except StepFailure as exc:
             return dspy.Prediction(failure=exc.reason, **{k: None for k in SIGNATURES[self.step_name].output_fields})
+
+
+def _datasets(domain: Domain, s: OptimizeConfig, problems: list[Problem]):
+    train_p, dev_p = split_problems(problems, s.dev_fraction)
+    train = build_examples(domain, train_p, s.step, s.per_problem, s.seed)
+    seen = {input_key(e) for e in train}
+    dev = [e for e in build_examples(domain, dev_p, s.step, s.per_problem, s.seed + 1_000_003) if input_key(e) not in seen]
+    if not train or not dev:
+        raise InputError(f"count: {len(train)} train and {len(dev)} dev examples; raise count or per_problem")
+    return train_p, dev_p, train, dev
 
 
 # ---------------------------------------------------------------------------------------------- score

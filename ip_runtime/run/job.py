@@ -33,7 +33,7 @@ import dspy
 from omegaconf import DictConfig
 from pydantic import BaseModel, Field
 
-from ip_runtime.core.atomic import write_json_atomic, write_text_atomic
+from ip_runtime.core.atomic import write_json_atomic
 from ip_runtime.domains import Domain, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.runtime.execution import direct_frames, execution_record

@@ -12,12 +12,12 @@ from __future__ import annotations
 import json
 import logging
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from ip_runtime.lm.transcripts import secret_values, scrub
-from ip_runtime.records.episode import EpisodeRecord, episode_key, read_jsonl
+from ip_runtime.records.episode import read_jsonl
 from ip_runtime.report.tables import load_record_set
 from ip_runtime.view.episode import EpisodeData, align_by_tags, tagged
 from ip_runtime.view.verify import verification_episodes
