@@ -2,7 +2,8 @@
 
 It reads the output fields DSPy asks for (the JSON schema in ``response_format`` when one is sent, else
 the "Your output fields are:" list of the system prompt) and answers each with a well-typed value:
-``true`` for a verdict, an empty list for a state, ``ok`` for a reason, and for an action one of the
+``true`` for a verdict, an empty list for a list (the request's current state where a state needs atoms),
+``ok`` for a reason, and for an action one of the
 allowed actions (from a Literal, or built from the field's pattern and the domain's arities; chosen by
 a hash of the request) until the request lists `plan_length` previous actions, then ``(done)``. The answers are not meant to be right, only to parse, so the episode loop runs
 its usual course and every request costs one round trip of ``delay_s``.
@@ -89,7 +90,7 @@ def _from_pattern(pattern: str, done: bool, salt: int, arities: dict[str, int]) 
 
 
 def _from_schema(schema: dict, done: bool = True, salt: int = 0,
-                 arities: dict[str, int] | None = None) -> dict[str, Any]:
+                 arities: dict[str, int] | None = None, fill: list[str] | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, prop in (schema.get("properties") or {}).items():
         enum = prop.get("enum")
@@ -101,7 +102,7 @@ def _from_schema(schema: dict, done: bool = True, salt: int = 0,
         elif kind == "boolean":
             out[name] = True
         elif kind == "array":
-            out[name] = []
+            out[name] = _array(prop, fill)
         elif kind in ("integer", "number"):
             out[name] = 0
         elif kind == "object":
@@ -110,6 +111,27 @@ def _from_schema(schema: dict, done: bool = True, salt: int = 0,
             action = _from_pattern(prop.get("pattern", ""), done, salt, arities or {})
             out[name] = action if action is not None else _value(name, "str", done, salt)
     return out
+
+
+def _array(schema: dict, fill: list[str] | None) -> list:
+    """An empty list, or where the schema wants items (a state needs at least one atom) the atoms of the
+    request's current state: well-formed, so the answer parses."""
+    k = int(schema.get("minItems") or 0)
+    return list((fill or [])[:max(k, 1)]) if k else []
+
+
+_STATE = re.compile(r"\[\[ ## (?:current_state|state|initial_state) ## \]\]\n(\[.*?\])(?:\n|\Z)", re.S)
+
+
+def _state_atoms(text: str) -> list[str]:
+    m = _STATE.search(text)
+    if not m:
+        return []
+    try:
+        atoms = json.loads(m.group(1))
+    except json.JSONDecodeError:
+        return []
+    return [a for a in atoms if isinstance(a, str)]
 
 
 def _prompt_schemas(text: str) -> dict[str, dict]:
@@ -182,8 +204,9 @@ def answer_for(body: dict, plan_length: int = 3) -> str:
     arities = {name: len(params.split()) for name, params in _SIGNATURE.findall(text)}
     rf = body.get("response_format") or body.get("format") or body.get("guided_json") or {}
     schema = _schema_in(body)
+    fill = _state_atoms(text)
     if schema:
-        fields = _from_schema(schema, done, salt, arities)
+        fields = _from_schema(schema, done, salt, arities, fill)
     else:
         section = text.split("Your output fields are:", 1)[-1].split("All interactions will be structured", 1)[0]
         notes = _prompt_schemas(text)
@@ -194,6 +217,8 @@ def answer_for(body: dict, plan_length: int = 3) -> str:
             action = None
             if not type_.startswith(("Literal[", "list", "bool")) and note.get("type") == "string":
                 action = _from_pattern(note.get("pattern", ""), done, salt, arities)
+            elif note.get("type") == "array":
+                action = _array(note, fill)
             fields[name] = action if action is not None else _value(name, type_, done, salt)
     if "[[ ## completed ## ]]" in text and not rf:
         parts = [f"[[ ## {k} ## ]]\n{json.dumps(v) if not isinstance(v, str) else v}" for k, v in fields.items()]

@@ -332,6 +332,37 @@ def test_the_breaker_counts_in_completion_order_and_resets_on_an_episode_that_ra
     assert not off.tripped and off.room(8) == 8
 
 
+def test_the_breaker_learns_the_endpoint_is_alive_from_the_first_answered_call() -> None:
+    b = Breaker(5)
+    assert b.room(8) == 5
+    b.answered()  # a call got an answer: every worker may run, before any episode ended
+    assert (b.healthy, b.room(8), b.tripped) == (True, 8, False)
+    b.record(_rec("p01", error=f"{INFRASTRUCTURE}LMServerError: 500"))  # unknown again
+    assert (b.healthy, b.room(8)) == (False, 4)
+
+
+def test_every_worker_runs_after_the_first_answered_call(tmp_path: Path) -> None:
+    """8 workers, lm.breaker=5: five episodes start; once one request is answered, the other three start
+    (before any episode has ended), so a job of equal episodes does not run in two rounds."""
+    import threading
+
+    count, out = 8, {}
+    args = [a for a in overrides("", tmp_path, count, 8) if not a.startswith(("lm.api_base=", "lm.timeout_s="))]
+    with FlakyLLM() as srv:
+        srv.hold()  # every request waits in the server until the test lets it through
+        job = threading.Thread(target=lambda: out.update(
+            s=run(composed([*args, f"lm.api_base={srv.api_base}", "lm.timeout_s=300"]))), daemon=True)
+        job.start()
+        try:
+            assert srv.wait_held(5, arrived=5), "five episodes did not start"
+            srv.allow(1)  # one answer; that episode's next request and three new episodes' first ones arrive
+            assert srv.wait_held(8, arrived=9), f"{srv.requests} requests: the other episodes waited for an episode"
+        finally:
+            srv.release()
+            job.join(600)
+    assert out["s"].done == count and out["s"].infrastructure_errors == 0
+
+
 def test_the_breaker_in_process_with_one_worker(tmp_path: Path, monkeypatch) -> None:
     def down(step, inputs):
         raise ConnectionRefusedError("connection refused by 127.0.0.1:9")

@@ -90,6 +90,14 @@ class Breaker:
             self.streak = 0
             self.healthy = True
 
+    def answered(self) -> None:
+        """An LM call got an answer (from any thread): the endpoint is alive, every worker may run."""
+        if not self.healthy:
+            self.healthy = True
+            wake = self._on_change
+            if wake is not None:
+                wake()
+
     def room(self, workers: int) -> int:
         """How many items may run at once now."""
         if not self.limit or self.healthy:
@@ -202,6 +210,19 @@ class Outcome(Generic[Rec]):
         return sum(1 for r in self.written if not_run(getattr(r, "error", None)))
 
 
+class _Answers(UsageMeter):
+    """A meter that counts nothing: it tells the breaker of every answered request (not a cache hit, which
+    proves nothing about the endpoint)."""
+
+    def __init__(self, breaker: Breaker) -> None:
+        super().__init__()
+        self.breaker = breaker
+
+    def add(self, *, cache_hit: bool = False, error: bool = False, **_: Any) -> None:
+        if not error and not cache_hit:
+            self.breaker.answered()
+
+
 class Engine(Generic[Item, Rec]):
     """Runs the pending items of one job on `workers` threads under `breaker`; see the module docstring."""
 
@@ -235,7 +256,10 @@ class Engine(Generic[Item, Rec]):
         played = None
         ctx = kind.context(item, key, retry)
         meter: Any = UsageMeter() if ctx is not None else None
-        with ctx if ctx is not None else contextlib.nullcontext(), meter if meter is not None else contextlib.nullcontext():
+        # the breaker hears of the first answered call at once, not when the first item ends
+        answers = _Answers(self.breaker) if kind.uses_model and self.breaker.limit else contextlib.nullcontext()
+        with answers, ctx if ctx is not None else contextlib.nullcontext(), \
+                meter if meter is not None else contextlib.nullcontext():
             if meter is not None and self.watch is not None:
                 self.watch(meter)
             try:

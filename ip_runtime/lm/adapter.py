@@ -13,6 +13,9 @@ a plain `dspy.LM` has none and gets no repair turn.
 
 from __future__ import annotations
 
+import copy
+import threading
+import weakref
 from typing import Any
 
 import dspy
@@ -38,8 +41,39 @@ def repair_message(signature: type[dspy.Signature], error: AdapterParseError) ->
             "instructions give.")
 
 
+_MISSING = object()
+# the response format of each signature class, built once: DSPy builds a pydantic model and its JSON schema
+# for every call (a few ms of CPU per call, on the critical path of a latency-bound job)
+_FORMATS: "weakref.WeakKeyDictionary[type, dict[tuple, Any]]" = weakref.WeakKeyDictionary()
+_FORMATS_LOCK = threading.Lock()
+
+
+def _frozen(fmt: Any) -> Any:
+    """A response format that hands out a fresh copy of its schema each time (a provider's form may be
+    made from it in place)."""
+    if isinstance(fmt, type) and hasattr(fmt, "model_json_schema"):
+        schema = fmt.model_json_schema()
+        fmt.model_json_schema = lambda *args, **kwargs: copy.deepcopy(schema)  # type: ignore[method-assign]
+    return fmt
+
+
 class TypedJSONAdapter(dspy.JSONAdapter):
-    """`dspy.JSONAdapter` with `lm.repair` re-asks (0: none, the default)."""
+    """`dspy.JSONAdapter` with `lm.repair` re-asks (0: none, the default), and each signature's response
+    format built once."""
+
+    def _prepare_response_format(self, lm: Any, lm_kwargs: dict[str, Any], signature: type[dspy.Signature]) -> None:
+        key = (self.use_native_function_calling, bool(getattr(lm, "supports_response_schema", False)),
+               frozenset(getattr(lm, "supported_params", ()) or ()))
+        with _FORMATS_LOCK:
+            fmt = _FORMATS.get(signature, {}).get(key, _MISSING)
+        if fmt is _MISSING:
+            scratch: dict[str, Any] = {}
+            super()._prepare_response_format(lm, scratch, signature)
+            fmt = _frozen(scratch.get("response_format", None))
+            with _FORMATS_LOCK:
+                _FORMATS.setdefault(signature, {})[key] = fmt
+        if fmt is not None:
+            lm_kwargs["response_format"] = copy.deepcopy(fmt) if isinstance(fmt, dict) else fmt
 
     @staticmethod
     def _repairs(lm: Any) -> int:
