@@ -202,7 +202,7 @@ def test_one_plan_simulation_routine():
         for i, line in enumerate(path.read_text().splitlines(), 1):
             if fold.search(line):
                 found.append(f"{path.relative_to(REPO_ROOT)}:{i}")
-    assert len(found) == 1 and found[0].startswith("ip_runtime/sim/model.py:"), found
-    text = (REPO_ROOT / "ip_runtime/sim/model.py").read_text()
+    assert len(found) == 1 and found[0].startswith("ip_runtime/sim/task.py:"), found
+    text = (REPO_ROOT / "ip_runtime/sim/task.py").read_text()
     line = int(found[0].split(":")[1])
     assert "def simulate(" in "\n".join(text.splitlines()[line - 15:line])
