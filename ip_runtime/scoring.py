@@ -79,8 +79,7 @@ def _translation_ok(task: Task, translation: dict[str, Any] | None, translated: 
     else:  # literals and the formula's conjuncts as PDDL text (`Task.goal_list`)
         goal_ok = goal == set(task.goal_list())
     # derived atoms follow from the others: a translation may list them or not
-    heads = task.axioms.heads if task.axioms is not None else frozenset()
-    return set(translation.get("init") or []) - heads == set(task.init) - heads and goal_ok
+    return task.without_derived(translation.get("init") or []) == task.without_derived(task.init) and goal_ok
 
 
 def score_episode(task: Task, plan: Sequence[str], steps: Sequence[StepRecord],

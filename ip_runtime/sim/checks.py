@@ -33,9 +33,8 @@ def check_inverse_map(domain, task: Task, states: Iterable[State]) -> list[str]:
 def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[GroundAction, str]]:
     from dataclasses import replace
 
-    from ip_runtime.sim.inverse import predicates_read, SampledStep
+    from ip_runtime.sim.inverse import SampledStep, reads_derived
 
-    derived = set(task.domain.derived) if task.axioms is not None else set()
     no_inverse = getattr(domain, "no_inverse", lambda _: None)
     for state in states:
         for ga in task.ground_actions:
@@ -48,7 +47,7 @@ def _violations(domain, task: Task, states: Iterable[State]) -> Iterator[tuple[G
                 continue
             inv = domain.inverse(ga, task)
             # derived atoms follow from the basic ones: an inverse that reads none is applied without them
-            raw = not (derived and predicates_read(domain.inverse_schema(ga.name)) & derived)
+            raw = not reads_derived(domain.inverse_schema(ga.name), task.domain)
             if raw and inv.axioms is not None:
                 inv = replace(inv, axioms=None)
             after = step.raw if raw else step.full

@@ -80,6 +80,12 @@ def predicates_read(s: Schema) -> set[str]:
     return out
 
 
+def reads_derived(schema: Schema, model: DomainModel) -> bool:
+    """Whether ``schema`` reads a derived predicate of ``model``: only then must it be applied to states
+    with their derived atoms (`Task.without_derived` drops them)."""
+    return bool(model.derived) and bool(predicates_read(schema) & set(model.derived))
+
+
 def _static_predicates(model: DomainModel) -> set[str]:
     changed = set().union(*(_changed(s) for s in model.schemas.values())) if model.schemas else set()
     return set(model.predicates) - changed
@@ -200,7 +206,7 @@ class _Grounder:
 
     def __init__(self, model: DomainModel) -> None:
         self.cache: dict = {}
-        self.derived = set(model.derived)
+        self.model = model
 
     def __call__(self, schema: Schema, args: Sequence[str], task: Task, raw: bool = False):
         key = (id(task), schema.name, tuple(args), raw)
@@ -213,20 +219,21 @@ class _Grounder:
         return ga
 
     def needs_derived(self, schema: Schema) -> bool:
-        return bool(self.derived) and bool(predicates_read(schema) & self.derived)
+        return reads_derived(schema, self.model)
 
 
 class SampledStep:
     """One sampled application: the state before, the state after (derived atoms recomputed only when
     asked: ``full``) and its basic atoms."""
 
-    __slots__ = ("ga", "state", "raw", "_full", "heads")
+    __slots__ = ("ga", "state", "raw", "_full", "_task")
 
     def __init__(self, ga, state: State, task: Task) -> None:
         self.ga, self.state = ga, state
-        self.heads = task.axioms.heads if ga.axioms is not None else None
-        self.raw = replace(ga, axioms=None).apply(state) if self.heads is not None else ga.apply(state)
-        self._full = None if self.heads is not None else self.raw
+        derived = ga.axioms is not None
+        self._task = task if derived else None  # None: no derived atoms to drop
+        self.raw = replace(ga, axioms=None).apply(state) if derived else ga.apply(state)
+        self._full = None if derived else self.raw
 
     @property
     def full(self) -> State:
@@ -235,7 +242,7 @@ class SampledStep:
         return self._full
 
     def basic(self, s: State) -> State:
-        return s if self.heads is None else s - self.heads
+        return s if self._task is None else self._task.without_derived(s)
 
     @property
     def changes(self) -> bool:
@@ -404,8 +411,7 @@ def derive_inverse_map(
         else:
             if a.name in collision:
                 ga, task, state, other = collision[a.name]
-                heads = task.axioms.heads if task.axioms is not None else frozenset()
-                why = _why_not(a, ga, task, state - heads, None, other - heads)
+                why = _why_not(a, ga, task, task.without_derived(state), None, task.without_derived(other))
             else:
                 ga, task, state, back = failure[a.name]
                 why = _why_not(a, ga, task, state, back, None)

@@ -26,7 +26,7 @@ from itertools import product
 from typing import Any, Callable, Iterable, Sequence
 
 __all__ = ["Cond", "Failure", "holds", "failures", "render", "render_lifted", "ground", "atoms_of",
-           "lifted_predicates", "TRUE"]
+           "map_lifted", "lifted_leaves", "lifted_predicates", "TRUE"]
 
 Cond = Any  # str | tuple, see the module docstring
 TRUE: Cond = ("and", ())
@@ -221,61 +221,59 @@ def _ground_full(f, binding: dict[str, str], objects_of: Callable[[str], Sequenc
     raise ValueError(f"not a lifted formula: {f!r}")  # pragma: no cover
 
 
+def map_lifted(f, leaf: Callable[[tuple, frozenset, bool], Any], bound: frozenset = frozenset(),
+               negated: bool = False):
+    """The one walk over a lifted formula: ``f`` rebuilt with every leaf (an ``atom`` or ``=`` node)
+    replaced by ``leaf(node, bound, negated)``, depth first, left to right. ``bound`` holds the variables
+    the formula's own quantifiers bind where the leaf stands; ``negated`` tells whether it occurs
+    negatively (under an odd number of ``not`` and implication antecedents). Every other reading of a
+    lifted formula (`lifted_leaves`, `lifted_predicates`, `lifted_literals`, `lifted_terms`, the name checks
+    and the renaming of `ip_runtime.sim.models`) is this walk."""
+    op = f[0]
+    if op == "atom" or op == "=":
+        return leaf(f, bound, negated)
+    if op == "not":
+        return ("not", map_lifted(f[1], leaf, bound, not negated))
+    if op in ("and", "or"):
+        return (op, tuple(map_lifted(x, leaf, bound, negated) for x in f[1]))
+    if op == "imply":
+        return ("imply", map_lifted(f[1], leaf, bound, not negated), map_lifted(f[2], leaf, bound, negated))
+    if op in ("forall", "exists"):
+        return (op, f[1], map_lifted(f[2], leaf, bound | {v for v, _ in f[1]}, negated))
+    raise ValueError(f"not a lifted formula: {f!r}")  # pragma: no cover
+
+
+def lifted_leaves(f) -> list[tuple[tuple, frozenset, bool]]:
+    """``(leaf, bound variables, occurs negatively)`` for every ``atom`` and ``=`` node of a lifted formula,
+    in the order `map_lifted` visits them."""
+    out: list[tuple[tuple, frozenset, bool]] = []
+
+    def visit(node, bound, negated):
+        out.append((node, bound, negated))
+        return node
+
+    map_lifted(f, visit)
+    return out
+
+
 def lifted_predicates(f, negated: bool = False, out: list | None = None) -> list[tuple[str, bool]]:
     """``(predicate, occurs negatively)`` for every atom of a lifted formula (for stratification)."""
     out = [] if out is None else out
-    op = f[0]
-    if op == "atom":
-        out.append((f[1], negated))
-    elif op == "not":
-        lifted_predicates(f[1], not negated, out)
-    elif op in ("and", "or"):
-        for x in f[1]:
-            lifted_predicates(x, negated, out)
-    elif op == "imply":
-        lifted_predicates(f[1], not negated, out)
-        lifted_predicates(f[2], negated, out)
-    elif op in ("forall", "exists"):
-        lifted_predicates(f[2], negated, out)
+    out += [(node[1], neg != negated) for node, _, neg in lifted_leaves(f) if node[0] == "atom"]
     return out
 
 
 def lifted_literals(f) -> Iterable[tuple[str, tuple[str, ...]]]:
     """Every ``(pred, terms)`` of a lifted formula (for name checks)."""
-    op = f[0]
-    if op == "atom":
-        yield f[1], f[2]
-    elif op == "not":
-        yield from lifted_literals(f[1])
-    elif op in ("and", "or"):
-        for x in f[1]:
-            yield from lifted_literals(x)
-    elif op == "imply":
-        yield from lifted_literals(f[1])
-        yield from lifted_literals(f[2])
-    elif op in ("forall", "exists"):
-        yield from lifted_literals(f[2])
+    return [(node[1], node[2]) for node, _, _ in lifted_leaves(f) if node[0] == "atom"]
 
 
 def lifted_terms(f) -> Iterable[str]:
     """Every term of a lifted formula that is not bound by one of its own quantifiers."""
-    op = f[0]
-    if op == "atom":
-        yield from f[2]
-    elif op == "=":
-        yield f[1]
-        yield f[2]
-    elif op == "not":
-        yield from lifted_terms(f[1])
-    elif op in ("and", "or"):
-        for x in f[1]:
-            yield from lifted_terms(x)
-    elif op == "imply":
-        yield from lifted_terms(f[1])
-        yield from lifted_terms(f[2])
-    elif op in ("forall", "exists"):
-        bound = {v for v, _ in f[1]}
-        yield from (t for t in lifted_terms(f[2]) if t not in bound)
+    out: list[str] = []
+    for node, bound, _ in lifted_leaves(f):
+        out += [t for t in (node[2] if node[0] == "atom" else node[1:]) if t not in bound]
+    return out
 
 
 # ------------------------------------------------------------------------------------------ explain

@@ -158,22 +158,13 @@ class DomainModel:
             raise InputError(f"{where}: unknown constant {t!r}")
 
     def _check_formula(self, f, variables: set[str], where: str) -> None:
-        op = f[0]
-        if op == "atom":
-            self._check_literal(f[1], f[2], variables, where)
-        elif op == "=":
-            self._check_term(f[1], variables, where)
-            self._check_term(f[2], variables, where)
-        elif op == "not":
-            self._check_formula(f[1], variables, where)
-        elif op in ("and", "or"):
-            for x in f[1]:
-                self._check_formula(x, variables, where)
-        elif op == "imply":
-            self._check_formula(f[1], variables, where)
-            self._check_formula(f[2], variables, where)
-        elif op in ("forall", "exists"):
-            self._check_formula(f[2], variables | {v for v, _ in f[1]}, where)
+        for node, bound, _ in logic.lifted_leaves(f):
+            scope = variables | bound
+            if node[0] == "atom":
+                self._check_literal(node[1], node[2], scope, where)
+            else:  # (= t1 t2)
+                self._check_term(node[1], scope, where)
+                self._check_term(node[2], scope, where)
 
     def check_schema(self, s: Schema, where: str) -> None:
         """Every literal names a declared predicate with the right arity and known terms; no effect
@@ -266,19 +257,15 @@ def _declaration_order_flat(text: str, section: str) -> dict[str, int]:
 
 
 def _rename_lifted(f, rename: dict[str, str]):
-    op = f[0]
-    if op == "atom":
-        return ("atom", f[1], tuple(rename.get(t, t) for t in f[2]))
-    if op == "=":
-        return ("=", rename.get(f[1], f[1]), rename.get(f[2], f[2]))
-    if op == "not":
-        return ("not", _rename_lifted(f[1], rename))
-    if op in ("and", "or"):
-        return (op, tuple(_rename_lifted(x, rename) for x in f[1]))
-    if op == "imply":
-        return ("imply", _rename_lifted(f[1], rename), _rename_lifted(f[2], rename))
-    inner = {k: v for k, v in rename.items() if k not in {v_ for v_, _ in f[1]}}
-    return (op, f[1], _rename_lifted(f[2], inner))
+    """``f`` with its free variables renamed (a variable its own quantifiers bind keeps its name)."""
+
+    def leaf(node, bound, _negated):
+        r = {k: v for k, v in rename.items() if k not in bound} if bound else rename
+        if node[0] == "atom":
+            return ("atom", node[1], tuple(r.get(t, t) for t in node[2]))
+        return ("=", r.get(node[1], node[1]), r.get(node[2], node[2]))
+
+    return logic.map_lifted(f, leaf)
 
 
 def _stratify(derived: dict[str, tuple], source: str) -> tuple[tuple[str, ...], ...]:

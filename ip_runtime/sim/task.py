@@ -96,6 +96,13 @@ class Task:
     def load(cls, domain_path: str | Path, problem_path: str | Path, virtual: Iterable[Schema] = ()) -> "Task":
         return cls(DomainModel.load(domain_path), ProblemModel.load(problem_path), virtual)
 
+    def without_derived(self, state: Iterable[Atom]) -> State:
+        """``state`` without its derived atoms: its basic atoms, which decide the derived ones (two states
+        with the same basic atoms have the same derived atoms). The state itself in a domain without
+        derived predicates."""
+        s = state if isinstance(state, frozenset) else frozenset(state)
+        return s if self.axioms is None else s - self.axioms.heads
+
     def fixed(self, a: Atom) -> bool | None:
         """The truth of ``a`` if no action can change it (a static predicate: as in :init), else None."""
         sp = a.find(" ")
@@ -121,36 +128,26 @@ class Task:
         return atom(name, *args)
 
     def _check_goal_formula(self, f, variables: set[str], where: str) -> None:
-        op = f[0]
-        if op == "atom":
-            if any(t.startswith("?") for t in f[2]):
-                types = self.domain.predicates.get(f[1])
+        for node, bound, _ in logic.lifted_leaves(f):
+            scope = variables | bound
+            if node[0] == "=":
+                for t in node[1:]:
+                    if not t.startswith("?") and t not in self.objects:
+                        raise InputError(f"{where}: unknown object {t!r}")
+            elif any(t.startswith("?") for t in node[2]):
+                types = self.domain.predicates.get(node[1])
                 if types is None:
-                    raise InputError(f"{where}: unknown predicate {f[1]!r}")
-                if len(types) != len(f[2]):
-                    raise InputError(f"{where}: {f[1]} takes {len(types)} arguments, got {len(f[2])}")
-                for t, typ in zip(f[2], types):
+                    raise InputError(f"{where}: unknown predicate {node[1]!r}")
+                if len(types) != len(node[2]):
+                    raise InputError(f"{where}: {node[1]} takes {len(types)} arguments, got {len(node[2])}")
+                for t, typ in zip(node[2], types):
                     if t.startswith("?"):
-                        if t not in variables:
+                        if t not in scope:
                             raise InputError(f"{where}: unbound variable {t}")
                     else:
-                        self._check_object(t, typ, where, logic.render_lifted(f))
+                        self._check_object(t, typ, where, logic.render_lifted(node))
             else:
-                self.check_atom(logic.render_lifted(f), where)
-        elif op == "=":
-            for t in f[1:]:
-                if not t.startswith("?") and t not in self.objects:
-                    raise InputError(f"{where}: unknown object {t!r}")
-        elif op == "not":
-            self._check_goal_formula(f[1], variables, where)
-        elif op in ("and", "or"):
-            for x in f[1]:
-                self._check_goal_formula(x, variables, where)
-        elif op == "imply":
-            self._check_goal_formula(f[1], variables, where)
-            self._check_goal_formula(f[2], variables, where)
-        else:
-            self._check_goal_formula(f[2], variables | {v for v, _ in f[1]}, where)
+                self.check_atom(logic.render_lifted(node), where)
 
     def _check_object(self, obj: str, typ: str, where: str, text: str) -> None:
         if obj not in self.objects:
