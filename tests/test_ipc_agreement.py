@@ -12,6 +12,7 @@ verdict without a bad-input error.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -47,7 +48,9 @@ def batch_results(tmp_path_factory):
     manifest = tmp_path_factory.mktemp("ipc") / "manifest.jsonl"
     manifest.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
     proc = subprocess.run([str(IP_VALIDATE), "--batch", str(manifest)], capture_output=True, text=True,
-                          timeout=300, env={"LITELLM_LOCAL_MODEL_COST_MAP": "True", "PATH": "/usr/bin:/bin"})
+                          timeout=300, env={"LITELLM_LOCAL_MODEL_COST_MAP": "True", "PATH": "/usr/bin:/bin",
+                                            # the tree under test, where one is named (a worktree beside the install)
+                                            **{k: os.environ[k] for k in ("PYTHONPATH",) if k in os.environ}})
     assert "Traceback" not in proc.stderr, proc.stderr[-2000:]
     out = [json.loads(line) for line in proc.stdout.splitlines()]
     assert len(out) == len(rows), proc.stderr[-2000:]

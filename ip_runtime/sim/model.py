@@ -35,9 +35,11 @@ The semantic rules (those of Fast Downward, VAL and unified-planning):
 Supported PDDL: the classical fragment (:strips, :typing, :negative-preconditions,
 :disjunctive-preconditions, :equality, :existential-/:universal-/:quantified-preconditions,
 :conditional-effects, :derived-predicates (stratified), :adl, :action-costs), with domain constants and
-``either`` types. Numeric fluents (other than action costs), durative actions and the other temporal,
-probabilistic or non-deterministic constructs are refused in one line naming the construct. Quirks of
-published files that planners accept are accepted with one warning line per file (`ip_runtime.sim.parse`).
+``either`` types; a requirement that includes others means them all, as the PDDL definition says (``:adl``
+includes ``:typing``, ``:equality`` ...: `ip_runtime.sim.parse.IMPLIED`). Numeric fluents (other than
+action costs), durative actions and the other temporal, probabilistic or non-deterministic constructs are
+refused in one line naming the construct. Quirks of published files that planners accept are accepted with
+one warning line per file (`ip_runtime.sim.parse`).
 
 Where each part lives (this module only gathers their public names, which the code base and users
 import from here):

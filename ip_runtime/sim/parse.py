@@ -20,11 +20,11 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from ip_runtime.core.errors import InputError
 
-__all__ = ["SUPPORTED_REQUIREMENTS", "read_domain", "read_problem", "log"]
+__all__ = ["SUPPORTED_REQUIREMENTS", "IMPLIED", "implied", "read_domain", "read_problem", "log"]
 
 # Requirements the reader and the simulator support; anything else is refused by name before parsing.
 # :numeric-fluents/:fluents are accepted as declared: numeric constructs other than action costs are
@@ -40,13 +40,31 @@ _REFUSED_REQUIREMENTS = {
     ":non-deterministic": "non-deterministic effects", ":probabilistic-effects": "probabilistic effects",
     ":object-fluents": "object fluents",
 }
-_IMPLIED = {
-    ":adl": {":strips", ":typing", ":negative-preconditions", ":disjunctive-preconditions", ":equality",
-             ":existential-preconditions", ":universal-preconditions", ":quantified-preconditions",
-             ":conditional-effects"},
-    ":quantified-preconditions": {":existential-preconditions", ":universal-preconditions"},
-    ":fluents": {":numeric-fluents"},
+# What a requirement includes by the PDDL definition (PDDL 1.2 and 2.1 for :adl and
+# :quantified-preconditions, PDDL 3.1 for :fluents): a file declaring the one may use the others. `pddl`
+# 0.5.1 applies this to some of its checks only (a type hierarchy under :adl alone is refused with "typing
+# requirement is not specified"), so the included requirements are spelled out for it (`implied`).
+IMPLIED = {
+    ":adl": (":strips", ":typing", ":disjunctive-preconditions", ":equality", ":quantified-preconditions",
+             ":conditional-effects"),
+    ":quantified-preconditions": (":existential-preconditions", ":universal-preconditions"),
+    ":fluents": (":numeric-fluents", ":object-fluents"),
 }
+
+
+def implied(requirements: Iterable[str]) -> set[str]:
+    """``requirements`` with every requirement they include by the PDDL definition (`IMPLIED`),
+    transitively: ``{":adl"}`` gives :adl, :strips, :typing, :disjunctive-preconditions, :equality,
+    :quantified-preconditions, :existential-preconditions, :universal-preconditions, :conditional-effects."""
+    out = set(requirements)
+    todo = list(out)
+    while todo:
+        for r in IMPLIED.get(todo.pop(), ()):
+            if r not in out:
+                out.add(r)
+                todo.append(r)
+    return out
+
 # what a requirement's use looks like in a (comment-free, lower case) file
 _USES = (
     (":typing", re.compile(r"\(\s*:types\b|[^\s(]\s+-\s+[a-z(]")),
@@ -120,6 +138,8 @@ def _normalize(text: str, source: str, kind: str) -> str:
 
     - requirements used but not declared (inferred from use, added to ``:requirements``; a file without
       ``:requirements`` gets one);
+    - (no warning) the requirements a declared one includes by the PDDL definition (`IMPLIED`: ``:adl``
+      includes ``:typing``, ``:equality`` ...), added to ``:requirements`` for the parser;
     - ``object`` listed among the declared types (``(:types room object robot)``): dropped, it is the root;
     - an empty ``(:predicates)``: dropped.
 
@@ -129,9 +149,7 @@ def _normalize(text: str, source: str, kind: str) -> str:
     if kind == "domain":
         m = _REQUIREMENTS.search(body)
         declared: set[str] = set(m.group(1).split()) if m else set()
-        have = set(declared)
-        for r in declared:
-            have |= _IMPLIED.get(r, set())
+        have = implied(declared)
         needed = [r for r, pattern in _USES if r not in have and pattern.search(body)]
         if ":universal-preconditions" in needed or ":conditional-effects" not in have:
             # a forall in an effect is a conditional effect, one in a precondition a universal precondition
@@ -165,8 +183,10 @@ def _normalize(text: str, source: str, kind: str) -> str:
         if pm:
             body = body[: pm.start()] + body[pm.end():]
             quirks.append("an empty (:predicates)")
-        if needed or silent:
-            add = " ".join(needed + silent)
+        # what the declared requirements include, spelled out for the parser (no warning: the file is right)
+        spelled = sorted(have - declared - set(needed) - set(silent))
+        if needed or silent or spelled:
+            add = " ".join(needed + silent + spelled)
             if m:
                 body = body[: m.end() - 1] + " " + add + body[m.end() - 1:]
             else:
