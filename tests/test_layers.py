@@ -160,4 +160,4 @@ def test_layers_contract_is_kept():
     exe = str(Path(sys.executable).parent / "lint-imports")
     out = subprocess.run([exe], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert out.returncode == 0, out.stdout[-3000:]
-    assert "2 kept, 0 broken" in out.stdout
+    assert "3 kept, 0 broken" in out.stdout
