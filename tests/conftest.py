@@ -1,11 +1,13 @@
 """Fixtures shared by the test modules; their implementation is in tests/support/ (importable by helpers
 that run at collection time, e.g. ``@pytest.mark.parametrize("method", METHODS)``, and by benchmarks).
 
-- ``compose``: `support.configs.composed`, a config of conf/ composed with overrides, Hydra's global state
+- ``composed``: `support.configs.composed`, a config of conf/ composed with overrides, Hydra's global state
   cleared before and after;
-- ``methods``: every method shipped in conf/method/;
-- ``oracle``: `support.scripted.oracle_for`, the simulator's answers to every step for given problems;
+- ``methods``: every method shipped in conf/method/ (`support.configs.METHODS`);
+- ``oracle_for``: `support.scripted.oracle_for`, the simulator's answers to every step for given problems;
 - ``up_env``: unified-planning's environment, set up once (no credits banner, PDDL's naming rules).
+
+A fixture is named as the support function it hands out, so a test body reads the same either way.
 
 Every test runs offline: litellm reads its bundled cost map, never the network.
 """
@@ -28,8 +30,8 @@ sys.path.append(str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 @pytest.fixture
-def compose() -> Callable[..., Any]:
-    """``compose(overrides, name="config", hydra=False)``: a composed config of conf/."""
+def composed() -> Callable[..., Any]:
+    """``composed(overrides, name="config", hydra=False)``: a composed config of conf/."""
     from support.configs import composed
 
     return composed
@@ -43,8 +45,8 @@ def methods() -> list[str]:
 
 
 @pytest.fixture
-def oracle() -> Callable[..., Any]:
-    """``oracle(domain, problems)``: the simulator-backed answers for these problems."""
+def oracle_for() -> Callable[..., Any]:
+    """``oracle_for(domain, problems)``: the simulator-backed answers for these problems."""
     from support.scripted import oracle_for
 
     return oracle_for
