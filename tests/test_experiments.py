@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 from netutil import NO_LOOPBACK, loopback_ok
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import settings_from
+from support.configs import composed
+from support.loopback import LoopbackLLM
 
 REPO = Path(__file__).resolve().parents[1]
 CONF = REPO / "conf"
@@ -26,21 +26,9 @@ EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
 LAUNCHERS = sorted(p.stem for p in (CONF / "hydra" / "launcher").glob("*.yaml"))
 BIN = Path(sys.executable).parent
 
-sys.path.insert(0, str(REPO / "benchmarks"))
-from loopback_llm import LoopbackLLM  # noqa: E402
-
 
 def exp(name: str) -> str:
     return f"experiment={name}"
-
-
-def _compose(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF), version_base=None):
-            return compose("config", overrides=overrides, return_hydra_config=True)
-    finally:
-        GlobalHydra.instance().clear()
 
 
 def _validate(cfg) -> None:
@@ -58,7 +46,7 @@ def sweep_points(params: dict[str, str]) -> list[list[str]]:
 
 
 def test_experiment_is_a_defaults_entry() -> None:
-    assert _compose(["experiment=smoke"]).count == 1
+    assert composed(["experiment=smoke"], hydra=True).count == 1
 
 
 def test_there_are_experiments() -> None:
@@ -74,12 +62,12 @@ def test_experiment_file_starts_with_its_command(name: str) -> None:
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_experiment_composes_at_every_sweep_point(name: str) -> None:
-    cfg = _compose([exp(name)])
+    cfg = composed([exp(name)], hydra=True)
     _validate(cfg)
     params = OmegaConf.to_container(cfg.hydra.sweeper.params) or {}
     points = sweep_points(params) if params else [[]]
     for point in points:
-        job = _compose([exp(name), *point])
+        job = composed([exp(name), *point], hydra=True)
         _validate(job)
         for ov in point:  # the swept value reached the job config
             key, value = ov.split("=", 1)
@@ -89,18 +77,18 @@ def test_experiment_composes_at_every_sweep_point(name: str) -> None:
 
 
 def test_paper_protocol() -> None:
-    cfg = _compose([exp("paper")])
+    cfg = composed([exp("paper")], hydra=True)
     assert (cfg.count, cfg.seed, cfg.max_refinements) == (20, 0, 10)
     points = sweep_points(OmegaConf.to_container(cfg.hydra.sweeper.params))
     assert len(points) == 3 * 2 * 4
     assert {p[2] for p in points} == {f"method={m}" for m in
                                       ("no_validator", "external_validator", "self_correction", "inverse_prompt")}
 
-    gpt = _compose([exp("paper_gpt4o_mini")])
+    gpt = composed([exp("paper_gpt4o_mini")], hydra=True)
     assert (gpt.lm.name, gpt.schedule.name, gpt.count) == ("openai", "gpt4o_mini", 20)
     assert gpt.schedule.translation.start == 0 and gpt.schedule.planning.cap == pytest.approx(0.4)
 
-    gem = _compose([exp("paper_gemini")])
+    gem = composed([exp("paper_gemini")], hydra=True)
     assert (gem.lm.name, gem.schedule.name, gem.count) == ("gemini", "gemini", 20)
     assert gem.schedule.translation.start == 1
     assert (gem.schedule.planning.start, gem.schedule.planning.step, gem.schedule.planning.cap) == \
@@ -108,11 +96,11 @@ def test_paper_protocol() -> None:
     assert gem.schedule.validation.start == 2
 
     # the command line still wins over the experiment
-    assert _compose([exp("paper"), "lm=openai", "count=3"]).count == 3
+    assert composed([exp("paper"), "lm=openai", "count=3"], hydra=True).count == 3
 
 
 def test_smoke_is_small() -> None:
-    cfg = _compose([exp("smoke")])
+    cfg = composed([exp("smoke")], hydra=True)
     points = sweep_points(OmegaConf.to_container(cfg.hydra.sweeper.params))
     assert len(points) == 4 and cfg.count == 1
 
@@ -121,7 +109,7 @@ def test_smoke_is_small() -> None:
 def test_launcher_config_composes(launcher: str) -> None:
     if launcher.startswith(("slurm", "submitit")) and importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
         pytest.skip('needs the Submitit launcher: pip install -e ".[submitit]"')
-    cfg = _compose([exp("paper"), f"hydra/launcher={launcher}"])
+    cfg = composed([exp("paper"), f"hydra/launcher={launcher}"], hydra=True)
     assert cfg.hydra.launcher._target_
 
 
@@ -178,8 +166,9 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
 
         releaser = threading.Thread(target=release_when_8_wait, daemon=True)
         releaser.start()
-        job = _compose(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
-                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}", "lm.breaker=0"])
+        job = composed(["lm=vllm", f"lm.api_base={srv.api_base}", "method=no_validator", "count=8", "workers=8",
+                        "translate=false", "cache=false", "progress=false", f"run_dir={run_dir}", "lm.breaker=0"],
+                       hydra=True)
         summary = run(job)
         releaser.join()
         assert summary.done == 8
