@@ -1,7 +1,7 @@
 """Issue 18: long campaigns on real endpoints. Outages never count as failures, reruns heal them, a moved
 server resumes, a dead endpoint stops the job.
 
-The endpoint is a real HTTP server on 127.0.0.1 (`benchmarks/flaky_llm.py`), spoken to through the real
+The endpoint is a real HTTP server on 127.0.0.1 (`FlakyLLM` of tests/support/loopback.py), spoken to through the real
 ``lm=vllm`` stack (litellm, the wire, the retries); its answers are scripted (they parse, they are not meant
 to plan well). Faults are scripted per request, and every request with a fault ends its episode
 (``lm.num_retries=0``), so the number of episodes that did not run is exact. The tests decide by events:
@@ -18,24 +18,21 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
-from fakes import scripted_lm  # noqa: E402
-from ip_runtime.cli.run import CONF_DIR  # noqa: E402
 from ip_runtime.lm.build import LMSettings  # noqa: E402
 from ip_runtime.lm.errors import is_infrastructure  # noqa: E402
 from ip_runtime.records.episode import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_episode_records, read_records  # noqa: E402
 from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
 from ip_runtime.run.job import (LM_HASHED, LM_NOT_HASHED, RUN_HASHED, RUN_NOT_HASHED, Breaker, RunConfig,  # noqa: E402
                                config_hash, run, settings_from)
+from support.configs import composed  # noqa: E402
+from support.loopback import FlakyLLM, refused_api_base  # noqa: E402
+from support.scripted import scripted_lm  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "benchmarks"))
-from flaky_llm import FlakyLLM, refused_api_base  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 
@@ -51,12 +48,6 @@ def overrides(api_base: str, run_dir: Path, count: int, workers: int, *extra: st
     return ["lm=vllm", f"lm.api_base={api_base}", "lm.model=hosted_vllm/loopback", "lm.num_retries=0",
             f"lm.timeout_s={TIMEOUT_S}", "method=no_validator", "translate=false", f"count={count}",
             f"workers={workers}", "cache=false", "progress=false", f"run_dir={run_dir}", *extra]
-
-
-def composed(args: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=args)
 
 
 def lines(run_dir: Path) -> list[dict]:
