@@ -1,6 +1,6 @@
 """What each conf/lm/*.yaml puts on the wire, checked against the provider's documentation.
 
-A loopback recorder (benchmarks/loopback_llm.py) speaks OpenAI's chat completions, Ollama's /api/chat and
+A loopback recorder (tests/support/loopback.py) speaks OpenAI's chat completions, Ollama's /api/chat and
 Gemini's generateContent; each test builds the configured LM, makes one typed call through the project's
 adapter and reads the request body the server received: where the output schema is (in the provider's
 documented form), which keywords were left out, and the names of the token cap, temperature and seed.
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any, Literal
@@ -35,9 +34,7 @@ from ip_runtime.lm import (  # noqa: E402
 )
 from ip_runtime.lm.structured import plan_for, provider_schema, resolve_mode  # noqa: E402
 from signatures.vocab import bounded_list_type, pattern_type  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from loopback_llm import LoopbackLLM  # noqa: E402
+from support.loopback import LoopbackLLM  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 
@@ -367,20 +364,14 @@ def test_transcripts_say_what_was_sent(recorder, tmp_path):
     assert line["sent"]["response_format"] == json.loads(json.dumps(body["response_format"]))
 
 
-def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path):
+def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path, composed):
     """Issue 10, item 7: a record said lm_calls=0 although requests had been sent."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from ip_runtime.cli.run import CONF_DIR
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
 
     with LoopbackLLM(delay_s=0.0, faults=["500"] * 100, lifetime_s=120) as srv:
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose("config", overrides=["lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=1",
-                                               "count=1", "cache=false", "progress=false", f"run_dir={tmp_path}"])
+        cfg = composed(["lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=1", "count=1", "cache=false",
+                       "progress=false", f"run_dir={tmp_path}"])
         run(cfg)
         sent = srv.requests
     (record,) = read_jsonl(tmp_path / "episodes.jsonl")
