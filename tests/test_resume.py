@@ -16,11 +16,9 @@ import pytest
 from ip_runtime.records.episode import read_jsonl
 from procutil import default_sigint
 from ip_runtime.report.tables import load_records
+from support.loopback import LoopbackLLM
 
-REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-sys.path.insert(0, str(REPO / "benchmarks"))
-from loopback_llm import LoopbackLLM  # noqa: E402
 
 PLANNED = 6
 
