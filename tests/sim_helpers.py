@@ -10,6 +10,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 from ip_runtime.domains import Domain, load_domain  # noqa: E402
 from ip_runtime.sim.model import ProblemModel, Task  # noqa: E402
+from support.planning import up_env  # noqa: E402
 
 DOMAINS = ("blocksworld", "ballmoving", "cooking")
 
@@ -22,21 +23,11 @@ def make_task(
     return d.task(ProblemModel.parse(text, source="t.pddl"))
 
 
-@functools.cache
-def _up_env():
-    from unified_planning.shortcuts import get_environment
-
-    env = get_environment()
-    env.credits_stream = None
-    env.error_used_name = False  # tyreworld has an action and a predicate both named open, as PDDL allows
-    return env
-
-
 def up_problem(domain: Domain, problem_text: str):
     """unified-planning's own reading of the domain file and a problem text."""
     from unified_planning.io import PDDLReader
 
-    _up_env()
+    up_env()
     return PDDLReader().parse_problem_string(domain.pddl_path.read_text(encoding="utf-8"), problem_text)
 
 
@@ -44,7 +35,7 @@ def up_problem(domain: Domain, problem_text: str):
 def _reader():
     from unified_planning.io import PDDLReader
 
-    _up_env()
+    up_env()
     return PDDLReader()  # building the grammar costs 40 ms: reuse it
 
 
