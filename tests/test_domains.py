@@ -29,12 +29,9 @@ def test_pddl_parses_with_pddl_library(name):
 
 
 @pytest.mark.parametrize("name", DOMAINS)
-def test_pddl_parses_with_unified_planning(name):
+def test_pddl_parses_with_unified_planning(name, up_env):
     from unified_planning.io import PDDLReader
 
-    from sim_helpers import _up_env
-
-    _up_env()
     domain = load_domain(name)
     dom_only = PDDLReader().parse_problem(str(domain.pddl_path))
     ours = domain.model
