@@ -6,11 +6,10 @@ from __future__ import annotations
 import functools
 import os
 import re
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from ipc_census import mutations  # noqa: E402  the issue's three mutations, as the census makes them
+from ipc_census import mutations  # noqa: F401  the issue's three mutations, as the census makes them (benchmarks/)
+from support.planning import up_env
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
@@ -54,16 +53,6 @@ def plan_cost(plan: Path) -> int | None:
     return int(m.group(1)) if m else None
 
 
-
-
-@functools.cache
-def up_env():
-    from unified_planning.shortcuts import get_environment
-
-    env = get_environment()
-    env.credits_stream = None
-    env.error_used_name = False  # an action and a predicate may share a name in PDDL (tyreworld's open)
-    return env
 
 
 @functools.cache
