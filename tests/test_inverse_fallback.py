@@ -11,10 +11,7 @@ import json
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import NoInverseError, load_domain
 from ip_runtime.core.errors import InputError
@@ -24,6 +21,8 @@ from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
 from pipelines.config import MethodConfig, load_method
+from support.configs import composed
+from support.scripted import Oracle, oracle_for, scripted_lm
 
 LAMPS = """
 (define (domain lamps)
@@ -50,12 +49,6 @@ def lamps(tmp_path: Path, yaml_text: str = "name: lamps\n") -> Path:
 
     _load.cache_clear()
     return folder
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
 
 
 # ------------------------------------------------------------------------------------------ the map
@@ -211,7 +204,7 @@ class Judge:
 def _episode(tmp_path: Path, folder: Path, method: str, *extra: str):
     d = load_domain(folder)
     problems = read_problem_set(d, folder)
-    judge = Judge(Oracle(d, {p.text: p.task(d) for p in problems}))
+    judge = Judge(oracle_for(d, problems))
     run_dir = tmp_path / f"run-{method}-{len(extra)}"
     cfg = composed([f"domain.path={folder}", f"problems={folder}", f"method={method}", "progress=false",
                     f"run_dir={run_dir}", "cache=false", *extra])
