@@ -18,11 +18,8 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from sim_helpers import up_problem, up_verdict
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.cli.validate import main as validate_main
 from ip_runtime.domains import DOMAINS_DIR, available_domains, load_domain
@@ -33,27 +30,16 @@ from ip_runtime.records.episode import EpisodeRecord, read_jsonl
 from ip_runtime.run.job import run
 from ip_runtime.sim.model import ProblemModel
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
+from support.configs import PAPER_METHODS, composed
+from support.scripted import oracle_factory
 
 BIN = Path(sys.executable).parent
 ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
-METHODS = ["no_validator", "external_validator", "self_correction", "inverse_prompt"]
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=600, env=ENV,
                           cwd=cwd)
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
-
-
-def oracle_factory(domain_ref: str | Path, n: int = 3, count: int = 1, seed: int = 0):
-    domain = load_domain(domain_ref)
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, n, count, seed)})
-    return lambda writer: scripted_lm(oracle, writer)[0]
 
 
 def copy_domain(tmp_path: Path, new_name: str, edit=None) -> Path:
@@ -165,7 +151,7 @@ def test_external_validator_messages():
 
 
 # ---------------------------------------------------------------------------------------------- ip-run
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", PAPER_METHODS)
 def test_every_method_runs_gripper_end_to_end(method, tmp_path):
     cfg = composed(["domain=gripper", f"method={method}", "count=1", f"run_dir={tmp_path}"])
     summary = run(cfg, lm_factory=oracle_factory("gripper"))
