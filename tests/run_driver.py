@@ -3,8 +3,8 @@
     python tests/run_driver.py [ip-run overrides ...]
 
 Everything is the real command (preflight, Hydra, the run-directory lock, the runner, records, exit
-codes) except the model: `build_lm` returns the simulator-backed `Oracle` of tests/fakes.py, which
-answers in microseconds, so a run costs what the harness costs. Fault injection through the environment:
+codes) except the model: `build_lm` returns the simulator-backed `Oracle` of tests/support/scripted.py,
+which answers in microseconds, so a run costs what the harness costs. Fault injection through the environment:
 
 - ``DRIVER_DELAY_S``: seconds each model call takes;
 - ``DRIVER_DOWN``: every model call fails as if the endpoint were down;
@@ -63,14 +63,14 @@ def _hold(where: str) -> None:
 def _install(argv: list[str]) -> None:
     import ip_runtime.records.episode as records
     import ip_runtime.lm.session as session
-    from fakes import Oracle, scripted_lm
     from ip_runtime.domains import load_domain
     from ip_runtime.planning.generators import generate
     from ip_runtime.lm import current_tags
+    from support.scripted import oracle_for, scripted_lm
 
     domain = load_domain(_arg(argv, "domain", "blocksworld"))
     n, count, seed = (int(_arg(argv, k, d)) for k, d in (("n", "3"), ("count", "2"), ("seed", "0")))
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, n, count, seed)})
+    oracle = oracle_for(domain, generate(domain, n, count, seed))
     delay = float(os.environ.get("DRIVER_DELAY_S", "0"))
     down = os.environ.get("DRIVER_DOWN")
     hold_call = int(os.environ.get("DRIVER_HOLD_CALL", "0"))
