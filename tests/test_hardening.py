@@ -18,33 +18,19 @@ from pathlib import Path
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.core.errors import MAX_MESSAGE, InputError, OutputError, bound_message, clip, quote
 from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import INFRASTRUCTURE, EpisodeRecord, append_jsonl, read_jsonl, read_records
 from ip_runtime.core.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
+from support.configs import composed
+from support.scripted import oracle_factory, oracle_for, refuse, scripted_lm
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 DRIVER = [sys.executable, str(TESTS / "run_driver.py")]
 ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "PYTHONPATH": f"{REPO}{os.pathsep}{TESTS}"}
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
-
-
-def oracle_factory(domain_name: str = "blocksworld", n: int = 3, count: int = 2, seed: int = 0):
-    domain = load_domain(domain_name)
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, n, count, seed)})
-    return lambda writer: scripted_lm(oracle, writer)[0]
 
 
 def run_args(run_dir: Path, count: int = 2, method: str = "no_validator") -> list[str]:
@@ -131,7 +117,7 @@ def test_two_ip_runs_into_one_directory(tmp_path: Path) -> None:
     from ip_runtime.run.job import run  # the rerun in this process: the lock died with the first
 
     summary = run(composed(run_args(run_dir, count=3)[:-1] + [f"run_dir={run_dir}"]),
-                  lm_factory=oracle_factory(count=3))
+                  lm_factory=oracle_factory("blocksworld", count=3))
     assert summary.done == 3 - len(before) == 2
     after = keys(episodes)
     assert len(after) == 3 and len(set(after)) == 3 and after[0] == before[0]
@@ -174,12 +160,12 @@ def test_report_and_resume_read_past_invalid_utf8(tmp_path: Path, capsys) -> Non
     cfg = composed(["method=no_validator", "count=2", "translate=false", "cache=false", "progress=false",
                     f"run_dir={run_dir}"])
     first = run(composed(["method=no_validator", "count=1", "translate=false", "cache=false", "progress=false",
-                          f"run_dir={run_dir}"]), lm_factory=oracle_factory())
+                          f"run_dir={run_dir}"]), lm_factory=oracle_factory("blocksworld", count=2))
     assert first.done == 1
     with (run_dir / "episodes.jsonl").open("ab") as fh:
         fh.write(b"\xc3(\xa0\xa1 not utf-8\n")
     assert report([str(run_dir), "-q"]) == 0
-    summary = run(cfg, lm_factory=oracle_factory())
+    summary = run(cfg, lm_factory=oracle_factory("blocksworld", count=2))
     assert (summary.done, summary.skipped) == (1, 1)
     assert sorted(keys(run_dir / "episodes.jsonl")) == sorted(set(keys(run_dir / "episodes.jsonl")))
     assert len(keys(run_dir / "episodes.jsonl")) == 2
@@ -192,7 +178,7 @@ def test_a_json_line_that_is_no_record_does_not_stop_a_resume(tmp_path: Path) ->
     run_dir.mkdir()
     (run_dir / "episodes.jsonl").write_text('7\n{"not": "a record"}\n[1, 2]\n')
     summary = run(composed(["method=no_validator", "count=1", "translate=false", "cache=false", "progress=false",
-                            f"run_dir={run_dir}"]), lm_factory=oracle_factory(count=1))
+                            f"run_dir={run_dir}"]), lm_factory=oracle_factory("blocksworld", count=1))
     assert summary.done == 1 and summary.rows[0].episodes == 1
     assert len(list(read_records(run_dir / "episodes.jsonl"))) == 1
 
@@ -258,7 +244,7 @@ def test_ctrl_c_after_a_whole_write_keeps_the_record(tmp_path: Path, monkeypatch
 
 
 def _oracle_build(count: int):
-    factory = oracle_factory(count=count)
+    factory = oracle_factory("blocksworld", count=count)
     return lambda cfg, transcript=None, **kw: factory(transcript)
 
 
@@ -469,41 +455,11 @@ def test_message_helpers() -> None:
 
 
 # ------------------------------------------------------------------ 7. exit code: infrastructure only
-class _Down:
-    supports_response_schema = True
-    supports_function_calling = False
-    supports_reasoning = False
-    supported_params = frozenset({"max_tokens", "temperature", "response_format", "seed", "stop"})
-
-    def complete(self, request):
-        raise ConnectionError("connection refused by 127.0.0.1:9")
-
-    def stream(self, request):
-        raise ConnectionError("connection refused by 127.0.0.1:9")
-
-    def close(self):
-        pass
-
-
-def _down_lm(transcript=None):
-    from ip_runtime.lm import TranscribedLM
-
-    class _Async:
-        async def complete(self, request):
-            raise ConnectionError("connection refused")
-
-        async def aclose(self):
-            pass
-
-    return TranscribedLM("local/down", engine=_Down(), async_engine=_Async(), transcript=transcript,
-                         lm_name="down", cache=False, num_retries=0)
-
-
 def test_ip_run_exits_3_when_every_episode_hit_infrastructure(tmp_path: Path, monkeypatch, capsys) -> None:
     import ip_runtime.lm.session as session
     from ip_runtime.cli.run import EXIT_INFRASTRUCTURE, _job
 
-    monkeypatch.setattr(session, "build_lm", lambda cfg, transcript=None, **kw: _down_lm(transcript))
+    monkeypatch.setattr(session, "build_lm", lambda cfg, transcript=None, **kw: scripted_lm(refuse, transcript, name="down")[0])
     cfg = composed(["method=no_validator", "count=2", "translate=false", "cache=false", "progress=false",
                     f"run_dir={tmp_path / 'down'}"])
     with pytest.raises(SystemExit) as exc:
@@ -578,10 +534,8 @@ def test_a_sweep_exits_3_for_jobs_that_ran_in_other_processes(tmp_path: Path, mo
     assert cli_run._broken_jobs == [str(sweep / "0")]
 
 
-def test_the_sweep_callback_is_configured() -> None:
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        full = compose("config", return_hydra_config=True)
+def test_the_sweep_callback_is_configured(composed) -> None:
+    full = composed(hydra=True)
     assert full.hydra.callbacks.sweep_outcome._target_ == "ip_runtime.cli.run.SweepOutcome"
 
 
@@ -610,7 +564,7 @@ def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None
     from ip_runtime.run.job import run
 
     domain = load_domain("blocksworld")
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, 3, 10, 0)})
+    oracle = oracle_for(domain, generate(domain, 3, 10, 0))
     cond = threading.Condition()
     gate = threading.Event()
     started: list[str] = []  # episode keys, in the order of their first model calls
