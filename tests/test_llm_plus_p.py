@@ -16,10 +16,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.core.errors import InputError
@@ -31,16 +28,11 @@ from ip_runtime.report.tables import METHOD_LABELS, build_report
 from ip_runtime.report.render import render_markdown
 from ip_runtime.run.job import run
 from pipelines.config import load_method
+from support.configs import composed
+from support.scripted import Oracle, oracle_for, scripted_lm
 
 DATA = Path(__file__).resolve().parent / "data" / "llmpddl"
 LLMPDDL = ["barman", "floortile", "grippers", "storage", "termes", "tyreworld"]
-ALL_METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
 
 
 class Mistaken(Oracle):
@@ -77,7 +69,7 @@ def test_a_validator_with_a_classical_planner_is_refused(tmp_path):
 def test_translate_plan_judge(tmp_path):
     d = load_domain("blocksworld")
     problems = generate(d, 4, 2, seed=0)
-    oracle = Oracle(d, {p.text: p.task(d) for p in problems})
+    oracle = oracle_for(d, problems)
     lm = {}
 
     def factory(writer):
@@ -124,7 +116,7 @@ def test_a_translation_error_is_told_from_a_planning_error(tmp_path):
     cfg = composed(["method=llm_plus_p", f"domain.path={folder}", f"problems={folder}", "progress=false",
                     f"run_dir={tmp_path / 'slow'}", "cache=false", "planner.kind=fast_downward",
                     "planner.optimal=true", "planner.time_limit_s=1"])
-    run(cfg, lm_factory=lambda w: scripted_lm(Oracle(bd, {p.text: p.task(bd) for p in bp}), w)[0])
+    run(cfg, lm_factory=lambda w: scripted_lm(oracle_for(bd, bp), w)[0])
     (r,) = _records(tmp_path / "slow")
     assert r["translation_ok"] is True and r["planner_status"] == "timeout" and not r["success"]
     assert r["plan"] == [] and r["error"].startswith("planner: timeout: fast-downward: no plan within 1 s")
@@ -167,7 +159,7 @@ class PlanOracle(Oracle):
 
 
 @pytest.mark.parametrize("name", LLMPDDL)
-def test_every_method_records_an_episode_per_problem(tmp_path, name):
+def test_every_method_records_an_episode_per_problem(tmp_path, name, methods):
     """Every method on p01 of the published domain (a domain.yaml holding only the name), and LLM+P on
     p01 and p02. 2-problem runs of every method are measured by hand (README, docs/domains.md)."""
     folder = DATA / name
@@ -178,7 +170,7 @@ def test_every_method_records_an_episode_per_problem(tmp_path, name):
     one.mkdir()
     for f in folder.glob("p01.*"):
         shutil.copy(f, one / f.name)
-    for method in ALL_METHODS:
+    for method in methods:
         sets = [(folder, problems)] if method == "llm_plus_p" else [(one, problems[:1])]
         for where, ps in sets:
             run_dir = tmp_path / f"run-{method}-{where.name}"
