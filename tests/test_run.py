@@ -11,36 +11,22 @@ from pathlib import Path
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.core.errors import InputError
-from ip_runtime.planning.generators import generate, read_problem_set
+from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.lm import read_transcript
 from ip_runtime.records.episode import EpisodeRecord, read_jsonl
 from ip_runtime.run.job import run, settings_from
+from support.configs import METHODS, composed
+from support.scripted import oracle_factory
 
-METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
 DOMAINS = sorted(p.stem for p in (CONF_DIR / "domain").glob("*.yaml"))
 BIN = Path(sys.executable).parent
 REQUIRED = {"domain", "n", "problem_id", "seed", "method", "model", "success", "validator_accepted", "attempts",
             "plan", "steps", "lm_calls", "prompt_tokens", "completion_tokens", "wall_s", "error", "domain_file",
             "problem_file"}
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
-
-
-def oracle_factory(domain_name: str, n: int = 3, count: int = 1, seed: int = 0):
-    domain = load_domain(domain_name)
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in generate(domain, n, count, seed)})
-    return lambda writer: scripted_lm(oracle, writer)[0]
 
 
 def independent_verdict(run_dir: Path, rec: dict) -> bool:
