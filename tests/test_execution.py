@@ -17,7 +17,9 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 
-from test_run import composed, independent_verdict, oracle_factory
+from support.configs import composed
+from support.scripted import oracle_factory
+from test_run import independent_verdict
 from test_view import dump
 
 from ip_runtime.lm import read_transcript
