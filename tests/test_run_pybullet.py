@@ -10,7 +10,9 @@ import pytest
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 
-from test_run import composed, independent_verdict, oracle_factory  # noqa: E402
+from support.configs import composed  # noqa: E402
+from support.scripted import oracle_factory  # noqa: E402
+from test_run import independent_verdict  # noqa: E402
 
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
