@@ -21,12 +21,8 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from sim_helpers import up_problem, up_verdict
 
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import DOMAINS_DIR, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import generate, read_problem_set
@@ -36,23 +32,17 @@ from ip_runtime.run.job import run
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
 from ip_runtime.sim.model import ProblemModel
 from pipelines.demos import load_demos
+from support.configs import METHODS, PAPER_METHODS, composed
+from support.scripted import oracle_factory
 
 DATA = Path(__file__).resolve().parent / "data" / "ipc"
 BIN = Path(sys.executable).parent
-ALL_METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
-PAPER_METHODS = ["no_validator", "external_validator", "self_correction", "inverse_prompt"]
 
 
 def copy(tmp_path: Path, name: str, src: Path | None = None) -> Path:
     dst = tmp_path / name
     shutil.copytree(src or DATA / name, dst)
     return dst
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
 
 
 # ------------------------------------------------------------------------------------------- loading
@@ -265,14 +255,9 @@ def test_random_walk_from_atoms_over_numbered_objects(tmp_path):
 
 
 # --------------------------------------------------------------------------------- every method, run
-def _oracle_factory(domain, problems):
-    oracle = Oracle(domain, {p.text: p.task(domain) for p in problems})
-    return lambda writer: scripted_lm(oracle, writer)[0]
-
-
-@pytest.mark.parametrize("name, methods", [("logistics", ALL_METHODS), ("tyreworld", PAPER_METHODS)])
+@pytest.mark.parametrize("name, methods", [("logistics", METHODS), ("tyreworld", PAPER_METHODS)])
 def test_every_method_runs_the_foreign_domain(tmp_path, name, methods):
-    assert len(ALL_METHODS) >= 9
+    assert len(METHODS) >= 9
     folder = copy(tmp_path, name)
     d = load_domain(folder)
     problems = read_problem_set(d, folder)[:2]
@@ -287,7 +272,7 @@ def test_every_method_runs_the_foreign_domain(tmp_path, name, methods):
         run_dir = tmp_path / f"run-{method}"
         cfg = composed([f"domain.path={folder}", f"problems={keep}", f"method={method}", "progress=false",
                         f"run_dir={run_dir}", "cache=false"])
-        summary = run(cfg, lm_factory=_oracle_factory(d, problems))
+        summary = run(cfg, lm_factory=oracle_factory(d, problems))
         records = list(read_jsonl(run_dir / "episodes.jsonl"))
         assert summary.planned == len(problems) == len(records)
         for r in records:
@@ -307,7 +292,7 @@ def test_a_run_without_reference_plans(tmp_path):
     shutil.copy(folder / "p01.pddl", keep / "p01.pddl")
     cfg = composed([f"domain.path={folder}", f"problems={keep}", "method=external_validator", "progress=false",
                     f"run_dir={tmp_path / 'run'}", "cache=false", "planner.kind=builtin"])
-    run(cfg, lm_factory=_oracle_factory(d, problems))
+    run(cfg, lm_factory=oracle_factory(d, problems))
     (r,) = read_jsonl(tmp_path / "run" / "episodes.jsonl")
     assert r["reference_plan_length"] is None and r["success"]
     assert not (tmp_path / "run" / "problems" / "p01.plan").exists()
