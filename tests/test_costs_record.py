@@ -11,24 +11,15 @@ import re
 import shutil
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-
-from fakes import scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
+from support.configs import composed
+from support.scripted import scripted_lm
 from test_llm_plus_p import PlanOracle  # the oracle that follows the reference plans (no search per step)
 
 DATA = Path(__file__).parent / "data" / "ipc"
-
-
-def _composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=overrides)
 
 
 def _one_episode(tmp_path: Path, folder: Path, problem: str) -> tuple[dict, object]:
@@ -42,8 +33,8 @@ def _one_episode(tmp_path: Path, folder: Path, problem: str) -> tuple[dict, obje
     problems = read_problem_set(d, one)
     oracle = PlanOracle(d, problems)
     run_dir = tmp_path / "run"
-    cfg = _composed([f"domain.path={one}", f"problems={one}", "method=no_validator", "progress=false",
-                     f"run_dir={run_dir}", "cache=false"])
+    cfg = composed([f"domain.path={one}", f"problems={one}", "method=no_validator", "progress=false",
+                    f"run_dir={run_dir}", "cache=false"])
     run(cfg, lm_factory=lambda w: scripted_lm(oracle, w)[0])
     (rec,) = list(read_jsonl(run_dir / "episodes.jsonl"))
     return rec, problems[0].task(d)
