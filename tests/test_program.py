@@ -15,10 +15,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import dspy
 import pytest
-from hydra import compose, initialize_config_dir
 
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import REPO_ROOT, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import generate
@@ -31,20 +28,19 @@ from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_whole_program
 from signatures import vocabulary
+from support.configs import METHODS, composed
+from support.scripted import Oracle, scripted_lm
 
 DOMAIN = load_domain("blocksworld")
 PROBLEM = generate(DOMAIN, 3, 1, 0)[0]
 TASK = PROBLEM.task(DOMAIN)
 VOCAB = vocabulary(DOMAIN, 3)
 SETTINGS = ProgramSettings(max_refinements=3, translate=True, translation_attempts=3, execute=False, max_tokens=None)
-METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
 BIN = Path(sys.executable).parent
 
 
 def composed_method(name: str) -> MethodConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[f"method={name}"])
-    return settings_from(cfg).method
+    return settings_from(composed([f"method={name}"])).method
 
 
 def play(program: MethodProgram, answer=None, transcript: Path | None = None):
