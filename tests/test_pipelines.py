@@ -9,7 +9,6 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 import pytest
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.runtime import SymbolicRuntime
@@ -18,6 +17,7 @@ from pipelines.config import MethodConfig, Ramp, Schedule
 from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
 from signatures import vocabulary
+from support.scripted import Oracle, scripted_lm
 
 DOMAIN = load_domain("blocksworld")
 PROBLEM = generate(DOMAIN, 3, 1, 0)[0]
