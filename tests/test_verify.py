@@ -19,10 +19,6 @@ from pathlib import Path
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-
-from fakes import Oracle, scripted_lm
 from sim_helpers import DOMAINS
 from test_validate import _plans
 
@@ -35,6 +31,9 @@ from ip_runtime.lm import current_tags
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.sim.model import Task
 from ip_runtime.verify import read_verifications, run
+from support import configs
+from support.configs import METHODS
+from support.scripted import oracle_for, scripted_lm
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data" / "ipc"
@@ -43,9 +42,8 @@ ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
 
 
 def composed(overrides: list[str], name: str = "verify"):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(name, overrides=overrides)
+    """An ip-verify config (``name="config"``: an ip-run one)."""
+    return configs.composed(overrides, name)
 
 
 def truth(task: Task, plan: list[str]) -> tuple[bool, int | None]:
@@ -89,10 +87,6 @@ def blocksworld_corpus(tmp_path: Path, count: int = 3):
 def records(run_dir: Path):
     recs, _, _ = read_verifications([run_dir / "verifications.jsonl"])
     return {r.id: r for r in recs}
-
-
-def oracle_for(domain, problems):
-    return Oracle(domain, {p.text: p.task(domain) for p in problems})
 
 
 def factory(answer):
@@ -442,8 +436,8 @@ def test_a_benchmark_s_names_are_mapped_to_the_domain_s(tmp_path):
 
 
 # ------------------------------------------------------------------- every method with a validator
-VALIDATING = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml")
-                    if p.stem not in ("no_validator",) and "steps: []" not in p.read_text())
+VALIDATING = [m for m in METHODS
+              if m not in ("no_validator",) and "steps: []" not in (CONF_DIR / "method" / f"{m}.yaml").read_text()]
 
 
 @pytest.mark.parametrize("method", VALIDATING)
