@@ -218,16 +218,12 @@ _CFG: dict | None = None
 def _run_config() -> dict:
     global _CFG
     if _CFG is None:
-        from hydra import compose, initialize_config_dir
-        from hydra.core.global_hydra import GlobalHydra
         from omegaconf import OmegaConf
 
-        from ip_runtime.cli.run import CONF_DIR
+        from support.configs import composed
 
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose("config", overrides=["count=1", "cache=false", "progress=false", "max_refinements=1",
-                                               "translation_attempts=1", "max_steps=4"])
+        cfg = composed(["count=1", "cache=false", "progress=false", "max_refinements=1", "translation_attempts=1",
+                        "max_steps=4"])
         _CFG = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k != "hydra"}
     return _CFG
 
@@ -279,8 +275,9 @@ def _garble(answer: dict, how: tuple, salt: int):
 @given(answers(), st.sampled_from(["no_validator", "inverse_prompt", "self_correction", "external_validator",
                                    "inverse_prompt_whole"]), st.booleans())
 def test_model_answers_end_as_a_record(plan: list, method: str, translate: bool) -> None:
-    from fakes import Oracle, scripted_lm
     from ip_runtime.run.job import run
+    from support.configs import composed
+    from support.scripted import Oracle, scripted_lm
 
     oracle = Oracle(_domain, {_problem.text: _task})
     counter = itertools.count()
@@ -296,15 +293,9 @@ def test_model_answers_end_as_a_record(plan: list, method: str, translate: bool)
     run_dir = Path(tempfile.mkdtemp(dir=SCRATCH))
     cfg = {**_run_config(), "run_dir": str(run_dir), "translate": translate}
     cfg["method"] = {**cfg["method"]}
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
-    from ip_runtime.cli.run import CONF_DIR
-
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg["method"] = OmegaConf.to_container(compose("config", overrides=[f"method={method}"]).method, resolve=True)
+    cfg["method"] = OmegaConf.to_container(composed([f"method={method}"]).method, resolve=True)
     summary = run(cfg, lm_factory=lambda writer: scripted_lm(answer, writer)[0])
     assert summary.done == 1
     (rec,) = list(read_records(run_dir / "episodes.jsonl"))
