@@ -1,4 +1,4 @@
-"""Real runs made with the scripted engine (tests/fakes.py), with deterministic mistakes, for the viewer.
+"""Real runs made with the scripted engine (tests/support/scripted.py), with deterministic mistakes, for the viewer.
 
 `Flawed` wraps the simulator-backed `Oracle` and, per episode (seeded by the task text), makes the kinds
 of mistakes a real model makes: a wrong claimed state in the first planning pass (the validator catches
@@ -14,27 +14,14 @@ import zlib
 from pathlib import Path
 from typing import Any, Sequence
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.planning.planner import optimal_plan
 from ip_runtime.run.job import run
+from support.configs import PAPER_METHODS, composed
+from support.scripted import Oracle, oracle_for, scripted_lm
 
 PAPER_DOMAINS = ("blocksworld", "ballmoving", "cooking")
-PAPER_METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            return compose("config", overrides=overrides)
-    finally:
-        GlobalHydra.instance().clear()
 
 
 MODES = ("ok", "wrong_state", "false_accept", "bad_translation")
@@ -135,7 +122,7 @@ def make_run(run_dir: Path, domain: str = "blocksworld", n: int = 3, count: int 
              passes: dict[int, float] | None = None):
     """One real run into `run_dir` with the flawed oracle; returns the runner's summary."""
     dom = load_domain(domain)
-    oracle = Oracle(dom, {p.text: p.task(dom) for p in generate(dom, n, count, 0)})
+    oracle = oracle_for(dom, generate(dom, n, count, 0))
     flawed = Flawed(oracle, modes, rates, passes)
     cfg = composed([f"domain={domain}", f"n={n}", f"count={count}", f"method={method}", f"run_dir={run_dir}",
                     "progress=false", *extra])
