@@ -86,13 +86,10 @@ def test_ip_run_redirected_logs_progress(tmp_path: Path) -> None:
     """A real run whose stderr is a file: one line per episode end, beside the summary on stdout."""
     script = (
         "import sys; sys.path[:0] = [%r, %r]\n"
-        "from synthetic_runs import composed, Flawed\n"
-        "from fakes import Oracle, scripted_lm\n"
-        "from ip_runtime.domains import load_domain\nfrom ip_runtime.planning.generators import generate\n"
+        "from support.configs import composed\n"
+        "from support.scripted import oracle_factory\n"
         "from ip_runtime.run.job import run, format_summary\n"
-        "d = load_domain('blocksworld')\n"
-        "o = Oracle(d, {p.text: p.task(d) for p in generate(d, 3, 2, 0)})\n"
-        "s = run(composed(['count=2', 'run_dir=%s']), lm_factory=lambda w: scripted_lm(o, w)[0])\n"
+        "s = run(composed(['count=2', 'run_dir=%s']), lm_factory=oracle_factory('blocksworld', count=2))\n"
         "print(format_summary(s))\n"
     ) % (str(REPO / "tests"), str(REPO), str(tmp_path))
     err = tmp_path / "stderr.log"
