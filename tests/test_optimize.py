@@ -10,12 +10,9 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import dspy
 import pytest
-from hydra import compose, initialize_config_dir
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.optimize import compose_config
 from ip_runtime.cli.optimize import main as optimize_cli
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import generate
@@ -27,6 +24,7 @@ from ip_runtime.sim.model import ProblemModel
 from pipelines.config import MethodConfig, Schedule
 from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_program
+from support.scripted import oracle_factory
 from pipelines.steps import TypedStep
 
 SETTINGS = ProgramSettings(max_refinements=10, translate=True, translation_attempts=3, execute=False, max_tokens=None)
@@ -128,16 +126,11 @@ def test_metric_scores_right_and_wrong_answers():
     assert tr(e, dspy.Prediction(init=e["init"][1:], goal=e["goal"])) == 0.0
 
 
-def _oracle_factory(problems):
-    oracle = Oracle(DOMAIN, {p.text: p.task(DOMAIN) for p in problems})
-    return lambda writer: scripted_lm(oracle, transcript=writer)[0]
-
-
 def test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop(tmp_path):
     out = tmp_path / "verify.json"
     cfg = compose_config(["step=verify", "count=4", "per_problem=2", "max_bootstrapped_demos=2",
                           "max_labeled_demos=3", f"out={out}", "progress=false", "cache=false"])
-    r = optimize(cfg, lm_factory=_oracle_factory(PROBLEMS))
+    r = optimize(cfg, lm_factory=oracle_factory(DOMAIN, PROBLEMS))
     assert r.before == 100.0 and r.after == 100.0 and r.demos == 3 and r.dev_examples > 0
     meta = json.loads(out.with_suffix(".meta.json").read_text())
     assert meta["config"]["seed"] == 1 and meta["result"]["after"] == 100.0
@@ -150,7 +143,7 @@ def test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop(tmp_path):
                           steps=["verify_state", "invert_action", "diff_states", "verdict", "check_goal"])
     loop = MethodProgram(DOMAIN, vocabulary(DOMAIN, 3), method, Schedule(), SETTINGS, {})
     writer = TranscriptWriter(tmp_path / "t.jsonl")
-    lm = _oracle_factory(PROBLEMS[:1])(writer)
+    lm = oracle_factory(DOMAIN, PROBLEMS[:1])(writer)
     with dspy.context(lm=lm, adapter=dspy.JSONAdapter()):
         loop(PROBLEMS[0].text, max_steps=12)
     writer.close()
@@ -163,9 +156,8 @@ def test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop(tmp_path):
     assert len(others[0]["messages"]) == 2  # demos: none, and no program for this step
 
 
-def test_programs_config_and_mismatched_files(tmp_path):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=["+method.programs.verify_state=outputs/x.json"])
+def test_programs_config_and_mismatched_files(tmp_path, composed):
+    cfg = composed(["+method.programs.verify_state=outputs/x.json"])
     assert run_settings(cfg).method.programs == {"verify_state": "outputs/x.json"}
     with pytest.raises(ValueError, match="not steps of this method"):
         MethodConfig(name="m", validator="none", programs={"verfy_state": "x.json"})
@@ -191,7 +183,7 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert err.startswith("ip-optimize: error:") and message in err and err.count("\n") == 1
 
 
-def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path):
+def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path, composed):
     from ip_runtime.optimize.job import _problems
     from ip_runtime.optimize.job import settings_from as optimize_settings
     from ip_runtime.run.job import run
@@ -202,7 +194,7 @@ def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(
     cfg = compose_config(overrides)
     s = optimize_settings(cfg)
     problems, _ = _problems(DOMAIN, s)
-    r = optimize(cfg, lm_factory=_oracle_factory(problems))
+    r = optimize(cfg, lm_factory=oracle_factory(DOMAIN, problems))
     assert r.step == "program" and r.before == 100.0 and r.after == 100.0 and r.demos > 0
     state = json.loads(out.read_text())
     verify = state["check_verify_state.predict"]["demos"]
@@ -215,10 +207,9 @@ def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(
     eval_problems = generate(DOMAIN, 3, 1, 0)
     sent = {}
     for label, extra in (("with", [f"program={out}"]), ("without", [])):
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            run_cfg = compose("config", overrides=["count=1", "max_refinements=1", "cache=false", "progress=false",
-                                                   f"run_dir={tmp_path / label}", *extra])
-        run(run_cfg, lm_factory=_oracle_factory(eval_problems))
+        run_cfg = composed(["count=1", "max_refinements=1", "cache=false", "progress=false",
+                            f"run_dir={tmp_path / label}", *extra])
+        run(run_cfg, lm_factory=oracle_factory(DOMAIN, eval_problems))
         lines = list(read_transcript(tmp_path / label / "transcripts.jsonl"))
         sent[label] = [x["messages"] for x in lines if x["tags"].get("step") == "verify_state"][0]
     assert sent["with"] != sent["without"]
