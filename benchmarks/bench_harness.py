@@ -29,9 +29,9 @@ from typing import Any
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(REPO / "tests"))
 
-from loopback_llm import LoopbackLLM, answer_for  # noqa: E402
+from support.loopback import LoopbackLLM  # noqa: E402
 
 METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
 
@@ -48,64 +48,14 @@ def compose_run(overrides: list[str]):
         GlobalHydra.instance().clear()
 
 
-class CannedEngine:
-    """A DSPy custom engine answering at once with the loopback server's canned answers."""
-
-    supports_response_schema = True
-    supports_function_calling = False
-    supports_reasoning = False
-    supported_params = frozenset({"max_tokens", "temperature", "response_format", "seed", "stop"})
-
-    def __init__(self, plan_length: int = 3) -> None:
-        self.plan_length = plan_length
-        self.calls = 0
-
-    def complete(self, request: Any):
-        from dspy.lm15 import Message, Response, Usage
-
-        self.calls += 1
-        system = request.system if isinstance(request.system, str) else ""
-        messages = [{"role": "system", "content": system}]
-        messages += [{"role": str(getattr(m, "role", "user")), "content": m.text or ""} for m in request.messages]
-        rf = request.config.response_format
-        body = {"messages": messages, "response_format": rf if isinstance(rf, dict) else None}
-        text = answer_for(body, self.plan_length)
-        return Response(id=None, model="canned", message=Message.assistant(text), finish_reason="stop",
-                        usage=Usage(input_tokens=sum(len(m["content"]) for m in messages) // 4,
-                                    output_tokens=len(text) // 4))
-
-    def stream(self, request: Any):
-        from dspy.lm15 import response_to_events
-
-        return response_to_events(self.complete(request))
-
-    def close(self) -> None:
-        pass
-
-
-class AsyncCanned:
-    def __init__(self, sync: CannedEngine) -> None:
-        self.sync = sync
-
-    async def complete(self, request: Any):
-        return self.sync.complete(request)
-
-    async def aclose(self) -> None:
-        pass
-
-
 def bench_overhead(tmp: Path, episodes: int) -> list[dict]:
-    from ip_runtime.lm import TranscribedLM
     from ip_runtime.run.job import run
+    from support.scripted import loopback_answers, scripted_factory
 
     rows = []
     for method in ("warmup", *METHODS):  # the first run pays for imports and caches: not counted
-        eng = CannedEngine()
-
-        def factory(writer, eng=eng):
-            return TranscribedLM("local/canned", engine=eng, async_engine=AsyncCanned(eng), transcript=writer,
-                                 lm_name="canned", cache=False, num_retries=0)
-
+        # the loopback server's canned answers, in-process: the scripted engine, no HTTP
+        factory = scripted_factory(respond=loopback_answers(), name="canned")
         m, count = ("no_validator", 1) if method == "warmup" else (method, episodes)
         cfg = compose_run([f"method={m}", f"count={count}", "translate=false", "cache=false",
                            "progress=false", f"run_dir={tmp / 'overhead' / method}"])
