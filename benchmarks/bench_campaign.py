@@ -4,7 +4,7 @@ Runs the real ``ip-run`` (a subprocess, so any checkout can be measured: ``--rep
 prints what each left in its run directory, read from the files with plain JSON (not with the code under
 test):
 
-1. ``flaky``: ``count`` blocksworld problems with ``workers`` against `flaky_llm.FlakyLLM` with the
+1. ``flaky``: ``count`` blocksworld problems with ``workers`` against `support.loopback.FlakyLLM` with the
    endpoint of issue 18 (25 % HTTP 429 with ``Retry-After: 1``, 10 % HTTP 500, 8 % stalls past
    ``lm.timeout_s=2``, 5 % connection resets, 5 % truncated bodies; seeded);
 2. ``healed``: the same command into the same directory against a healthy server at another port;
@@ -32,9 +32,9 @@ from collections import Counter
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "benchmarks"))
+sys.path.insert(0, str(REPO / "tests"))
 
-from flaky_llm import ISSUE_18_RATES, FlakyLLM, refused_api_base  # noqa: E402
+from support.loopback import ISSUE_18_RATES, FlakyLLM, refused_api_base  # noqa: E402
 
 INFRA = "infrastructure error: "
 IP_RUN = "import sys; from ip_runtime.cli.run import main; main()"
