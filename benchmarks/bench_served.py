@@ -24,9 +24,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "benchmarks"))
+sys.path.insert(0, str(REPO / "tests"))
 
-from loopback_llm import LlamaCppServer  # noqa: E402
+from support.loopback import LlamaCppServer  # noqa: E402
 
 
 def parse_rate(run_dir: Path, domain_name: str, n: int) -> tuple[int, int, int]:
