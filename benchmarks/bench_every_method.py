@@ -26,8 +26,9 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 def main() -> int:
     logging.disable(logging.WARNING)
-    from fakes import scripted_lm
-    from test_llm_plus_p import ALL_METHODS, DATA, LLMPDDL, PlanOracle, composed
+    from support.configs import METHODS, composed
+    from support.scripted import scripted_lm
+    from test_llm_plus_p import DATA, LLMPDDL, PlanOracle
 
     from ip_runtime.domains import load_domain
     from ip_runtime.planning.generators import read_problem_set
@@ -44,7 +45,7 @@ def main() -> int:
             d = load_domain(folder)
             problems = read_problem_set(d, folder)
             t0, row = time.time(), []
-            for method in ALL_METHODS:
+            for method in METHODS:
                 run_dir = root / f"{name}-{method}"
                 cfg = composed([f"domain.path={folder}", f"problems={folder}", f"method={method}", "progress=false",
                                 f"run_dir={run_dir}", "cache=false"])
