@@ -36,7 +36,7 @@ from ip_runtime.run import job as runner
 from ip_runtime.planning import generators
 from ip_runtime.sim import checks
 import pipelines.demos as demos
-from fakes import scripted_lm
+from support.scripted import scripted_lm
 
 phases = {}
 def timed(mod, name, label):
