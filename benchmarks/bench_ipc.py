@@ -38,15 +38,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 REPO = Path(__file__).resolve().parent.parent
 IPC = REPO / "tests" / "data" / "ipc"
 sys.path.insert(0, str(REPO / "tests"))
-
-
-def _up_env():
-    from unified_planning.shortcuts import get_environment
-
-    env = get_environment()
-    env.credits_stream = None
-    env.error_used_name = False
-    return env
+from support.planning import up_env  # noqa: E402
 
 
 def _up_read(domain: Path, problem: Path):
@@ -54,7 +46,7 @@ def _up_read(domain: Path, problem: Path):
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return PDDLReader(_up_env()).parse_problem(str(domain), str(problem))
+        return PDDLReader(up_env()).parse_problem(str(domain), str(problem))
 
 
 # ------------------------------------------------------------------------------------------ (a) simulator
@@ -198,7 +190,7 @@ def bench_validation(args) -> tuple[bool, str]:
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import PlanValidator
 
-    reader = PDDLReader(_up_env())
+    reader = PDDLReader(up_env())
     parsed: dict[Path, object] = {}
     for f, prob, _, _ in meta:
         if prob not in parsed:
