@@ -22,13 +22,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from ip_runtime.core.config import SEARCH_PATH, Strict
 
 from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
 
-__all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source"]
+__all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source", "NEW_DEFAULTS"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,7 @@ class StepEntry:
     step: str
     alias: str
     bindings: tuple[tuple[str, str], ...] = ()  # (input field, context name)
+    votes: int = 1  # a model step: samples per call, the majority answer counts (pipelines.chain)
 
     @property
     def spec(self) -> StepSpec:
@@ -81,9 +82,15 @@ def _entry(raw: Any, where: str) -> StepEntry:
         raise ValueError(f"{where}: expected a step name or {{name: {{as: ..., inputs: ...}}}}, got {raw!r}")
     if name not in STEPS:
         raise ValueError(f"{where}: unknown step {name!r} (registered: {', '.join(sorted(STEPS))})")
-    unknown = set(opts) - {"as", "inputs"}
+    unknown = set(opts) - {"as", "inputs", "votes"}
     if unknown:
-        raise ValueError(f"{where}: {name}: unknown option(s) {sorted(unknown)} (known: as, inputs)")
+        raise ValueError(f"{where}: {name}: unknown option(s) {sorted(unknown)} (known: as, inputs, votes)")
+    votes = opts.get("votes", 1)
+    if isinstance(votes, bool) or not isinstance(votes, int) or votes < 1:
+        raise ValueError(f"{where}: {name}: votes must be a whole number >= 1, got {votes!r}")
+    if votes > 1 and STEPS[name].signature is None:
+        raise ValueError(f"{where}: {name}: votes: a computed step gives the same answer every time; "
+                         "votes apply to model steps")
     alias = str(opts.get("as") or name)
     if not alias.isidentifier():
         raise ValueError(f"{where}: {name}: alias {alias!r} must be an identifier")
@@ -94,7 +101,7 @@ def _entry(raw: Any, where: str) -> StepEntry:
     for field in inputs:
         if field not in spec.inputs and field not in spec.optional:
             raise ValueError(f"{where}: {name}: binds {field!r}, which it does not read (reads: {', '.join(spec.inputs)})")
-    return StepEntry(name, alias, tuple(sorted((str(k), str(v)) for k, v in inputs.items())))
+    return StepEntry(name, alias, tuple(sorted((str(k), str(v)) for k, v in inputs.items())), votes)
 
 
 def _rewrite(entries: list[StepEntry], difference: str, verdict: str) -> list[StepEntry]:
@@ -189,6 +196,30 @@ class MethodConfig(Strict):
     # the `inverses` input). The step record says which (`fallback`) and why (`no_inverse`).
     no_inverse: Any = "state_check"
     no_state_check: Literal["reject", "skip"] = "reject"  # no_inverse: state_check, but no step writes state_correct
+    # --- methods of 2025-26 (issue 22; docs/methods.md). Each default keeps a method as it was, and a field at
+    # its default is left out of the config hash (`hash_exclusions`): older run directories resume.
+    vote_temperature: float = Field(0.7, ge=0)  # a step with votes: n samples at max(this, the schedule's)
+    # critic panels: further validator chains judged on every step beside `steps` (the critic "steps"), their
+    # verdicts combined: any_reject (one rejection rejects) | majority (more accepts than rejects; a tie rejects)
+    critics: dict[str, list[Any]] = {}
+    combine: Literal["any_reject", "majority"] = "any_reject"
+    # what the re-planner is told: the last rejection, or every rejected attempt of the episode with its feedback
+    # (the most recent first kept, within memory_tokens, a token counted as 4 characters)
+    memory: Literal["last", "all"] = "last"
+    memory_tokens: int = Field(1500, ge=1)
+    # several proposals: k candidates per step (plan_mode: stepwise) or per attempt (whole), sampled at
+    # proposal_temperature, each judged by the validator; first_accepted: in sampling order, the first accepted
+    # one (later ones are not sampled); vote: all k, the accepted one proposed most often (whole: the most
+    # frequent plan, judged)
+    proposals: int = Field(1, ge=1)
+    proposal_temperature: float = Field(0.7, ge=0)
+    select: Literal["first_accepted", "vote"] = "first_accepted"
+    # search over proposals (plan_mode: stepwise): a tree whose children are a node's `proposals` candidates; a
+    # rejected one is cut, the goal check ends a branch; beam keeps `width` nodes a level, dfs goes deep first
+    # and backtracks from a dead end; at most max_expansions nodes are expanded per attempt
+    search: Literal["none", "beam", "dfs"] = "none"
+    width: int = Field(2, ge=1)
+    max_expansions: int = Field(30, ge=1)
 
     @model_validator(mode="after")
     def _check(self) -> "MethodConfig":
@@ -221,12 +252,69 @@ class MethodConfig(Strict):
                                  f"{next(x for x in entries if x.alias == e.alias).step} in steps; give it another "
                                  f"name: - {e.step}: {{as: {e.alias}2}}")
             seen.setdefault(e.alias, 1)
+        for name, raw_critic in self.critics.items():
+            self._build_critic(name, raw_critic, where, seen)
+        if self.search != "none" and self.plan_mode != "stepwise":
+            raise ValueError(f"{where}: search: {self.search} searches over next-step proposals; it needs "
+                             f"plan_mode: stepwise, not {self.plan_mode}")
+        if self.plan_mode == "classical" and (self.proposals > 1 or self.critics):
+            raise ValueError(f"{where}: plan_mode: classical has one plan and no validator: proposals and critics "
+                             "do not apply")
         known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
         unknown = sorted(set(self.programs) - known)
         if unknown:
             raise ValueError(f"{where}: programs names {unknown}, which are not steps of this method "
                              f"(known: {sorted(known)})")
         return tuple(entries)
+
+    def _build_critic(self, name: str, raw: Any, where: str, seen: dict[str, int]) -> list[StepEntry]:
+        """One critic of the panel: validator steps, checked as the step chain of `steps` is."""
+        if not name.isidentifier() or name == "steps":
+            raise ValueError(f"{where}: critics: {name!r}: a critic's name is an identifier other than 'steps' "
+                             "(the critic of the method's own steps)")
+        if not isinstance(raw, list) or not raw:
+            raise ValueError(f"{where}: critics: {name}: expected a list of validator steps, got {raw!r}")
+        chain = [_entry(r, f"{where}: critics.{name}[{i}]") for i, r in enumerate(raw)]
+        for e in chain:
+            if e.spec.phase != "step":
+                raise ValueError(f"{where}: critics: {name}: step {e.alias}: a {e.spec.phase} step; a critic lists "
+                                 "validator steps (goal steps belong in steps)")
+            if e.alias in seen:
+                raise ValueError(f"{where}: critics: {name}: step {e.alias} is listed elsewhere in the method; give "
+                                 f"it another name: - {e.step}: {{as: {name}_{e.alias}}}")
+            seen[e.alias] = 1
+        check_flow(chain, f"{where}: critics: {name}")
+        if not chain[-1].spec.writes_verdict:
+            raise ValueError(f"{where}: critics: {name}: step {chain[-1].alias}: a critic ends in a step that "
+                             "writes 'feasible'")
+        return chain
+
+    def critic_chains(self) -> list[tuple[str, list[StepEntry], list[StepEntry], str]]:
+        """The panel, in order: (name, steps, the steps judging an action without inverse, how it is
+        judged: `fallback_mode`). The method's own step chain is the critic ``steps`` (when it has one)."""
+        where = method_source(self.name)
+        out = []
+        if self.step_entries:
+            out.append(("steps", self.step_entries, self.fallback_entries, self.fallback_mode))
+        seen: dict[str, int] = {}
+        for name, raw in self.critics.items():
+            chain = self._build_critic(name, raw, where, seen)
+            fallback = state_check(chain) if any("inverses" in e.spec.inputs for e in chain) else []
+            out.append((name, chain, fallback, "state_check" if fallback else self.no_state_check))
+        return out
+
+    def hash_exclusions(self) -> set[str]:
+        """The fields of issue 22 at their defaults: left out of the config hash, so that a method which
+        does not use them hashes as it did before they existed."""
+        return {k for k, v in NEW_DEFAULTS.items() if getattr(self, k) == v}
+
+    @property
+    def model_entries(self) -> list[StepEntry]:
+        """Every step the method may run on a step or a plan: its steps, fallback and critics' steps."""
+        out = [*self.entries, *(self.fallback_entries if self.uses_inverse else ())]
+        for _, chain, fallback, _ in self.critic_chains()[1 if self.step_entries else 0:]:
+            out += [*chain, *fallback]
+        return out
 
     def _build_fallback(self, entries: list[StepEntry], where: str) -> list[StepEntry]:
         """The steps that judge a step without inverse (empty for reject/skip, or a state check the method
@@ -345,6 +433,13 @@ def _first_error(exc: Exception, source: str = "") -> str:
             return f"{source}: {loc}: {'unknown key' if err.get('type') == 'extra_forbidden' else msg}"
         return msg.removeprefix("Value error, ")
     return str(exc)
+
+
+NEW_DEFAULTS: dict[str, Any] = {
+    "vote_temperature": 0.7, "critics": {}, "combine": "any_reject", "memory": "last", "memory_tokens": 1500,
+    "proposals": 1, "proposal_temperature": 0.7, "select": "first_accepted", "search": "none", "width": 2,
+    "max_expansions": 30,
+}
 
 
 class Ramp(Strict):

@@ -268,6 +268,7 @@ class Context:
     latest writer wins) and under ``<alias>.<field>``."""
 
     values: dict[str, Any] = field(default_factory=dict)
+    votes: dict[str, dict[str, Any]] = field(default_factory=dict)  # alias -> its votes (a step with votes > 1)
 
     def get(self, name: str, default: Any = None) -> Any:
         return self.values.get(name, default)

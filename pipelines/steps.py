@@ -20,7 +20,7 @@ from pipelines.contract import STEPS
 from pipelines.programs import load_program
 from signatures import Vocabulary, constrained
 
-__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module"]
+__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module", "sample_config"]
 
 
 class StepFailure(Exception):
@@ -63,7 +63,11 @@ class TypedStep(dspy.Module):
         if program:  # a saved, optimised program (ip-optimize): its demos and instruction replace the defaults
             load_program(self, program)
 
-    def forward(self, *, vocab: Vocabulary | None, temperature: float, **inputs: Any) -> dspy.Prediction:
+    def forward(self, *, vocab: Vocabulary | None, temperature: float, sample: int = 0,
+                **inputs: Any) -> dspy.Prediction:
+        """`sample` > 0 asks for another sample of the same request (a vote, a candidate): it is sent with
+        ``rollout_id`` (DSPy's and the transcripts' cache keys tell it apart) and, where the LM sends a
+        seed, that seed plus `sample` (so a seeded model, like the embedded one, draws another answer)."""
         base = STEPS[self.step].signature
         signature = constrained(base, vocab) if vocab is not None else self.predict.signature
         if vocab is not None and self.predict.signature.instructions != base.instructions:
@@ -71,12 +75,25 @@ class TypedStep(dspy.Module):
         config: dict[str, Any] = {"temperature": temperature}
         if self.max_tokens:
             config["max_tokens"] = self.max_tokens
+        if sample:
+            config.update(sample_config(sample))
         tags = {"step": self.step} if self.alias == self.step else {"step": self.step, "alias": self.alias}
         with transcript_context(**tags):
             try:
                 return self.predict(signature=signature, config=config, **inputs)
             except (AdapterParseError, pydantic.ValidationError, ValueError, TypeError, KeyError) as exc:
                 raise StepFailure(self.alias, f"the answer could not be read ({_reason(exc)})") from exc
+
+
+def sample_config(sample: int) -> dict[str, Any]:
+    """The call config of sample `sample` (> 0) of a request: a ``rollout_id``, and the LM's seed plus
+    `sample` where the LM sends one (no seed is added to an LM configured without)."""
+    config: dict[str, Any] = {"rollout_id": sample}
+    lm = dspy.settings.lm
+    seed = getattr(lm, "kwargs", {}).get("seed") if lm is not None else None
+    if isinstance(seed, int) and not isinstance(seed, bool):
+        config["seed"] = seed + sample
+    return config
 
 
 def step_module(step: str) -> Any:

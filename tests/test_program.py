@@ -62,8 +62,8 @@ def test_every_model_step_of_a_shipped_method_is_a_predictor(name):
     method = composed_method(name)
     program = MethodProgram(DOMAIN, VOCAB, method, Schedule(), SETTINGS, load_demos(DOMAIN, method.demos))
     names = {n for n, _ in program.named_predictors()}
-    fallback = method.fallback_entries if method.uses_inverse else []  # the no-inverse fallback's steps
-    model_steps = [e.alias for e in (*method.entries, *fallback) if e.spec.kind == "model"]
+    # the steps, the no-inverse fallback's and the critic panel's (pipelines.config.MethodConfig.model_entries)
+    model_steps = [e.alias for e in method.model_entries if e.spec.kind == "model"]
     planning = set() if method.plan_mode == "classical" else {"planner.predict", "replanner.predict"}  # LLM+P
     assert names == {"translator.predict", *planning, *(f"check_{a}.predict" for a in model_steps)}
     # the method's steps as listed in its file, every model one among the predictors

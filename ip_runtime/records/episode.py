@@ -67,6 +67,10 @@ class StepRecord(BaseModel):
     reason: str | None = None  # the validator's one-line reason
     no_inverse: str | None = None  # the action has no inverse: why (inverse-prompt methods; None: it has one)
     fallback: str | None = None  # then how the step was judged: state_check | steps | reject | skip (method no_inverse)
+    # methods of issue 22 (docs/methods.md); None where the method does not use them
+    votes: dict | None = None  # step alias -> {n, temperature, decides, votes: [{vote, answer | error}], result, tie}
+    critics: dict | None = None  # a critic panel: {combine, verdicts: [{critic, verdict, feedback, reason, votes}]}
+    candidates: list[dict] | None = None  # proposals: every candidate of this step, with its verdict and cost
 
 
 class ExecutedStep(BaseModel):
@@ -122,6 +126,10 @@ class EpisodeRecord(BaseModel):
     plan: list[str]
     steps: list[StepRecord] = Field(default_factory=list)
     goal_check: bool | None = None  # the validator's goal verdict on the final plan, where it has one
+    goal_checks: list[dict] | None = None  # per attempt: the goal chain's verdict, feedback and votes (issue 22)
+    plan_candidates: list[dict] | None = None  # plan_mode whole, proposals > 1: per attempt, every sampled plan
+    search: list[dict] | None = None  # search: beam | dfs: per attempt, the tree (nodes with parent, verdict, why cut)
+    memory: list[dict] | None = None  # memory: all: per re-plan, the rejected attempts the re-planner was shown
     translation_ok: bool | None = None  # translated (s0, goal) equal the problem's (None: not translated)
     execution_replans: int = 0
     execution: Execution | None = None  # execute=true: every executed step (None: not executed, or an old record)

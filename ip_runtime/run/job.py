@@ -353,6 +353,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             planner_status=result.planner["planner_status"] if result and result.planner else None,
             planner_run=result.planner if result else None,
             translation=result.translation if result else None, key=key, config_hash=chash, retry=retry,
+            **method_trace(result),
         )
         with write_lock:
             append_jsonl(episodes_path, rec)
@@ -459,6 +460,8 @@ def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
     """A short hash of every setting that can change an episode's result (the keys not in `RUN_NOT_HASHED`,
     `LM_NOT_HASHED`, `RUNTIME_NOT_HASHED`), the domain's version and the content of saved programs."""
     data = s.model_dump(exclude=set(RUN_NOT_HASHED) | (set() if s.program else {"program"}))
+    for key in s.method.hash_exclusions():  # a method field of issue 22 at its default: hashed as before it existed
+        data["method"].pop(key, None)
     data["hash_version"] = HASH_VERSION
     data["domain_version"] = domain_version
     # a saved step program counts by its content, not its path: rewriting the file is another config
@@ -475,6 +478,8 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
     included): a directory of an older version resumes with the settings it was run with."""
     data = s.model_dump(exclude={"workers", "progress", "run_dir", "count", "cache", "cache_dir", "problems",
                                  "retry_errors", "planner"} | (set() if s.program else {"program"}))
+    for key in s.method.hash_exclusions():
+        data["method"].pop(key, None)
     data["domain_version"] = domain_version
     data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
     if s.program:
@@ -482,6 +487,13 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
     data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache", "breaker")}
     data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def method_trace(result: Any) -> dict[str, Any]:
+    """The record fields of issue 22's methods (goal votes, sampled plans, search trees, memory); each None
+    when the episode did not use it, so other methods' records stay as they were."""
+    names = ("goal_checks", "plan_candidates", "search", "memory")
+    return {k: (getattr(result, k, None) or None) if result is not None else None for k in names}
 
 
 def _file_digest(path: str) -> str:

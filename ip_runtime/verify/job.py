@@ -167,10 +167,10 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     domains: dict[int, Domain] = {}
     for it in items:
         domains.setdefault(id(it.domain), it.domain)
-    uses_model = any(e.spec.signature is not None for e in s.method.entries)
+    uses_model = any(e.spec.signature is not None for e in s.method.model_entries)  # critics too
     for d in domains.values():  # a wrong inverse map would misjudge steps silently (as ip-run checks)
         first = next(it.task for it in items if it.domain is d)
-        if uses_model and any(e.step in ("invert_action", "inverse_validate") for e in s.method.entries):
+        if uses_model and any(e.step in ("invert_action", "inverse_validate") for e in s.method.model_entries):
             require_inverse_map(d, first)
     chash = verify_hash(s, {d.name: d.spec.version for d in domains.values()})
     demos = {k: (load_demos(d, s.method.demos, s.method.max_demos, problems=problems_of(items, d)) if uses_model

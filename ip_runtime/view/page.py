@@ -27,6 +27,7 @@ from ip_runtime.report.tables import METHOD_LABELS, Report, build_report
 from ip_runtime.report.render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
+from ip_runtime.view.tree import tree_svg
 
 __all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
 
@@ -293,7 +294,8 @@ def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict
         task_text = extra.get("task_text") or task_text
     detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
               "truth_error": why, "translation_diff": translation, "final": final, "calls": heads,
-              "verification": extra}
+              "verification": extra,
+              "trees": {str(t.get("attempt")): tree_svg(t) for t in (r.search or [])}}  # search: beam | dfs
     return detail, [_call_body(c) for c in ep.calls]
 
 

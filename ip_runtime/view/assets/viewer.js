@@ -347,6 +347,7 @@
       box.appendChild(h("h4", null, "Attempt " + a, " ", h("a", { href: "#episode/" + i + "/calls?attempt=" + a, cls: "calls-link" }, attemptCalls.length + " calls")));
       if (!steps.length) box.appendChild(h("p", { cls: "note" }, "No step was proposed and validated in this attempt."));
       steps.forEach(function (sj) { box.appendChild(stepCard(i, d, sj[0], sj[1])); });
+      methodTrace(box, d, r, a);
       var goal = callsOf(function (c) { return c.attempt === a && c.phase === "goal"; });
       goal.forEach(function (c) {
         box.appendChild(h("div", { cls: "goal" }, "Goal check: ", h("code", null, c.answer || c.error || "—"), " ", h("a", { href: "#episode/" + i + "/call/" + c.c }, "call " + c.c)));
@@ -415,6 +416,48 @@
     return box;
   }
 
+  /* issue 22's methods: the search tree (an SVG built by ip_runtime/view/tree.py), sampled plans, goal votes */
+  function methodTrace(box, d, r, a) {
+    if (d.trees && d.trees[String(a)]) {
+      var wrap = h("div", { cls: "search-tree-box", "data-attempt": a }, h("h5", null, "Search tree (hover a node for its verdict and feedback)"));
+      var holder = document.createElement("div");
+      holder.innerHTML = d.trees[String(a)];  // built and escaped by the viewer's writer, not taken from a call
+      wrap.appendChild(holder);
+      box.appendChild(wrap);
+    }
+    (r.plan_candidates || []).filter(function (p) { return p.attempt === a; }).forEach(function (p) {
+      box.appendChild(h("div", { cls: "plan-candidates" }, h("strong", null, (p.index !== undefined && p.index !== null ? "Proposals for step " + (p.index + 1) : "Sampled plans") + " (" + p.candidates.length + "): "),
+        h("ol", null, p.candidates.map(function (c) {
+          return h("li", { cls: c.candidate === p.chosen || c.chosen ? "chosen" : null }, c.error ? h("span", { cls: "err" }, c.error) : h("code", null, (c.plan || [c.action]).join(" ")),
+            c.count !== undefined ? " ×" + c.count : "", c.duplicate_of ? " (= " + c.duplicate_of + ")" : "",
+            c.accepted === true ? " accepted" : c.accepted === false ? " rejected" : "", " · " + c.calls + " calls");
+        }))));
+    });
+    (r.goal_checks || []).filter(function (g) { return g.attempt === a; }).forEach(function (g) {
+      box.appendChild(h("div", { cls: "goal-votes" }, "Goal check votes: ", voteLine(g.votes)));
+    });
+  }
+  function voteLine(votes) {
+    return Object.keys(votes || {}).map(function (alias) {
+      var v = votes[alias];
+      return h("span", { cls: "votes" }, alias + ": ", v.votes.map(function (x) { return x.error ? "✗" : String(v.decides === "answer" ? "·" : x.answer[v.decides]); }).join(" "),
+        " → " + (v.tie ? "tie (rejected)" : String(v.result)), " ");
+    });
+  }
+  function stepExtras(s) {
+    var out = [];
+    if (s.votes) out.push(h("div", { cls: "step-votes" }, h("strong", null, "votes: "), voteLine(s.votes)));
+    if (s.critics) out.push(h("div", { cls: "step-critics" }, h("strong", null, "critics (" + s.critics.combine + "): "),
+      s.critics.verdicts.map(function (c) { return h("span", { cls: "critic " + cls(c.verdict), title: c.feedback || c.reason || "" }, c.critic + " " + (c.verdict === true ? "accepts" : c.verdict === false ? "rejects" : "—") + "; "); })));
+    if (s.candidates) out.push(h("div", { cls: "step-candidates" }, h("strong", null, s.candidates.length + " candidate(s): "),
+      h("ol", null, s.candidates.map(function (c) {
+        return h("li", { cls: c.chosen ? "chosen" : null, title: c.feedback || "" }, h("code", null, c.action || "(unreadable)"), " ",
+          c.duplicate_of ? "= candidate " + c.duplicate_of + ", " : "", c.verdict === true ? "accepted" : c.verdict === false ? "rejected" : c.done ? "done" : "—",
+          c.chosen ? " (chosen)" : "", " · " + c.calls + " calls, " + ((c.prompt_tokens || 0) + (c.completion_tokens || 0)) + " tokens");
+      }))));
+    return out;
+  }
+
   function stepCard(i, d, s, j) {
     var k = stepClass(s, !!d.verification);
     var n = d.calls.filter(function (c) { return c.rec === j; }).length;
@@ -442,6 +485,7 @@
           ["claimed state correct?", yesno(s.claimed_state_correct), cls(s.claimed_state_correct)],
           ["true state", atoms(s.true_state)]
         ].filter(Boolean)))),
+      stepExtras(s),
       s.feedback ? h("div", { cls: "step-feedback" }, h("strong", null, "feedback: "), s.feedback) : null);
   }
 
