@@ -27,6 +27,7 @@ from pydantic import model_validator
 from ip_runtime.core.config import SEARCH_PATH, Strict
 
 from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
+from pipelines.proposers import PROPOSERS
 
 __all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source"]
 
@@ -175,9 +176,10 @@ class MethodConfig(Strict):
     difference: Literal["model", "computed"] = "model"  # computed: diff_states becomes diff_states_computed
     verdict: Literal["model", "computed"] = "model"  # computed: verdict becomes verdict_computed
     replan_from: Literal["scratch", "prefix"] = "scratch"  # after a rejection: from s0, or keep accepted steps
-    # stepwise: the model plans the next action; whole: the model writes a whole plan; classical: the run's
-    # classical planner (planner.*) plans on the model's translation (LLM+P; no model planning step)
-    plan_mode: Literal["stepwise", "whole", "classical"] = "stepwise"
+    # The proposer (pipelines/proposers.py: PROPOSERS): stepwise: the model plans the next action; whole: the
+    # model writes a whole plan; classical: the run's classical planner (planner.*) plans on the model's
+    # translation (LLM+P; no model planning step); or any proposer registered under another name
+    plan_mode: str = "stepwise"
     demos: str = "default"  # default (the domain's demos.yaml) | none | a path to a demos file
     max_demos: int = 1  # per step
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
@@ -197,6 +199,10 @@ class MethodConfig(Strict):
 
     def _build(self) -> tuple[StepEntry, ...]:
         where = method_source(self.name)
+        proposer = PROPOSERS.get(self.plan_mode)
+        if proposer is None:
+            raise ValueError(f"{where}: plan_mode: {self.plan_mode!r} is not a registered proposer (registered: "
+                             f"{', '.join(sorted(PROPOSERS))})")
         raw = list(self.steps)
         if self.validator == "external" and "check_goal" in raw and "check_goal_rules" not in raw:
             raise ValueError(f"{where}: steps: check_goal is the model's goal check; the rule-based one is "
@@ -210,9 +216,9 @@ class MethodConfig(Strict):
                 raise ValueError(f"{where}: step {e.alias} is listed twice; give the second one another name: "
                                  f"- {e.step}: {{as: {e.alias}2}}")
             seen[e.alias] = 1
-        if self.plan_mode == "classical" and entries:
-            raise ValueError(f"{where}: plan_mode: classical takes no validator steps (steps: []): the planner's "
-                             "plan is judged by the simulator, and re-planning from feedback would give the same plan")
+        if proposer.validator_refused and entries:
+            raise ValueError(f"{where}: plan_mode: {self.plan_mode} takes no validator steps (steps: []): "
+                             f"{proposer.validator_refused}")
         check_flow(entries, where)
         fallback = self._build_fallback(entries, where)
         for e in fallback:
@@ -221,7 +227,7 @@ class MethodConfig(Strict):
                                  f"{next(x for x in entries if x.alias == e.alias).step} in steps; give it another "
                                  f"name: - {e.step}: {{as: {e.alias}2}}")
             seen.setdefault(e.alias, 1)
-        known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
+        known = set(seen) | {"translate"} | {s for p in PROPOSERS.values() for s in (p.steps or ())}
         unknown = sorted(set(self.programs) - known)
         if unknown:
             raise ValueError(f"{where}: programs names {unknown}, which are not steps of this method "

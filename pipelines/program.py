@@ -29,10 +29,10 @@ from ip_runtime.runtime import Runtime
 from ip_runtime.sim import logic
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
-from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
 from pipelines.config import MethodConfig, Schedule
-from pipelines.contract import STEPS, Context
+from pipelines.contract import Context
 from pipelines.demos import Demos
+from pipelines.proposers import PROPOSERS, Attempt, Candidate, Episode, Judged, Proposer, StepView
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
 
@@ -139,10 +139,11 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        if method.plan_mode == "classical":  # LLM+P: the classical planner plans; no model planning step
+        planning = PROPOSERS[method.plan_mode].steps  # the proposer's model steps (LLM+P's planner has none)
+        if planning is None:
             self.planner = self.replanner = None
         else:
-            plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+            plan, replan = planning
             self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
             self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
         for e in (*method.entries, *(method.fallback_entries if method.uses_inverse else ())):
@@ -243,6 +244,7 @@ class MethodProgram(dspy.Module):
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = self.base_context(goal, external)
+        proposer = PROPOSERS[self.method.plan_mode](self._episode(belief, vocab, goal))
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -255,8 +257,9 @@ class MethodProgram(dspy.Module):
             res.attempts += 1
             start = prefix[-1][1] if prefix else observed
             base = executed + [a for a, _ in prefix]
+            attempt = Attempt(res.attempts, refinement, start, tuple(base), feedback)
             with transcript_context(attempt=res.attempts):  # every call of the pass names it (the viewer's tie)
-                out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
+                out = self._attempt(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
             plan = base + out.proposed
             if not out.accepted:
                 res.validator_accepted = False if self.method.has_validator else None
@@ -307,100 +310,96 @@ class MethodProgram(dspy.Module):
         return text + (": " + "; ".join(parts) if parts else "") + ". Plan again from the observed state."
 
     # ------------------------------------------------------------------------------------- attempt
-    def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
-                 base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
-        if self.method.plan_mode == "classical":
-            return self._classical(res, belief, start, base, max_steps)
-        temperature = self.schedule.planning.at(refinement)
-        planner = self.replanner if feedback else self.planner
-        extra = {"feedback": feedback} if feedback else {}
+    def _episode(self, belief: Task, vocab: Vocabulary, goal: list[str]) -> Episode:
+        return Episode(belief=belief, vocab=vocab, goal=goal, domain=self.domain, domain_text=self.domain_text,
+                       planner=self.planner, replanner=self.replanner, temperature=self.schedule.planning.at,
+                       planner_config=self.settings.planner)
+
+    def _attempt(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
+                 base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
+        """One planning pass, the one loop of every proposer: take the proposer's candidates step by step,
+        judge each with the method's chain (`_judge`: a step record each), keep the first accepted one, stop
+        where the plan ends, then check the goal."""
+        stop = proposer.begin(attempt)
+        if proposer.record is not None:
+            res.planner = proposer.record
+        if stop is not None:
+            if stop.error is not None:
+                res.error = stop.error
+            if stop.unreadable is not None:
+                self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
+            return _Outcome(False, [], [], stop.feedback)
         accepted: list[tuple[GroundAction, State]] = []
-        actions = list(base)
-        state = start
-        whole: list[Any] | None = None
-        if self.method.plan_mode == "whole":
-            try:
-                p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
-                            current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
-                whole = list(p.plan)
-            except StepFailure as exc:
-                self._record_failure(res, len(actions), exc.reason, actions)
-                return _Outcome(False, [], [], f"The plan could not be read: {exc.reason}.")
-        for index in range(len(base), max_steps):
-            if whole is not None:
-                if index - len(base) >= len(whole):
-                    break
-                item = whole[index - len(base)]
-                action_text, claimed_atoms = str(item.action), list(item.state)
-            else:
-                try:
-                    with transcript_context(step_index=index):
-                        p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text,
-                                    goal=base_ctx["goal"], current_state=sorted(state),
-                                    previous_actions=[str(a) for a in actions], **extra)
-                except StepFailure as exc:
-                    self._record_failure(res, index, exc.reason, actions)
-                    return _Outcome(False, accepted, [a for a, _ in accepted],
-                                    f"Step {index + 1}: the planner's answer could not be read: {exc.reason}.")
-                action_text, claimed_atoms = str(p.action), list(p.next_state)
-            if action_text.strip().lower() == DONE:
+        actions = list(attempt.base)
+        state = attempt.start
+        index = len(actions)
+        while index < max_steps or not proposer.cut:
+            view = StepView(attempt, index, state, tuple(actions))
+            judged = self._step(res, proposer, belief, vocab, base_ctx, view)
+            if judged is None or judged.ends_plan:
                 break
-            try:
-                ga = belief.parse_action(action_text, where=f"step {index + 1}")
-                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in claimed_atoms)
-            except InputError as exc:
-                self._record_failure(res, index, str(exc), actions, action_text)
-                return _Outcome(False, accepted, [a for a, _ in accepted], f"Step {index + 1} is not valid: {exc}.")
-            with transcript_context(step_index=index):
-                verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed,
-                                                                    actions, refinement)
-            res.steps.append(StepRecord(
-                attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
-                feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
-                inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
-                validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
-                reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
-            res.prefixes.append([str(a) for a in actions])
-            if verdict is False:
-                return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
-            accepted.append((ga, claimed))
-            actions.append(ga)
-            state = claimed
-            if belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
+            if not judged.accepted:
+                proposed = [a for a, _ in accepted] + ([judged.action] if judged.action is not None else [])
+                return _Outcome(False, accepted, proposed, judged.feedback)
+            accepted.append((judged.action, judged.state))
+            actions.append(judged.action)
+            state = judged.state
+            index += 1
+            if proposer.cut and belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
                 break
-        gv, gfb = self._check_goal(base_ctx, vocab, state, actions, refinement)
+        gv, gfb = self._check_goal(base_ctx, vocab, state, actions, attempt.refinement)
         res.goal_check = gv
         if gv is False:
             return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
         return _Outcome(True, accepted, [a for a, _ in accepted])
 
-    def _classical(self, res: LoopResult, belief: Task, start: State, base: list[GroundAction],
-                   max_steps: int) -> _Outcome:
-        """LLM+P: the classical planner plans on the belief task (from `start`), one pass. Each planned
-        action is recorded with the state the belief reaches (the scorer labels it with the truth). The
-        plan is not cut at max_steps, which bounds a model that loops: a planner's plan is finite."""
-        task = belief
-        if start != belief.init:  # after an executed prefix: plan from the observed state
-            pm = belief.problem
-            task = self.domain.task(ProblemModel(pm.name, pm.domain_name, dict(pm.objects), frozenset(start),
-                                                 pm.goal_pos, pm.goal_neg, source="observed state"))
-        spec = STEPS["classical_plan"]
-        out = spec.fn({"belief_task": task, "domain_spec": self.domain, "planner": self.settings.planner})
-        res.planner = {k: out[k] for k in ("planner_status", "planner", "planner_seconds", "planner_cost",
-                                           "planner_message")}
-        if out["planner_status"] != "solved":
-            res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
-            return _Outcome(False, [], [], res.error)
-        steps: list[tuple[GroundAction, State]] = []
-        actions = [task.parse_action(text) for text in out["plan"]]
-        trace = task.simulate(actions, start)  # the planner's plan applies on the task it planned
-        for k, ga in enumerate(actions):
-            index = len(base) + k
-            state = trace.states[k + 1] if k + 1 < len(trace.states) else trace.final
-            steps.append((ga, state))
-            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
-            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
-        return _Outcome(True, steps, [a for a, _ in steps])
+    def _step(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
+              view: StepView) -> Judged | None:
+        """The proposer's candidates for one step, taken lazily and judged in order until one is accepted
+        (or ends the plan); else the last rejection. None: the proposer proposes nothing (the plan ends)."""
+        candidates = iter(proposer.propose(view))
+        last: Judged | None = None
+        while True:
+            with transcript_context(step_index=view.index):  # a model proposer's call names its step
+                candidate = next(candidates, None)
+            if candidate is None:
+                return last
+            last = self._judge(res, belief, vocab, base_ctx, view, candidate)
+            proposer.judged(view, last)
+            if last.accepted:
+                return last
+
+    def _judge(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], view: StepView,
+               candidate: Candidate) -> Judged:
+        """One candidate: read it, run the validator chain on it and write its step record."""
+        index, actions = view.index, list(view.actions)
+        if candidate.unreadable is not None:
+            self._record_failure(res, index, candidate.unreadable, actions)
+            return Judged(candidate, False, feedback=candidate.feedback)
+        if candidate.planned is not None:
+            ga, claimed = candidate.planned
+        else:
+            if candidate.action.strip().lower() == DONE:
+                return Judged(candidate, True, ends_plan=True)
+            try:
+                ga = belief.parse_action(candidate.action, where=f"step {index + 1}")
+                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in candidate.state)
+            except InputError as exc:
+                self._record_failure(res, index, str(exc), actions, candidate.action)
+                return Judged(candidate, False, feedback=f"Step {index + 1} is not valid: {exc}.")
+        with transcript_context(step_index=index):
+            verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, view.state, ga, claimed,
+                                                                actions, view.attempt.refinement)
+        res.steps.append(StepRecord(
+            attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
+            feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
+            inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
+            validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
+            reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
+        res.prefixes.append([str(a) for a in actions])
+        if verdict is False:
+            return Judged(candidate, False, ga, claimed, fb)
+        return Judged(candidate, True, ga, claimed)
 
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:
