@@ -27,6 +27,7 @@ from pydantic import Field, model_validator
 from ip_runtime.core.config import SEARCH_PATH, Strict
 
 from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
+from pipelines.proposers import PROPOSERS
 
 __all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source", "NEW_DEFAULTS"]
 
@@ -182,9 +183,10 @@ class MethodConfig(Strict):
     difference: Literal["model", "computed"] = "model"  # computed: diff_states becomes diff_states_computed
     verdict: Literal["model", "computed"] = "model"  # computed: verdict becomes verdict_computed
     replan_from: Literal["scratch", "prefix"] = "scratch"  # after a rejection: from s0, or keep accepted steps
-    # stepwise: the model plans the next action; whole: the model writes a whole plan; classical: the run's
-    # classical planner (planner.*) plans on the model's translation (LLM+P; no model planning step)
-    plan_mode: Literal["stepwise", "whole", "classical"] = "stepwise"
+    # The proposer (pipelines/proposers.py: PROPOSERS): stepwise: the model plans the next action; whole: the
+    # model writes a whole plan; classical: the run's classical planner (planner.*) plans on the model's
+    # translation (LLM+P; no model planning step); or any proposer registered under another name
+    plan_mode: str = "stepwise"
     demos: str = "default"  # default (the domain's demos.yaml) | none | a path to a demos file
     max_demos: int = 1  # per step
     replan_on_execution: bool = True  # re-plan when an executed step's observed state differs
@@ -216,10 +218,11 @@ class MethodConfig(Strict):
     select: Literal["first_accepted", "vote"] = "first_accepted"
     # search over proposals (plan_mode: stepwise): a tree whose children are a node's `proposals` candidates; a
     # rejected one is cut, the goal check ends a branch; beam keeps `width` nodes a level, dfs goes deep first
-    # and backtracks from a dead end; at most max_expansions nodes are expanded per attempt
+    # and backtracks from a dead end; at most max_expansions nodes are expanded per attempt (a bound in calls:
+    # each expansion samples `proposals` candidates and judges the distinct ones)
     search: Literal["none", "beam", "dfs"] = "none"
     width: int = Field(2, ge=1)
-    max_expansions: int = Field(30, ge=1)
+    max_expansions: int | None = Field(None, ge=1)  # None: width x the episode's max_steps
 
     @model_validator(mode="after")
     def _check(self) -> "MethodConfig":
@@ -228,6 +231,10 @@ class MethodConfig(Strict):
 
     def _build(self) -> tuple[StepEntry, ...]:
         where = method_source(self.name)
+        proposer = PROPOSERS.get(self.plan_mode)
+        if proposer is None:
+            raise ValueError(f"{where}: plan_mode: {self.plan_mode!r} is not a registered proposer (registered: "
+                             f"{', '.join(sorted(PROPOSERS))})")
         raw = list(self.steps)
         if self.validator == "external" and "check_goal" in raw and "check_goal_rules" not in raw:
             raise ValueError(f"{where}: steps: check_goal is the model's goal check; the rule-based one is "
@@ -241,9 +248,9 @@ class MethodConfig(Strict):
                 raise ValueError(f"{where}: step {e.alias} is listed twice; give the second one another name: "
                                  f"- {e.step}: {{as: {e.alias}2}}")
             seen[e.alias] = 1
-        if self.plan_mode == "classical" and entries:
-            raise ValueError(f"{where}: plan_mode: classical takes no validator steps (steps: []): the planner's "
-                             "plan is judged by the simulator, and re-planning from feedback would give the same plan")
+        if proposer.validator_refused and entries:
+            raise ValueError(f"{where}: plan_mode: {self.plan_mode} takes no validator steps (steps: []): "
+                             f"{proposer.validator_refused}")
         check_flow(entries, where)
         fallback = self._build_fallback(entries, where)
         for e in fallback:
@@ -257,10 +264,13 @@ class MethodConfig(Strict):
         if self.search != "none" and self.plan_mode != "stepwise":
             raise ValueError(f"{where}: search: {self.search} searches over next-step proposals; it needs "
                              f"plan_mode: stepwise, not {self.plan_mode}")
-        if self.plan_mode == "classical" and (self.proposals > 1 or self.critics):
-            raise ValueError(f"{where}: plan_mode: classical has one plan and no validator: proposals and critics "
-                             "do not apply")
-        known = set(seen) | {"translate", "plan_next", "replan_next", "plan_whole", "replan_whole"}
+        if proposer.steps is None and (self.proposals > 1 or self.critics):
+            raise ValueError(f"{where}: plan_mode: {self.plan_mode} has one plan and no model planning step: "
+                             "proposals and critics do not apply")
+        if self.plan_mode == "whole" and self.proposals > 1 and self.select != "vote":
+            raise ValueError(f"{where}: proposals: {self.proposals} of whole plans are chosen by select: vote "
+                             "(the plan proposed most often, as self-consistency does), not first_accepted")
+        known = set(seen) | {"translate"} | {s for p in PROPOSERS.values() for s in (p.steps or ())}
         unknown = sorted(set(self.programs) - known)
         if unknown:
             raise ValueError(f"{where}: programs names {unknown}, which are not steps of this method "
@@ -438,7 +448,7 @@ def _first_error(exc: Exception, source: str = "") -> str:
 NEW_DEFAULTS: dict[str, Any] = {
     "vote_temperature": 0.7, "critics": {}, "combine": "any_reject", "memory": "last", "memory_tokens": 1500,
     "proposals": 1, "proposal_temperature": 0.7, "select": "first_accepted", "search": "none", "width": 2,
-    "max_expansions": 30,
+    "max_expansions": None,
 }
 
 

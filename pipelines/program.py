@@ -29,12 +29,13 @@ from ip_runtime.runtime import Runtime
 from ip_runtime.sim import logic
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
-from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
 from pipelines.config import MethodConfig, Schedule, StepEntry
-from pipelines.contract import STEPS, Context
+from pipelines.contract import Context
 from pipelines.demos import Demos
 from pipelines.memory import Memory
 from pipelines.panel import combine
+from pipelines.proposals import Proposals, candidate_key
+from pipelines.proposers import PROPOSERS, Attempt, Candidate, Episode, Judged, Proposer, StepView
 from pipelines.search import Node, run_search
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
@@ -146,10 +147,11 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        if method.plan_mode == "classical":  # LLM+P: the classical planner plans; no model planning step
+        planning = PROPOSERS[method.plan_mode].steps  # the proposer's model steps (LLM+P's planner has none)
+        if planning is None:
             self.planner = self.replanner = None
         else:
-            plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+            plan, replan = planning
             self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
             self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
         for e in method.model_entries:
@@ -249,6 +251,11 @@ class MethodProgram(dspy.Module):
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = self.base_context(goal, external)
+        proposer = PROPOSERS[self.method.plan_mode](self._episode(belief, vocab, goal))
+        if self.method.proposals > 1:  # k candidates per step, or k whole plans (pipelines.proposals)
+            proposer = Proposals(proposer, self.method.proposals,
+                                 "vote" if self.method.search != "none" else self.method.select,
+                                 self.method.proposal_temperature)
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -262,8 +269,12 @@ class MethodProgram(dspy.Module):
             res.attempts += 1
             start = prefix[-1][1] if prefix else observed
             base = executed + [a for a, _ in prefix]
+            attempt = Attempt(res.attempts, refinement, start, tuple(base), feedback)
             with transcript_context(attempt=res.attempts):  # every call of the pass names it (the viewer's tie)
-                out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
+                out = self._attempt(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
+            if isinstance(proposer, Proposals):
+                res.plan_candidates.extend(proposer.trace)
+                proposer.trace.clear()
             plan = base + out.proposed
             if not out.accepted:
                 res.validator_accepted = False if self.method.has_validator else None
@@ -324,96 +335,135 @@ class MethodProgram(dspy.Module):
         return text + (": " + "; ".join(parts) if parts else "") + ". Plan again from the observed state."
 
     # ------------------------------------------------------------------------------------- attempt
-    def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
-                 base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
-        if self.method.plan_mode == "classical":
-            return self._classical(res, belief, start, base, max_steps)
-        temperature = self.schedule.planning.at(refinement)
-        planner = self.replanner if feedback else self.planner
-        extra = {"feedback": feedback} if feedback else {}
-        if self.method.search != "none":
-            return self._search(res, belief, vocab, base_ctx, start, base, planner, extra, refinement, max_steps)
-        whole: list[Any] | None = None
-        if self.method.plan_mode == "whole":
-            if self.method.proposals > 1:
-                return self._whole_proposals(res, belief, vocab, base_ctx, start, base, planner, extra, refinement,
-                                             max_steps)
-            try:
-                p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
-                            current_state=sorted(start), previous_actions=[str(a) for a in base], **extra)
-                whole = list(p.plan)
-            except StepFailure as exc:
-                self._record_failure(res, len(base), exc.reason, list(base))
-                return _Outcome(False, [], [], f"The plan could not be read: {exc.reason}.")
-        return self._run_steps(res, belief, vocab, base_ctx, start, base, planner, extra, refinement, max_steps, whole)
+    def _episode(self, belief: Task, vocab: Vocabulary, goal: list[str]) -> Episode:
+        return Episode(belief=belief, vocab=vocab, goal=goal, domain=self.domain, domain_text=self.domain_text,
+                       planner=self.planner, replanner=self.replanner, temperature=self.schedule.planning.at,
+                       planner_config=self.settings.planner)
 
-    def _run_steps(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
-                   base: list[GroundAction], planner: TypedStep, extra: dict[str, Any], refinement: int,
-                   max_steps: int, whole: list[Any] | None) -> _Outcome:
-        """One pass: the steps of `whole` (a whole plan), or the planner's next steps, each judged in turn;
-        then the goal check."""
-        temperature = self.schedule.planning.at(refinement)
+    def _attempt(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
+                 base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
+        """One planning pass, the one loop of every proposer: take the proposer's candidates step by step,
+        judge each with the method's chain (`_judge`: a step record each), keep the first accepted one, stop
+        where the plan ends, then check the goal. A search (``search: beam | dfs``) is the proposer and a
+        frontier (`_search`)."""
+        if self.method.search != "none":
+            return self._search(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
+        stop = proposer.begin(attempt)
+        if proposer.record is not None:
+            res.planner = proposer.record
+        if stop is not None:
+            if stop.error is not None:
+                res.error = stop.error
+            if stop.unreadable is not None:
+                self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
+            return _Outcome(False, [], [], stop.feedback)
         accepted: list[tuple[GroundAction, State]] = []
-        actions = list(base)
-        state = start
-        for index in range(len(base), max_steps):
-            if whole is not None:
-                if index - len(base) >= len(whole):
-                    break
-                item = whole[index - len(base)]
-                action_text, claimed_atoms = str(item.action), list(item.state)
-            elif self.method.proposals > 1:  # k candidates, the chosen one is this step (or none is accepted)
-                pick = self._propose_step(res, belief, vocab, base_ctx, planner, extra, state, actions, index,
-                                          refinement)
-                kind, value = pick
-                if kind == "done":
-                    break  # the chosen candidate says the plan is done
-                if kind == "reject":
-                    fb, rejected = value
-                    return _Outcome(False, accepted, [a for a, _ in accepted] + rejected, fb)
-                ga, claimed = value
-                accepted.append((ga, claimed))
-                actions.append(ga)
-                state = claimed
-                if belief.is_goal(state):
-                    break
-                continue
-            else:
-                try:
-                    with transcript_context(step_index=index):
-                        p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text,
-                                    goal=base_ctx["goal"], current_state=sorted(state),
-                                    previous_actions=[str(a) for a in actions], **extra)
-                except StepFailure as exc:
-                    self._record_failure(res, index, exc.reason, actions)
-                    return _Outcome(False, accepted, [a for a, _ in accepted],
-                                    f"Step {index + 1}: the planner's answer could not be read: {exc.reason}.")
-                action_text, claimed_atoms = str(p.action), list(p.next_state)
-            if action_text.strip().lower() == DONE:
+        actions = list(attempt.base)
+        state = attempt.start
+        index = len(actions)
+        while index < max_steps or not proposer.cut:
+            view = StepView(attempt, index, state, tuple(actions))
+            judged = self._step(res, proposer, belief, vocab, base_ctx, view)
+            if judged is None or judged.ends_plan:
                 break
-            try:
-                ga = belief.parse_action(action_text, where=f"step {index + 1}")
-                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in claimed_atoms)
-            except InputError as exc:
-                self._record_failure(res, index, str(exc), actions, action_text)
-                return _Outcome(False, accepted, [a for a, _ in accepted], f"Step {index + 1} is not valid: {exc}.")
-            with transcript_context(step_index=index):
-                verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed,
-                                                                    actions, refinement)
-            res.steps.append(_step_record(res.attempts, index, ga, claimed, verdict, fb, fields, parse_error))
-            res.prefixes.append([str(a) for a in actions])
-            if verdict is False:
-                return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
-            accepted.append((ga, claimed))
-            actions.append(ga)
-            state = claimed
-            if belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
+            if not judged.accepted:
+                proposed = [a for a, _ in accepted] + ([judged.action] if judged.action is not None else [])
+                return _Outcome(False, accepted, proposed, judged.feedback)
+            accepted.append((judged.action, judged.state))
+            actions.append(judged.action)
+            state = judged.state
+            index += 1
+            if proposer.cut and belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
                 break
-        gv, gfb = self._record_goal(res, base_ctx, vocab, state, actions, refinement)
+        gv, gfb = self._record_goal(res, base_ctx, vocab, state, actions, attempt.refinement)
         res.goal_check = gv
         if gv is False:
             return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
         return _Outcome(True, accepted, [a for a, _ in accepted])
+
+    def _search(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
+                base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
+        """``search: beam | dfs``: the proposer's candidates are a node's children, each judged by the chain as
+        the loop judges a step (`_judge`: a step record each, ``candidate.node`` naming its tree node); the
+        frontier is `pipelines.search`. The tree goes into ``res.search``; the plan is the branch the goal
+        check accepted."""
+        stop = proposer.begin(attempt)
+        if stop is not None:
+            if stop.unreadable is not None:
+                self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
+            return _Outcome(False, [], [], stop.feedback)
+        counter = iter(range(1, 1 << 30))
+        root = Node(0, None, len(attempt.base), None, frozenset(attempt.start), status="root",
+                    payload={"view": _root_view(attempt)})
+
+        def expand(node: Node) -> list[Node]:
+            view: StepView = node.payload["view"]
+            kids: list[Node] = []
+            with transcript_context(node=node.id):
+                candidates = iter(proposer.propose(view))
+                while True:
+                    with transcript_context(step_index=view.index):
+                        c = next(candidates, None)
+                    if c is None:
+                        return kids
+                    before = len(res.steps)
+                    with UsageMeter() as usage:
+                        j = self._judge(res, belief, vocab, base_ctx, view, c)
+                    proposer.judged(view, j)
+                    kid_id = next(counter)
+                    rec = res.steps[-1] if len(res.steps) > before else None
+                    meta = {**(c.meta or {}), "node": kid_id}
+                    for k, v in (("calls", usage.lm_calls), ("prompt_tokens", usage.prompt_tokens),
+                                 ("completion_tokens", usage.completion_tokens)):
+                        meta[k] = meta.get(k, 0) + v
+                    meta["judge_calls"] = usage.lm_calls
+                    info = {k: meta[k] for k in ("samples", "calls", "prompt_tokens", "completion_tokens") if k in meta}
+                    if rec is not None:
+                        rec.candidate = meta
+                        info.update({k: v for k, v in (("votes", rec.votes), ("critics", rec.critics),
+                                                       ("reason", rec.reason)) if v})
+                    if c.unreadable is not None or (rec is not None and rec.parse_error and rec.verdict is None):
+                        status = "unreadable"
+                    else:
+                        status = "accepted" if j.accepted else "rejected"
+                    child = _then(view, j.action, j.state) if j.accepted and not j.ends_plan else view
+                    kids.append(Node(kid_id, node.id, node.depth + (0 if j.ends_plan else 1),
+                                     str(j.action) if j.action is not None else (c.action or None),
+                                     frozenset(child.state), verdict=rec.verdict if rec is not None else None,
+                                     status=status, feedback=j.feedback, count=int(meta.get("count", 1)),
+                                     done=j.ends_plan, info=info, payload={"view": child, "record": rec}))
+
+        def end(node: Node) -> tuple[bool, str]:
+            view: StepView = node.payload["view"]
+            with transcript_context(node=node.id):
+                gv, gfb, votes = self._goal_chain(base_ctx, vocab, view.state, list(view.actions), attempt.refinement)
+            if votes:
+                node.info["goal_votes"] = votes
+            return gv is not False, gfb
+
+        budget = self.method.max_expansions or self.method.width * max_steps
+        found = run_search(self.method.search, root, expand, end, width=self.method.width,
+                           max_expansions=budget, max_depth=max_steps if proposer.cut else 1 << 30,
+                           is_goal=lambda n: proposer.cut and belief.is_goal(n.state))
+        res.search.append({"attempt": attempt.number, **found.tree(self.method.search, self.method.width, budget)})
+        path = found.path()
+        on_path = {n.id for n in path}
+        for n in found.nodes:
+            rec = n.payload.get("record") if isinstance(n.payload, dict) else None
+            if rec is not None and rec.candidate is not None:
+                rec.candidate["chosen"] = n.id in on_path and found.solution is not None
+        last = path[-1].payload["view"] if path else root.payload["view"]
+        steps = list(zip(last.actions[len(attempt.base):], [s for s in _claims(path)]))
+        if found.solution is not None:
+            res.goal_check = True if self.method.checks_goal else None
+            return _Outcome(True, steps, [a for a, _ in steps])
+        if any(n.status == "goal_rejected" for n in found.nodes):
+            res.goal_check = False
+        cut = [n for n in found.nodes if n.feedback and n.status in ("rejected", "unreadable", "goal_rejected")]
+        why = "every branch was cut" if found.exhausted else "the search ran out of expansions"
+        feedback = (f"No plan was found ({why}; {found.expansions} node(s) expanded)."
+                    + ("" if not cut else " The validator said: " + " ".join(dict.fromkeys(n.feedback for n in cut[-3:]))))
+        return _Outcome(False, steps, [a for a, _ in steps], feedback)
 
     def _record_goal(self, res: LoopResult, base_ctx: dict[str, Any], vocab: Vocabulary, state: State,
                      actions: list[GroundAction], refinement: int) -> tuple[bool | None, str]:
@@ -423,272 +473,75 @@ class MethodProgram(dspy.Module):
             res.goal_checks.append({"attempt": res.attempts, "verdict": gv, "feedback": gfb, "votes": votes})
         return gv, gfb
 
-    # ---------------------------------------------------------------------------- proposals and search
-    def _candidates(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
-                    planner: TypedStep, extra: dict[str, Any], state: State, actions: list[GroundAction], index: int,
-                    refinement: int, lazy: bool) -> list[dict[str, Any]]:
-        """The method's `proposals` candidates for step `index`, each judged by the validator once: sample i
-        at ``max(schedule, proposal_temperature)`` with its own rollout and seed; a candidate equal to an
-        earlier one (same action and claimed state) takes that one's verdict unjudged (``duplicate_of``).
-        `lazy`: stop at the first accepted candidate. Each candidate counts the calls and tokens it took."""
-        t = max(self.schedule.planning.at(refinement), self.method.proposal_temperature)
-        out: list[dict[str, Any]] = []
-        first: dict[Any, dict[str, Any]] = {}
-        for i in range(self.method.proposals):
-            cand: dict[str, Any] = {"candidate": i + 1}
-            with UsageMeter() as usage, transcript_context(step_index=index, candidate=i + 1):
-                key = None
-                try:
-                    p = planner(vocab=vocab, temperature=t, sample=i, domain=self.domain_text, goal=base_ctx["goal"],
-                                current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
-                    text, atoms = str(p.action), list(p.next_state)
-                except StepFailure as exc:
-                    cand.update(action="", verdict=False, error=exc.reason,
-                                feedback=f"Step {index + 1}: the planner's answer could not be read: {exc.reason}.")
-                else:
-                    cand["action"] = text
-                    if text.strip().lower() == DONE:
-                        cand.update(done=True, verdict=None)
-                        key = DONE
-                    else:
-                        try:
-                            ga = belief.parse_action(text, where=f"step {index + 1}")
-                            claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in atoms)
-                        except InputError as exc:
-                            cand.update(verdict=False, error=str(exc), feedback=f"Step {index + 1} is not valid: {exc}.")
-                        else:
-                            key = (str(ga), tuple(sorted(claimed)))
-                            cand.update(action=str(ga), claimed_state=sorted(claimed), _ga=ga, _claimed=claimed)
-                if key is not None and key in first:
-                    src = first[key]
-                    cand.update({k: v for k, v in src.items() if k in ("verdict", "feedback", "reason", "done",
-                                                                        "_fields", "_perr")})
-                    cand["duplicate_of"] = src["candidate"]
-                elif key is not None:
-                    first[key] = cand
-                    if key != DONE:
-                        verdict, fb, fields, perr = self._check_step(base_ctx, vocab, index, state, cand["_ga"],
-                                                                     cand["_claimed"], actions, refinement)
-                        cand.update(verdict=verdict, feedback=fb, reason=fields.get("reason"), _fields=fields,
-                                    _perr=perr)
-            cand["key"] = key
-            cand.update(calls=usage.lm_calls, prompt_tokens=usage.prompt_tokens,
-                        completion_tokens=usage.completion_tokens)
-            out.append(cand)
-            if lazy and _accepted(cand):
-                break
-        return out
+    def _step(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
+              view: StepView) -> Judged | None:
+        """The proposer's candidates for one step, taken lazily and judged in order until one is accepted
+        (or ends the plan); else the last rejection. None: the proposer proposes nothing (the plan ends).
+        A candidate equal to one judged before at this step (`candidate_key`) is not judged again: its sample
+        is added to that one's step record. A candidate with ``meta`` (several proposals) has it, with the
+        calls and tokens its judging took, in its step record (``candidate``)."""
+        candidates = iter(proposer.propose(view))
+        last: Judged | None = None
+        seen: dict[Any, tuple[Judged, int | None]] = {}
+        while True:
+            with transcript_context(step_index=view.index):  # a model proposer's call names its step
+                candidate = next(candidates, None)
+            if candidate is None:
+                return last
+            key = candidate_key(candidate) if candidate.meta is not None else None
+            if key is not None and key in seen:
+                last, rec = seen[key]
+                if rec is not None and res.steps[rec].candidate is not None:
+                    info = res.steps[rec].candidate
+                    info["samples"] = info.get("samples", []) + list(candidate.meta.get("samples", []))
+                    for k in ("calls", "prompt_tokens", "completion_tokens"):
+                        info[k] = info.get(k, 0) + candidate.meta.get(k, 0)
+                proposer.judged(view, last)
+                continue
+            before = len(res.steps)
+            with UsageMeter() as usage:
+                last = self._judge(res, belief, vocab, base_ctx, view, candidate)
+            rec = len(res.steps) - 1 if len(res.steps) > before else None
+            if candidate.meta is not None and rec is not None:
+                meta = dict(candidate.meta)
+                meta.update(judge_calls=usage.lm_calls, judge_tokens=usage.prompt_tokens + usage.completion_tokens)
+                for k, v in (("calls", usage.lm_calls), ("prompt_tokens", usage.prompt_tokens),
+                             ("completion_tokens", usage.completion_tokens)):
+                    meta[k] = meta.get(k, 0) + v
+                meta["chosen"] = last.accepted
+                res.steps[rec].candidate = meta
+            if key is not None:
+                seen[key] = (last, rec)
+            proposer.judged(view, last)
+            if last.accepted:
+                return last
 
-    def _propose_step(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
-                      planner: TypedStep, extra: dict[str, Any], state: State, actions: list[GroundAction],
-                      index: int, refinement: int) -> tuple[str, Any]:
-        """Step `index` from k candidates (`select`): ("step", (action, claimed state)) of the chosen one,
-        ("done", None) when the chosen candidate says the plan is done, or ("reject", (feedback, [the rejected
-        action])) when none is accepted. The step record is the chosen candidate's (or the first rejected
-        one's) and lists every candidate."""
-        cands = self._candidates(res, belief, vocab, base_ctx, planner, extra, state, actions, index, refinement,
-                                 lazy=self.method.select == "first_accepted")
-        listed = [_public(c) for c in cands]
-        ok = [c for c in cands if _accepted(c)]
-        if ok:
-            if self.method.select == "vote":  # the accepted candidate proposed most often; a tie: the first
-                counts: dict[Any, int] = {}
-                for c in ok:
-                    counts[c["key"]] = counts.get(c["key"], 0) + 1
-                chosen = max(ok, key=lambda c: (counts[c["key"]], -c["candidate"]))
-            else:
-                chosen = ok[0]
-            chosen = next(c for c in cands if c["key"] == chosen["key"] and "duplicate_of" not in c)
-            for c in listed:
-                c["chosen"] = c["candidate"] == chosen["candidate"]
-            if chosen.get("done"):
-                res.plan_candidates.append({"attempt": res.attempts, "index": index, "chosen": "done",
-                                            "candidates": listed})
-                return "done", None
-            res.steps.append(_step_record(res.attempts, index, chosen["_ga"], chosen["_claimed"], chosen["verdict"],
-                                          chosen["feedback"], chosen["_fields"], chosen["_perr"], listed))
-            res.prefixes.append([str(a) for a in actions])
-            return "step", (chosen["_ga"], chosen["_claimed"])
-        judged = [c for c in cands if "_ga" in c and "duplicate_of" not in c]
-        if judged:
-            c = judged[0]
-            res.steps.append(_step_record(res.attempts, index, c["_ga"], c["_claimed"], c["verdict"], c["feedback"],
-                                          c["_fields"], c["_perr"], listed))
-            res.prefixes.append([str(a) for a in actions])
+    def _judge(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], view: StepView,
+               candidate: Candidate) -> Judged:
+        """One candidate: read it, run the validator chain on it and write its step record."""
+        index, actions = view.index, list(view.actions)
+        if candidate.unreadable is not None:
+            self._record_failure(res, index, candidate.unreadable, actions)
+            return Judged(candidate, False, feedback=candidate.feedback)
+        if candidate.planned is not None:
+            ga, claimed = candidate.planned
         else:
-            self._record_failure(res, index, cands[0].get("error", ""), actions, cands[0].get("action", ""))
-            res.steps[-1].candidates = listed
-        distinct = list(dict.fromkeys(c["feedback"] for c in cands if c.get("feedback")))
-        fb = distinct[0] if len(distinct) == 1 else (
-            f"None of the {len(cands)} proposals for step {index + 1} was accepted: " + " ".join(distinct))
-        return "reject", (fb, [judged[0]["_ga"]] if judged else [])
-
-    def _whole_proposals(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
-                         start: State, base: list[GroundAction], planner: TypedStep, extra: dict[str, Any],
-                         refinement: int, max_steps: int) -> _Outcome:
-        """k whole plans: vote submits the plan proposed most often (self-consistency; judged as one plan is);
-        first_accepted judges them in turn and submits the first the validator accepts."""
-        t = max(self.schedule.planning.at(refinement), self.method.proposal_temperature)
-        listed: list[dict[str, Any]] = []
-        plans: list[list[Any] | None] = []
-
-        def sample(i: int) -> None:
-            cand: dict[str, Any] = {"candidate": i + 1}
-            with UsageMeter() as usage, transcript_context(candidate=i + 1):
-                try:
-                    p = planner(vocab=vocab, temperature=t, sample=i, domain=self.domain_text, goal=base_ctx["goal"],
-                                current_state=sorted(start), previous_actions=[str(a) for a in base], **extra)
-                    plan = list(p.plan)
-                    cand["plan"] = [str(x.action) for x in plan]
-                except StepFailure as exc:
-                    plan = None
-                    cand["error"] = exc.reason
-            cand.update(calls=usage.lm_calls, prompt_tokens=usage.prompt_tokens,
-                        completion_tokens=usage.completion_tokens)
-            listed.append(cand)
-            plans.append(plan)
-
-        entry = {"attempt": res.attempts, "select": self.method.select, "candidates": listed}
-        res.plan_candidates.append(entry)
-        if self.method.select == "vote":
-            for i in range(self.method.proposals):
-                sample(i)
-            keys = [tuple(c["plan"]) if "plan" in c else None for c in listed]
-            counts: dict[Any, int] = {}
-            for k in keys:
-                if k is not None:
-                    counts[k] = counts.get(k, 0) + 1
-            for c, k in zip(listed, keys):
-                c["count"] = counts.get(k, 0) if k is not None else 0
-            if not counts:
-                self._record_failure(res, len(base), listed[0]["error"], list(base))
-                return _Outcome(False, [], [], f"The plan could not be read: {listed[0]['error']}.")
-            best = max(counts.values())
-            i = next(j for j, k in enumerate(keys) if k is not None and counts[k] == best)
-            entry["chosen"] = i + 1
-            out = self._run_steps(res, belief, vocab, base_ctx, start, base, planner, extra, refinement, max_steps,
-                                  plans[i])
-            listed[i]["accepted"] = out.accepted if self.method.has_validator else None
-            return out
-        out = None
-        for i in range(self.method.proposals):
-            sample(i)
-            if plans[i] is None:
-                continue
-            dup = next((j for j in range(i) if plans[j] is not None and listed[j]["plan"] == listed[i]["plan"]), None)
-            if dup is not None:  # the same plan again: judged once
-                listed[i].update(duplicate_of=dup + 1, accepted=listed[dup].get("accepted"))
-                continue
-            with transcript_context(candidate=i + 1):
-                out = self._run_steps(res, belief, vocab, base_ctx, start, base, planner, extra, refinement,
-                                      max_steps, plans[i])
-            listed[i]["accepted"] = out.accepted
-            if out.accepted:
-                entry["chosen"] = i + 1
-                return out
-        if out is None:
-            self._record_failure(res, len(base), listed[-1].get("error", ""), list(base))
-            return _Outcome(False, [], [], f"The plan could not be read: {listed[-1].get('error', '')}.")
-        return out
-
-    def _search(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
-                base: list[GroundAction], planner: TypedStep, extra: dict[str, Any], refinement: int,
-                max_steps: int) -> _Outcome:
-        """`search: beam | dfs` (pipelines.search): the tree goes into ``res.search``, the branch it ends on
-        into the steps."""
-        counter = iter(range(1, 10**9))
-        root = Node(0, None, len(base), None, frozenset(start), status="root", payload={"actions": list(base)})
-
-        def expand(node: Node) -> list[Node]:
-            actions = node.payload["actions"]
-            with transcript_context(node=node.id):
-                cands = self._candidates(res, belief, vocab, base_ctx, planner, extra, node.state, actions,
-                                         node.depth, refinement, lazy=False)
-            kids: list[Node] = []
-            by_key: dict[Any, Node] = {}
-            for c in cands:
-                if c["key"] is not None and c["key"] in by_key:
-                    by_key[c["key"]].count += 1
-                    by_key[c["key"]].info["samples"].append(c["candidate"])
-                    continue
-                info = {"samples": [c["candidate"]], "calls": c["calls"], "prompt_tokens": c["prompt_tokens"],
-                        "completion_tokens": c["completion_tokens"]}
-                fields = c.get("_fields") or {}
-                info.update({k: fields[k] for k in ("votes", "critics", "reason") if fields.get(k)})
-                if c.get("error"):
-                    info["error"] = c["error"]
-                done = bool(c.get("done"))
-                status = "unreadable" if c.get("error") else ("rejected" if c.get("verdict") is False else "accepted")
-                kid = Node(next(counter), node.id, node.depth + (0 if done else 1), c.get("action") or None,
-                           node.state if done else c.get("_claimed", node.state), verdict=c.get("verdict"),
-                           status=status, feedback=c.get("feedback", ""), done=done, info=info,
-                           payload={"actions": actions if done else actions + [c["_ga"]] if "_ga" in c else actions,
-                                    "cand": c, "before": node.state, "prefix": list(actions)})
-                kids.append(kid)
-                if c["key"] is not None:
-                    by_key[c["key"]] = kid
-            return kids
-
-        def end(node: Node) -> tuple[bool, str]:
-            with transcript_context(node=node.id):
-                gv, gfb, votes = self._goal_chain(base_ctx, vocab, node.state, node.payload["actions"], refinement)
-            if votes:
-                node.info["goal_votes"] = votes
-            return gv is not False, gfb
-
-        found = run_search(self.method.search, root, expand, end, width=self.method.width,
-                           max_expansions=self.method.max_expansions, max_depth=max_steps,
-                           is_goal=lambda n: belief.is_goal(n.state))
-        res.search.append({"attempt": res.attempts, **found.tree(self.method.search, self.method.width,
-                                                               self.method.max_expansions)})
-        steps: list[tuple[GroundAction, State]] = []
-        for node in found.path():
-            c = node.payload["cand"]
-            if node.done or "_ga" not in c:
-                continue
-            res.steps.append(_step_record(res.attempts, len(node.payload["prefix"]), c["_ga"], c["_claimed"],
-                                          c["verdict"], c["feedback"], c["_fields"], c["_perr"]))
-            res.steps[-1].candidates = None
-            res.prefixes.append([str(a) for a in node.payload["prefix"]])
-            steps.append((c["_ga"], c["_claimed"]))
-        if found.solution is not None:
-            res.goal_check = True if self.method.checks_goal else None
-            return _Outcome(True, steps, [a for a, _ in steps])
-        cut = [n for n in found.nodes if n.feedback and n.status in ("rejected", "unreadable", "goal_rejected")]
-        if any(n.status == "goal_rejected" for n in found.nodes):
-            res.goal_check = False
-        why = "the search ran out of expansions" if not found.exhausted else "every branch was cut"
-        fb = (f"No plan was found ({why}, {found.expansions} node(s) expanded)."
-              + ("" if not cut else " The validator cut: " + " ".join(dict.fromkeys(n.feedback for n in cut[-3:]))))
-        return _Outcome(False, steps, [a for a, _ in steps], fb)
-
-    def _classical(self, res: LoopResult, belief: Task, start: State, base: list[GroundAction],
-                   max_steps: int) -> _Outcome:
-        """LLM+P: the classical planner plans on the belief task (from `start`), one pass. Each planned
-        action is recorded with the state the belief reaches (the scorer labels it with the truth). The
-        plan is not cut at max_steps, which bounds a model that loops: a planner's plan is finite."""
-        task = belief
-        if start != belief.init:  # after an executed prefix: plan from the observed state
-            pm = belief.problem
-            task = self.domain.task(ProblemModel(pm.name, pm.domain_name, dict(pm.objects), frozenset(start),
-                                                 pm.goal_pos, pm.goal_neg, source="observed state"))
-        spec = STEPS["classical_plan"]
-        out = spec.fn({"belief_task": task, "domain_spec": self.domain, "planner": self.settings.planner})
-        res.planner = {k: out[k] for k in ("planner_status", "planner", "planner_seconds", "planner_cost",
-                                           "planner_message")}
-        if out["planner_status"] != "solved":
-            res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
-            return _Outcome(False, [], [], res.error)
-        steps: list[tuple[GroundAction, State]] = []
-        actions = [task.parse_action(text) for text in out["plan"]]
-        trace = task.simulate(actions, start)  # the planner's plan applies on the task it planned
-        for k, ga in enumerate(actions):
-            index = len(base) + k
-            state = trace.states[k + 1] if k + 1 < len(trace.states) else trace.final
-            steps.append((ga, state))
-            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
-            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
-        return _Outcome(True, steps, [a for a, _ in steps])
+            if candidate.action.strip().lower() == DONE:
+                return Judged(candidate, True, ends_plan=True)
+            try:
+                ga = belief.parse_action(candidate.action, where=f"step {index + 1}")
+                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in candidate.state)
+            except InputError as exc:
+                self._record_failure(res, index, str(exc), actions, candidate.action)
+                return Judged(candidate, False, feedback=f"Step {index + 1} is not valid: {exc}.")
+        with transcript_context(step_index=index):
+            verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, view.state, ga, claimed,
+                                                                actions, view.attempt.refinement)
+        res.steps.append(_step_record(res.attempts, index, ga, claimed, verdict, fb, fields, parse_error))
+        res.prefixes.append([str(a) for a in actions])
+        if verdict is False:
+            return Judged(candidate, False, ga, claimed, fb)
+        return Judged(candidate, True, ga, claimed)
 
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:
@@ -802,28 +655,30 @@ class MethodProgram(dspy.Module):
         return False, "The plan does not reach the goal" + (f": {reason.rstrip('.')}." if reason else "."), ctx.votes
 
 
-def _accepted(cand: dict[str, Any]) -> bool:
-    """A candidate the validator did not reject (a method without validator rejects none); done counts."""
-    return not cand.get("error") and cand.get("verdict") is not False
+def _claims(path: list[Node]) -> list[State]:
+    """The claimed states along a search path (a node that ends the plan adds no step)."""
+    return [n.state for n in path if not n.done]
 
 
-def _public(cand: dict[str, Any]) -> dict[str, Any]:
-    """A candidate as the step record lists it: every field but the parsed objects; its votes and critics."""
-    out = {k: v for k, v in cand.items() if not k.startswith("_") and k != "key"}
-    fields = cand.get("_fields") or {}
-    out.update({k: fields[k] for k in ("votes", "critics") if fields.get(k)})
-    return out
+def _root_view(attempt: Attempt) -> StepView:
+    """The view of an attempt's first step."""
+    return StepView(attempt, len(attempt.base), attempt.start, tuple(attempt.base))
+
+
+def _then(view: StepView, action: GroundAction, state: State) -> StepView:
+    """The view after accepting `action` with its claimed `state`."""
+    return StepView(view.attempt, view.index + 1, state, view.actions + (action,))
 
 
 def _step_record(attempt: int, index: int, ga: GroundAction, claimed: State, verdict: bool | None, fb: str,
-                 fields: dict[str, Any], parse_error: str, candidates: list[dict[str, Any]] | None = None) -> StepRecord:
+                 fields: dict[str, Any], parse_error: str) -> StepRecord:
     return StepRecord(
         attempt=attempt, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
         feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
         inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
         validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
         reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback"),
-        votes=fields.get("votes"), critics=fields.get("critics"), candidates=candidates)
+        votes=fields.get("votes"), critics=fields.get("critics"))
 
 
 _RECORDED = ("resulting_state", "state_correct", "inverse_action", "inverted_state", "difference", "feasible", "reason")

@@ -8,8 +8,11 @@ feedback.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Iterator
 
 import dspy
 import pydantic
@@ -20,7 +23,27 @@ from pipelines.contract import STEPS
 from pipelines.programs import load_program
 from signatures import Vocabulary, constrained
 
-__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module", "sample_config"]
+__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module", "sample_config", "sampling"]
+
+
+@dataclass(frozen=True)
+class _Sampling:
+    sample: int
+    temperature: float
+
+
+_SAMPLING: contextvars.ContextVar[_Sampling | None] = contextvars.ContextVar("ip_sampling", default=None)
+
+
+@contextlib.contextmanager
+def sampling(sample: int, temperature: float) -> Iterator[None]:
+    """Every step called inside asks for sample `sample` (`sample_config`) at no less than `temperature`:
+    how several proposals are drawn from a proposer that calls its model once (pipelines.proposals)."""
+    token = _SAMPLING.set(_Sampling(sample, temperature))
+    try:
+        yield
+    finally:
+        _SAMPLING.reset(token)
 
 
 class StepFailure(Exception):
@@ -68,6 +91,9 @@ class TypedStep(dspy.Module):
         """`sample` > 0 asks for another sample of the same request (a vote, a candidate): it is sent with
         ``rollout_id`` (DSPy's and the transcripts' cache keys tell it apart) and, where the LM sends a
         seed, that seed plus `sample` (so a seeded model, like the embedded one, draws another answer)."""
+        drawn = _SAMPLING.get()
+        if drawn is not None:  # inside `sampling(...)`: another sample of the same request
+            sample, temperature = drawn.sample, max(temperature, drawn.temperature)
         base = STEPS[self.step].signature
         signature = constrained(base, vocab) if vocab is not None else self.predict.signature
         if vocab is not None and self.predict.signature.instructions != base.instructions:

@@ -94,11 +94,13 @@ def test_two_proposals_solve_where_one_fails_with_the_exact_calls():
     assert len(eng1.calls) == 1 + 5 + 5
     # translate; every step: plan + 4 checks; step 2 twice (its first candidate rejected); the goal check
     assert len(eng2.calls) == 1 + 5 * n + 5 + 1
-    step2 = two.steps[1]
-    assert [c["verdict"] for c in step2.candidates] == [False, True] and step2.candidates[1]["chosen"]
-    assert [c["calls"] for c in step2.candidates] == [5, 5]
-    assert all(c["prompt_tokens"] > 0 and c["completion_tokens"] > 0 for c in step2.candidates)
-    assert len(two.steps[0].candidates) == 1  # first_accepted: the first candidate was accepted, no second sampled
+    step2 = [s for s in two.steps if s.index == 1]  # every judged candidate has its step record
+    assert [(s.verdict, s.candidate["candidate"], s.candidate["chosen"]) for s in step2] == [
+        (False, 1, False), (True, 2, True)]
+    assert [s.candidate["calls"] for s in step2] == [5, 5] and [s.candidate["judge_calls"] for s in step2] == [4, 4]
+    assert all(s.candidate["prompt_tokens"] > 0 and s.candidate["completion_tokens"] > 0 for s in step2)
+    # first_accepted: step 1's first candidate was accepted, no second one sampled
+    assert len([s for s in two.steps if s.index == 0]) == 1
     # sample 2 is another request: another seed (the LM's plus 1), at the proposal temperature
     plans = [(seed, t) for step, seed, t in seeds if step == "plan_next"]
     assert plans[1:3] == [(0, 0.7), (1, 0.7)]
@@ -111,8 +113,19 @@ def test_identical_candidates_are_judged_once_and_vote_picks_the_most_proposed()
     n = len(PLAN)
     # every step: 3 identical proposals, judged once (4 checks)
     assert len(eng.calls) == 1 + n * (3 + 4) + 1
-    cands = res.steps[0].candidates
-    assert [c.get("duplicate_of") for c in cands] == [None, 1, 1] and [c["calls"] for c in cands] == [5, 1, 1]
+    assert len(res.steps) == n  # one distinct candidate a step, one record
+    assert res.steps[0].candidate["samples"] == [1, 2, 3] and res.steps[0].candidate["count"] == 3
+    assert res.steps[0].candidate["calls"] == 3 + 4
+    # first_accepted: two identical wrong samples at step 2, the second is not judged again
+    always_wrong = FirstWrongAt(1)
+    always_wrong.asked = -10**6  # every proposal at step 2 is the wrong one
+    lazy = MethodConfig(name="kf", demos="none", steps=IP, proposals=2)
+    res, eng, score, _ = play(lazy, lambda step, x: (
+        {**always_wrong.oracle(step, x), "next_state": wrong_state(x)}
+        if step == "plan_next" and len(x["previous_actions"]) == 1 else always_wrong.oracle(step, x)))
+    assert not score.success and len(eng.calls) == 1 + 5 + (5 + 1)
+    (rejected,) = [s for s in res.steps if s.index == 1]
+    assert rejected.candidate["samples"] == [1, 2] and rejected.candidate["calls"] == 6
 
 
 def test_self_consistency_submits_the_most_frequent_whole_plan():
@@ -286,7 +299,10 @@ def test_a_dead_end_makes_dfs_backtrack_and_find_the_other_branch():
         path.append(node["action"])
         node = nodes[node["parent"]]
     assert path[::-1] == [str(a) for a in PLAN] == res.plan
-    assert [s.action for s in res.steps] == res.plan  # the steps are the solution's branch
+    kept = [s for s in res.steps if s.candidate["chosen"]]
+    assert [s.action for s in kept] == res.plan  # the solution's branch; every other judged node has its record too
+    assert {s.candidate["node"] for s in res.steps} == {n["id"] for n in tree["nodes"] if n["parent"] is not None
+                                                        and n["action"] != "(done)"}
     # the root: 2 samples, each judged; below the detour: 2 identical wrong samples, judged once; then one
     # unique proposal per node (2 samples, judged once); the goal check
     n = len(PLAN)
@@ -310,8 +326,9 @@ def test_beam_keeps_width_nodes_and_records_the_pruned():
     res, _, score, _ = play(method, answer)
     assert score.success
     kids = [n for n in res.search[0]["nodes"] if n["parent"] == 0]
+    # in the order of the vote: the step proposed twice first
     assert [(n["action"], n["count"], n["status"]) for n in kids] == [
-        (str(detour), 1, "pruned"), (str(PLAN[0]), 2, "accepted")]
+        (str(PLAN[0]), 2, "accepted"), (str(detour), 1, "pruned")]
 
 
 def test_search_is_bounded_in_expansions():
@@ -416,4 +433,4 @@ def test_browser_the_attempt_view_draws_the_search_tree(tmp_path):
     assert len(nodes) == sum(len(t["nodes"]) for t in rec["search"])
     statuses = [n["class"].split()[1] for n in nodes]
     assert statuses.count("goal") == 1 and statuses[0] == "root"
-    assert len(dom.by_class("step-candidates", "div")) == 0  # search steps carry the tree, not candidate lists
+    assert len(dom.by_class("step-candidate", "div")) == len(rec["steps"])  # each judged node, its card

@@ -12,4 +12,5 @@ search: beam               # beam | dfs (depth first, backtracks from a dead end
 proposals: 3               # candidates sampled per node (identical ones judged once)
 proposal_temperature: 0.7  # at 0 the samples would be one
 width: 2                   # nodes kept per level
-max_expansions: 24         # nodes expanded per attempt: at most 24 x 3 planner calls, each candidate judged once
+max_expansions: null       # nodes expanded per attempt; null: width x max_steps (each expansion: 3 planner calls,
+                           # the distinct candidates judged once each)

@@ -70,7 +70,9 @@ class StepRecord(BaseModel):
     # methods of issue 22 (docs/methods.md); None where the method does not use them
     votes: dict | None = None  # step alias -> {n, temperature, decides, votes: [{vote, answer | error}], result, tie}
     critics: dict | None = None  # a critic panel: {combine, verdicts: [{critic, verdict, feedback, reason, votes}]}
-    candidates: list[dict] | None = None  # proposals: every candidate of this step, with its verdict and cost
+    # proposals: k / search: this record is one candidate of its step (every judged candidate has a record):
+    # {candidate, samples, count, calls, prompt_tokens, completion_tokens, judge_calls, judge_tokens, chosen, node}
+    candidate: dict | None = None
 
 
 class ExecutedStep(BaseModel):

@@ -449,12 +449,12 @@
     if (s.votes) out.push(h("div", { cls: "step-votes" }, h("strong", null, "votes: "), voteLine(s.votes)));
     if (s.critics) out.push(h("div", { cls: "step-critics" }, h("strong", null, "critics (" + s.critics.combine + "): "),
       s.critics.verdicts.map(function (c) { return h("span", { cls: "critic " + cls(c.verdict), title: c.feedback || c.reason || "" }, c.critic + " " + (c.verdict === true ? "accepts" : c.verdict === false ? "rejects" : "—") + "; "); })));
-    if (s.candidates) out.push(h("div", { cls: "step-candidates" }, h("strong", null, s.candidates.length + " candidate(s): "),
-      h("ol", null, s.candidates.map(function (c) {
-        return h("li", { cls: c.chosen ? "chosen" : null, title: c.feedback || "" }, h("code", null, c.action || "(unreadable)"), " ",
-          c.duplicate_of ? "= candidate " + c.duplicate_of + ", " : "", c.verdict === true ? "accepted" : c.verdict === false ? "rejected" : c.done ? "done" : "—",
-          c.chosen ? " (chosen)" : "", " · " + c.calls + " calls, " + ((c.prompt_tokens || 0) + (c.completion_tokens || 0)) + " tokens");
-      }))));
+    if (s.candidate) {
+      var c = s.candidate;
+      out.push(h("div", { cls: "step-candidate" + (c.chosen ? " chosen" : "") }, h("strong", null, "candidate " + c.candidate + (c.node !== undefined ? " (search node " + c.node + ")" : "") + ": "),
+        "proposed by sample(s) " + (c.samples || []).join(", ") + "; " + c.calls + " calls, " + ((c.prompt_tokens || 0) + (c.completion_tokens || 0)) + " tokens" +
+        (c.judge_calls !== undefined ? " (" + c.judge_calls + " judging)" : "") + (c.chosen ? "; kept" : "")));
+    }
     return out;
   }
 
