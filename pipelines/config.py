@@ -27,7 +27,7 @@ from pydantic import model_validator
 from ip_runtime.core.config import SEARCH_PATH, Strict
 
 from pipelines.contract import GOAL_INPUTS, STEP_INPUTS, STEPS, StepSpec
-from pipelines.proposers import PROPOSERS
+from pipelines.proposers import PROPOSERS, proposer_class
 
 __all__ = ["Strict", "MethodConfig", "StepEntry", "Ramp", "Schedule", "method_source"]
 
@@ -178,7 +178,8 @@ class MethodConfig(Strict):
     replan_from: Literal["scratch", "prefix"] = "scratch"  # after a rejection: from s0, or keep accepted steps
     # The proposer (pipelines/proposers.py: PROPOSERS): stepwise: the model plans the next action; whole: the
     # model writes a whole plan; classical: the run's classical planner (planner.*) plans on the model's
-    # translation (LLM+P; no model planning step); or any proposer registered under another name
+    # translation (LLM+P; no model planning step); or another registered proposer, or a Proposer class's
+    # import path
     plan_mode: str = "stepwise"
     demos: str = "default"  # default (the domain's demos.yaml) | none | a path to a demos file
     max_demos: int = 1  # per step
@@ -199,10 +200,10 @@ class MethodConfig(Strict):
 
     def _build(self) -> tuple[StepEntry, ...]:
         where = method_source(self.name)
-        proposer = PROPOSERS.get(self.plan_mode)
-        if proposer is None:
-            raise ValueError(f"{where}: plan_mode: {self.plan_mode!r} is not a registered proposer (registered: "
-                             f"{', '.join(sorted(PROPOSERS))})")
+        try:
+            proposer = proposer_class(self.plan_mode)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
         raw = list(self.steps)
         if self.validator == "external" and "check_goal" in raw and "check_goal_rules" not in raw:
             raise ValueError(f"{where}: steps: check_goal is the model's goal check; the rule-based one is "

@@ -32,7 +32,7 @@ from pipelines.chain import run_chain
 from pipelines.config import MethodConfig, Schedule
 from pipelines.contract import Context
 from pipelines.demos import Demos
-from pipelines.proposers import PROPOSERS, Attempt, Candidate, Episode, Judged, Proposer, StepView
+from pipelines.proposers import Attempt, Candidate, Episode, Judged, Proposer, StepView, proposer_class
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
 
@@ -139,7 +139,7 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        planning = PROPOSERS[method.plan_mode].steps  # the proposer's model steps (LLM+P's planner has none)
+        planning = proposer_class(method.plan_mode).steps  # the proposer's model steps (LLM+P's planner has none)
         if planning is None:
             self.planner = self.replanner = None
         else:
@@ -244,7 +244,7 @@ class MethodProgram(dspy.Module):
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = self.base_context(goal, external)
-        proposer = PROPOSERS[self.method.plan_mode](self._episode(belief, vocab, goal))
+        proposer = proposer_class(self.method.plan_mode)(self._episode(belief, vocab, goal))
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
@@ -319,7 +319,8 @@ class MethodProgram(dspy.Module):
                  base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
         """One planning pass, the one loop of every proposer: take the proposer's candidates step by step,
         judge each with the method's chain (`_judge`: a step record each), keep the first accepted one, stop
-        where the plan ends, then check the goal."""
+        where the plan ends, then check the goal. Where the pass would end rejected, the proposer may hand
+        back another node to go on from (`Proposer.backtrack`: a search); the shipped proposers do not."""
         stop = proposer.begin(attempt)
         if proposer.record is not None:
             res.planner = proposer.record
@@ -329,29 +330,29 @@ class MethodProgram(dspy.Module):
             if stop.unreadable is not None:
                 self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
             return _Outcome(False, [], [], stop.feedback)
-        accepted: list[tuple[GroundAction, State]] = []
-        actions = list(attempt.base)
-        state = attempt.start
-        index = len(actions)
-        while index < max_steps or not proposer.cut:
-            view = StepView(attempt, index, state, tuple(actions))
-            judged = self._step(res, proposer, belief, vocab, base_ctx, view)
-            if judged is None or judged.ends_plan:
-                break
-            if not judged.accepted:
-                proposed = [a for a, _ in accepted] + ([judged.action] if judged.action is not None else [])
-                return _Outcome(False, accepted, proposed, judged.feedback)
-            accepted.append((judged.action, judged.state))
-            actions.append(judged.action)
-            state = judged.state
-            index += 1
-            if proposer.cut and belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
-                break
-        gv, gfb = self._check_goal(base_ctx, vocab, state, actions, attempt.refinement)
-        res.goal_check = gv
-        if gv is False:
-            return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
-        return _Outcome(True, accepted, [a for a, _ in accepted])
+        view = StepView(attempt)
+        while True:
+            judged = self._step(res, proposer, belief, vocab, base_ctx, view) \
+                if view.index < max_steps or not proposer.cut else None
+            step = judged if judged is not None and not judged.ends_plan else None  # None: the plan ends here
+            if step is not None and step.accepted:
+                view = view.then(step.action, step.state)
+                if not (proposer.cut and belief.is_goal(view.state)):  # on, unless the claim reaches the goal
+                    continue
+                step = None
+            accepted = [a for a, _ in view.steps]
+            if step is not None:  # every candidate of the step rejected
+                feedback, proposed = step.feedback, accepted + ([step.action] if step.action is not None else [])
+            else:  # the plan ends at `view`: the goal chain judges it
+                gv, feedback = self._check_goal(base_ctx, vocab, view.state, list(view.actions), attempt.refinement)
+                res.goal_check = gv
+                if gv is not False:
+                    return _Outcome(True, list(view.steps), accepted)
+                proposed = accepted
+            back = proposer.backtrack(view, feedback)
+            if back is None:
+                return _Outcome(False, list(view.steps), proposed, feedback)
+            view = back
 
     def _step(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
               view: StepView) -> Judged | None:

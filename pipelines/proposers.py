@@ -9,15 +9,19 @@ the method's validator chain, writes the step records and checks the goal. A pro
     propose(view)   -> Iterable[Candidate]   the candidates for the step at ``view`` (the plan so far and
                                          its claimed state); none: the plan ends here
     judged(view, judged)                 what the chain said about one candidate (memory, votes, search)
+    backtrack(view, feedback) -> view | None   where to go on when the attempt would end rejected at
+                                         ``view`` (a search's next node); None: the attempt ends
 
 The loop takes a step's candidates lazily, in order, and keeps the first one the chain accepts; a step
-whose every candidate is rejected ends the attempt with the last rejection's feedback. One candidate per
-step, as every shipped proposer yields, is the paper's loop. Several candidates per step
-(``proposals: k``) are a proposer that yields k of them (sorted by its vote, for ``select: vote``); a
-search (``search: beam | dfs``) keeps its frontier in the proposer and answers ``propose`` for any
-``StepView`` (views are immutable values: the plan so far and its claimed state). See docs/pipeline.md.
+whose every candidate is rejected ends the attempt with the last rejection's feedback (unless
+``backtrack`` names another node to go on from). One candidate per
+step and no backtracking, as every shipped proposer does, is the paper's loop. Several candidates per
+step (``proposals: k``) are a proposer that yields k of them (in the order of its vote, for ``select:
+vote``); a search (``search: beam | dfs``) keeps its frontier in the proposer: views are immutable nodes,
+and ``backtrack`` hands the loop the next one. See docs/pipeline.md.
 
-A new proposer is a class registered under the name a method YAML gives as ``plan_mode``::
+A new proposer is a class registered under the name a method YAML gives as ``plan_mode`` (or named there
+by its import path, ``plan_mode: my_package.module.Replay``)::
 
     @register_proposer("replay")
     class Replay(Proposer):
@@ -28,16 +32,19 @@ A new proposer is a class registered under the name a method YAML gives as ``pla
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Iterable, Iterator
 
+from ip_runtime.domains import Domain
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task
 from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
 from pipelines.contract import STEPS
 from pipelines.steps import StepFailure
+from signatures import Vocabulary
 
 __all__ = ["Attempt", "Candidate", "Episode", "Judged", "PROPOSERS", "Proposer", "StepView", "Stop",
-           "register_proposer", "Stepwise", "Whole", "Classical"]
+           "proposer_class", "register_proposer", "Stepwise", "Whole", "Classical"]
 
 
 @dataclass(frozen=True)
@@ -46,9 +53,9 @@ class Episode:
     program's planning modules and the planning temperatures."""
 
     belief: Task  # the translated task (the model's own initial state and goal)
-    vocab: Any  # signatures.Vocabulary of the problem
+    vocab: Vocabulary  # the problem's vocabulary (its objects, for the answers' types)
     goal: list[str]
-    domain: Any  # ip_runtime.domains.Domain
+    domain: Domain
     domain_text: str  # the actions as the prompts describe them
     planner: Any  # the program's TypedStep of the proposer's plan step (None: the proposer declares none)
     replanner: Any  # ... and of its re-plan step, called with the feedback
@@ -69,17 +76,35 @@ class Attempt:
 
 @dataclass(frozen=True)
 class StepView:
-    """The step a proposer is asked about: the plan so far and the state it claims to reach."""
+    """The step a proposer is asked about: a node of the attempt's tree of steps, as an immutable value
+    (the steps accepted on the way to it and the state they claim to reach)."""
 
     attempt: Attempt
-    index: int  # 0-based position in the plan
-    state: State  # the claimed state before the step
-    actions: tuple[GroundAction, ...]  # the plan before the step (the attempt's base, then accepted steps)
+    steps: tuple[tuple[GroundAction, State], ...] = ()  # this attempt's accepted steps before it, with their claims
+
+    @property
+    def index(self) -> int:
+        """0-based position in the plan (the step records' ``index``)."""
+        return len(self.attempt.base) + len(self.steps)
 
     @property
     def offset(self) -> int:
         """The step's position within this attempt's own proposals."""
-        return self.index - len(self.attempt.base)
+        return len(self.steps)
+
+    @property
+    def state(self) -> State:
+        """The claimed state before the step."""
+        return self.steps[-1][1] if self.steps else self.attempt.start
+
+    @property
+    def actions(self) -> tuple[GroundAction, ...]:
+        """The plan before the step: the attempt's base, then its accepted steps."""
+        return self.attempt.base + tuple(a for a, _ in self.steps)
+
+    def then(self, action: GroundAction, state: State) -> "StepView":
+        """The view after accepting ``action`` with its claimed ``state``."""
+        return StepView(self.attempt, self.steps + ((action, state),))
 
 
 @dataclass(frozen=True)
@@ -152,6 +177,12 @@ class Proposer:
     def judged(self, view: StepView, verdict: Judged) -> None:
         """The loop judged one of this step's candidates (the hook for memory, votes and search)."""
 
+    def backtrack(self, view: StepView, feedback: str) -> StepView | None:
+        """The attempt would end rejected at ``view`` (every candidate of its step rejected, or the goal
+        chain rejected the plan that ends there, with ``feedback``): a view to continue the attempt from
+        instead (a search's next node), or None to end it and re-plan from the feedback."""
+        return None
+
     def _plan_module(self, attempt: Attempt) -> tuple[Any, dict[str, str]]:
         """The plan step, or after a rejection the re-plan step with its feedback."""
         if attempt.feedback:
@@ -168,11 +199,31 @@ def register_proposer(name: str, *, replace: bool = False) -> Callable[[type[Pro
     def register(cls: type[Proposer]) -> type[Proposer]:
         if name in PROPOSERS and PROPOSERS[name] is not cls and not replace:
             raise ValueError(f"proposer {name!r} is already registered ({PROPOSERS[name].__qualname__})")
-        cls.name = name
+        if not cls.name:
+            cls.name = name
         PROPOSERS[name] = cls
         return cls
 
     return register
+
+
+def proposer_class(plan_mode: str) -> type[Proposer]:
+    """The proposer a method's ``plan_mode`` names: a registered name, or the import path of a `Proposer`
+    class (``package.module.Class``: a proposer of one's own, kept outside this package). A ValueError in
+    one line otherwise."""
+    if plan_mode in PROPOSERS:
+        return PROPOSERS[plan_mode]
+    module, _, attr = plan_mode.rpartition(".")
+    if not module:
+        raise ValueError(f"plan_mode: {plan_mode!r} is not a registered proposer (registered: "
+                         f"{', '.join(sorted(PROPOSERS))}; or the import path of a Proposer class)")
+    try:
+        cls = getattr(importlib.import_module(module), attr)
+    except Exception as exc:  # a user's module: any error is bad input, said in one line
+        raise ValueError(f"plan_mode: cannot import {plan_mode!r}: {' '.join(str(exc).split())[:200]}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Proposer)):
+        raise ValueError(f"plan_mode: {plan_mode!r} is not a Proposer class (pipelines.proposers.Proposer)")
+    return register_proposer(plan_mode)(cls)
 
 
 @register_proposer("stepwise")
