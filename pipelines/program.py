@@ -35,7 +35,7 @@ from pipelines.demos import Demos
 from pipelines.memory import Memory
 from pipelines.panel import combine
 from pipelines.proposals import Proposals, candidate_key
-from pipelines.proposers import PROPOSERS, Attempt, Candidate, Episode, Judged, Proposer, StepView
+from pipelines.proposers import Attempt, Candidate, Episode, Judged, Proposer, StepView, proposer_class
 from pipelines.search import Node, run_search
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
@@ -147,7 +147,7 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        planning = PROPOSERS[method.plan_mode].steps  # the proposer's model steps (LLM+P's planner has none)
+        planning = proposer_class(method.plan_mode).steps  # the proposer's model steps (LLM+P's planner has none)
         if planning is None:
             self.planner = self.replanner = None
         else:
@@ -251,7 +251,7 @@ class MethodProgram(dspy.Module):
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = self.base_context(goal, external)
-        proposer = PROPOSERS[self.method.plan_mode](self._episode(belief, vocab, goal))
+        proposer = proposer_class(self.method.plan_mode)(self._episode(belief, vocab, goal))
         if self.method.proposals > 1:  # k candidates per step, or k whole plans (pipelines.proposals)
             proposer = Proposals(proposer, self.method.proposals,
                                  "vote" if self.method.search != "none" else self.method.select,
@@ -344,8 +344,9 @@ class MethodProgram(dspy.Module):
                  base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
         """One planning pass, the one loop of every proposer: take the proposer's candidates step by step,
         judge each with the method's chain (`_judge`: a step record each), keep the first accepted one, stop
-        where the plan ends, then check the goal. A search (``search: beam | dfs``) is the proposer and a
-        frontier (`_search`)."""
+        where the plan ends, then check the goal. Where the pass would end rejected, the proposer may hand
+        back another node to go on from (`Proposer.backtrack`: a search); the shipped proposers do not. A
+        search of the method's own (``search: beam | dfs``) is the proposer and a frontier (`_search`)."""
         if self.method.search != "none":
             return self._search(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
         stop = proposer.begin(attempt)
@@ -357,29 +358,30 @@ class MethodProgram(dspy.Module):
             if stop.unreadable is not None:
                 self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
             return _Outcome(False, [], [], stop.feedback)
-        accepted: list[tuple[GroundAction, State]] = []
-        actions = list(attempt.base)
-        state = attempt.start
-        index = len(actions)
-        while index < max_steps or not proposer.cut:
-            view = StepView(attempt, index, state, tuple(actions))
-            judged = self._step(res, proposer, belief, vocab, base_ctx, view)
-            if judged is None or judged.ends_plan:
-                break
-            if not judged.accepted:
-                proposed = [a for a, _ in accepted] + ([judged.action] if judged.action is not None else [])
-                return _Outcome(False, accepted, proposed, judged.feedback)
-            accepted.append((judged.action, judged.state))
-            actions.append(judged.action)
-            state = judged.state
-            index += 1
-            if proposer.cut and belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
-                break
-        gv, gfb = self._record_goal(res, base_ctx, vocab, state, actions, attempt.refinement)
-        res.goal_check = gv
-        if gv is False:
-            return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
-        return _Outcome(True, accepted, [a for a, _ in accepted])
+        view = StepView(attempt)
+        while True:
+            judged = self._step(res, proposer, belief, vocab, base_ctx, view) \
+                if view.index < max_steps or not proposer.cut else None
+            step = judged if judged is not None and not judged.ends_plan else None  # None: the plan ends here
+            if step is not None and step.accepted:
+                view = view.then(step.action, step.state)
+                if not (proposer.cut and belief.is_goal(view.state)):  # on, unless the claim reaches the goal
+                    continue
+                step = None
+            accepted = [a for a, _ in view.steps]
+            if step is not None:  # every candidate of the step rejected
+                feedback, proposed = step.feedback, accepted + ([step.action] if step.action is not None else [])
+            else:  # the plan ends at `view`: the goal chain judges it
+                gv, feedback = self._record_goal(res, base_ctx, vocab, view.state, list(view.actions),
+                                                 attempt.refinement)
+                res.goal_check = gv
+                if gv is not False:
+                    return _Outcome(True, list(view.steps), accepted)
+                proposed = accepted
+            back = proposer.backtrack(view, feedback)
+            if back is None:
+                return _Outcome(False, list(view.steps), proposed, feedback)
+            view = back
 
     def _search(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
                 base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
@@ -394,7 +396,7 @@ class MethodProgram(dspy.Module):
             return _Outcome(False, [], [], stop.feedback)
         counter = iter(range(1, 1 << 30))
         root = Node(0, None, len(attempt.base), None, frozenset(attempt.start), status="root",
-                    payload={"view": _root_view(attempt)})
+                    payload={"view": StepView(attempt)})
 
         def expand(node: Node) -> list[Node]:
             view: StepView = node.payload["view"]
@@ -426,7 +428,7 @@ class MethodProgram(dspy.Module):
                         status = "unreadable"
                     else:
                         status = "accepted" if j.accepted else "rejected"
-                    child = _then(view, j.action, j.state) if j.accepted and not j.ends_plan else view
+                    child = view.then(j.action, j.state) if j.accepted and not j.ends_plan else view
                     kids.append(Node(kid_id, node.id, node.depth + (0 if j.ends_plan else 1),
                                      str(j.action) if j.action is not None else (c.action or None),
                                      frozenset(child.state), verdict=rec.verdict if rec is not None else None,
@@ -453,7 +455,7 @@ class MethodProgram(dspy.Module):
             if rec is not None and rec.candidate is not None:
                 rec.candidate["chosen"] = n.id in on_path and found.solution is not None
         last = path[-1].payload["view"] if path else root.payload["view"]
-        steps = list(zip(last.actions[len(attempt.base):], [s for s in _claims(path)]))
+        steps = list(last.steps)
         if found.solution is not None:
             res.goal_check = True if self.method.checks_goal else None
             return _Outcome(True, steps, [a for a, _ in steps])
@@ -653,21 +655,6 @@ class MethodProgram(dspy.Module):
             return False, ctx.get("feedback"), ctx.votes
         reason = str(ctx.get("reason") or "").strip()
         return False, "The plan does not reach the goal" + (f": {reason.rstrip('.')}." if reason else "."), ctx.votes
-
-
-def _claims(path: list[Node]) -> list[State]:
-    """The claimed states along a search path (a node that ends the plan adds no step)."""
-    return [n.state for n in path if not n.done]
-
-
-def _root_view(attempt: Attempt) -> StepView:
-    """The view of an attempt's first step."""
-    return StepView(attempt, len(attempt.base), attempt.start, tuple(attempt.base))
-
-
-def _then(view: StepView, action: GroundAction, state: State) -> StepView:
-    """The view after accepting `action` with its claimed `state`."""
-    return StepView(view.attempt, view.index + 1, state, view.actions + (action,))
 
 
 def _step_record(attempt: int, index: int, ga: GroundAction, claimed: State, verdict: bool | None, fb: str,
