@@ -117,6 +117,8 @@ def sample_config(sample: int) -> dict[str, Any]:
     config: dict[str, Any] = {"rollout_id": sample}
     lm = dspy.settings.lm
     seed = getattr(lm, "kwargs", {}).get("seed") if lm is not None else None
+    if seed is None:  # an engine that seeds every call itself (the embedded model: lm.seed is its own)
+        seed = getattr(getattr(lm, "engine", None), "seed", None)
     if isinstance(seed, int) and not isinstance(seed, bool):
         config["seed"] = seed + sample
     return config

@@ -188,6 +188,18 @@ def test_votes_are_in_the_step_record_and_on_the_goal_check():
     assert [seed for step, seed, _ in seeds if step == "verify_state"][:3] == [0, 1, 2]
 
 
+def test_a_sample_asks_for_another_seed_where_the_lm_or_its_engine_has_one():
+    from pipelines.steps import sample_config
+
+    lm, eng = scripted_lm(lambda step, x: {})
+    with dspy.context(lm=lm):
+        assert sample_config(2) == {"rollout_id": 2}  # no seed configured: none is added
+        eng.seed = 5  # an engine seeding its calls itself, as the embedded model does
+        assert sample_config(2) == {"rollout_id": 2, "seed": 7}
+        lm.kwargs["seed"] = 1
+        assert sample_config(2) == {"rollout_id": 2, "seed": 3}
+
+
 def test_votes_on_a_computed_step_are_refused():
     with pytest.raises(ValueError, match="votes apply to model steps"):
         MethodConfig(name="bad", steps=[{"check_preconditions": {"votes": 3}}, "check_goal_rules"])

@@ -1,0 +1,65 @@
+"""The shipped methods of issue 22 on the real embedded model (SmolLM2-135M through llama.cpp, 1 thread), one
+episode on every shipped domain each: no error, and the records name every candidate, vote and critic verdict,
+whatever the small model answers. Slow on loaded cores (a call takes 5-30 s at a load of 13 on 2 cores): one
+step (max_steps=1), no re-plan, short answers, the ground-truth PDDL given (translate=false, so every episode
+reaches the planning loop), and tree_search with 2 proposals and one expansion; every other setting is the
+shipped method's."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+import pytest
+
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import run
+from test_methods import SHIPPED
+from test_run import composed
+
+DOMAINS = ("blocksworld", "ballmoving", "cooking", "gripper")
+ORDER = ["llm_modulo", "self_consistency", "tree_search", "intrinsic_critique"]  # the quickest first
+assert sorted(ORDER) == sorted(SHIPPED)
+
+
+def check(name: str, rec: dict) -> None:
+    judged = [s for s in rec["steps"] if s["verdict"] is not None]
+    if name == "tree_search":
+        (tree,) = rec["search"]
+        assert tree["nodes"][0]["status"] == "root" and tree["expansions"] >= 1
+        nodes = {n["id"] for n in tree["nodes"]}
+        for s in rec["steps"]:  # every judged candidate is a node of the tree, with its samples and cost
+            assert s["candidate"]["node"] in nodes and s["candidate"]["samples"] and s["candidate"]["calls"] >= 0
+        for n in tree["nodes"][1:]:
+            assert n["status"] in ("accepted", "rejected", "unreadable", "visited", "pruned", "dead_end", "goal",
+                                   "goal_rejected", "depth", "unexpanded") and sum(n["samples"]) >= 1
+    elif name == "intrinsic_critique":
+        for s in judged:
+            votes = s["votes"]["standard_validate"]
+            assert len(votes["votes"]) == 5 and all("answer" in v or "error" in v for v in votes["votes"])
+            assert s["verdict"] is (votes["result"] is True)
+        for g in rec["goal_checks"] or []:
+            assert len(g["votes"]["check_goal"]["votes"]) == 5
+    elif name == "llm_modulo":
+        for s in judged:
+            assert [c["critic"] for c in s["critics"]["verdicts"]] == ["steps", "self_critique"]
+    elif name == "self_consistency":
+        (entry,) = rec["plan_candidates"]
+        assert len(entry["candidates"]) == 5
+        assert all(("plan" in c) != ("error" in c) and c["calls"] >= 1 for c in entry["candidates"])
+
+
+@pytest.mark.parametrize("name", ORDER)
+def test_a_shipped_method_runs_an_embedded_episode_on_every_domain(tmp_path, name):
+    for domain in DOMAINS:
+        run_dir = tmp_path / domain
+        over = [f"method={name}", f"domain={domain}", "count=1", "lm.n_threads=1", "cache=false", "progress=false",
+                "max_refinements=0", "max_steps=1", "max_tokens=96", "translate=false", f"run_dir={run_dir}"]
+        if name == "tree_search":
+            over += ["method.max_expansions=1", "method.proposals=2"]
+        run(composed(over))
+        (rec,) = list(read_jsonl(run_dir / "episodes.jsonl"))
+        assert rec["error"] is None, (name, domain, rec["error"])
+        assert rec["method"] == name and rec["lm_calls"] >= 1 and rec["prompt_tokens"] > 0
+        check(name, rec)
