@@ -226,11 +226,29 @@ def test_gemini_gets_a_response_json_schema_without_patterns(recorder, tmp_path)
     assert error is not None and "pattern" in str(error)  # the answer is checked against the full type here
 
 
+# --- a served reasoning model ------------------------------------------------------------------------
+# https://docs.vllm.ai/en/latest/features/reasoning_outputs.html: `vllm serve ... --reasoning-parser
+#   deepseek_r1` answers with message.reasoning_content beside message.content; structured outputs constrain
+#   the content only. The request is an ordinary chat completion (max_tokens, temperature, seed).
+
+def test_vllm_reasoning_sends_the_schema_a_large_cap_and_its_effort_only_when_set(recorder, tmp_path):
+    route, body, line, error = call("vllm_reasoning", recorder, tmp_path, api_base=recorder.api_base)
+    assert error is None and route == "/v1/chat/completions"
+    assert body["model"] == "deepseek-ai/DeepSeek-R1-Distill-Qwen-7B" and body["response_format"]["type"] == "json_schema"
+    assert "reasoning_effort" not in body and "reasoning_effort" not in line["lm_defaults"]
+    assert build_lm("vllm_reasoning").kwargs["max_tokens"] == 8192  # thinking counts against the cap
+    with LoopbackLLM(delay_s=0.0, lifetime_s=120) as other:
+        _, body, line, _ = call("vllm_reasoning", other, tmp_path / "effort", api_base=other.api_base,
+                                reasoning_effort="low")
+    assert body["reasoning_effort"] == "low" and line["lm_defaults"]["reasoning_effort"] == "low"
+
+
 # --- every config is covered -------------------------------------------------------------------------
 
 WIRE_CHECKS = {
     "openai": "test_openai_gets_strict_json_schema_without_patterns_and_max_completion_tokens",
     "vllm": "test_vllm_default_sends_the_full_schema_as_json_schema",
+    "vllm_reasoning": "test_vllm_reasoning_sends_the_schema_a_large_cap_and_its_effort_only_when_set",
     "ollama": "test_ollama_gets_the_schema_as_format_and_options",
     "gemini": "test_gemini_gets_a_response_json_schema_without_patterns",
     # in-process: no wire; the embedded engine's grammar is checked in test_lm.py

@@ -20,6 +20,7 @@ max_tokens: 2048             # litellm: generationConfig.maxOutputTokens
 temperature: 0.0
 temperature_range: [0.0, 2.0]  # Gemini accepts 0..2
 seed: 0
+reasoning_effort: null       # a reasoning model: none|minimal|low|medium|high, as litellm's reasoning_effort; null: not sent
 max_string_length: null
 max_array_items: null
 cache: true

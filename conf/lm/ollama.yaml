@@ -15,6 +15,7 @@ max_tokens: 2048                   # litellm: options.num_predict
 temperature: 0.0                   # litellm: options.temperature
 temperature_range: [0.0, 2.0]
 seed: 0                            # litellm: options.seed
+reasoning_effort: null       # a reasoning model: none|minimal|low|medium|high, as litellm's reasoning_effort; null: not sent
 max_string_length: 400             # caps added to free strings / arrays, so a grammar-bound answer ends
 max_array_items: 32
 cache: true

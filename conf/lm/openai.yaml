@@ -19,6 +19,7 @@ max_tokens: 2048             # sent as max_completion_tokens to api.openai.com, 
 temperature: 0.0
 temperature_range: [0.0, 2.0]  # OpenAI accepts 0..2
 seed: 0
+reasoning_effort: null       # a reasoning model: none|minimal|low|medium|high, as litellm's reasoning_effort; null: not sent
 max_string_length: null      # strict mode takes no length bounds
 max_array_items: null
 cache: true

@@ -11,6 +11,7 @@ from typing import Any, Literal
 
 import pydantic
 import yaml
+from dspy.utils.exceptions import LMConfigurationError
 
 from ip_runtime.core.paths import CONF_DIR
 from ip_runtime.lm.errors import LMConfigError
@@ -21,6 +22,7 @@ from ip_runtime.lm.transcripts import TranscriptWriter
 log = logging.getLogger(__name__)
 
 MISSING = "???"  # Hydra's spelling of a mandatory value
+REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high")  # what litellm's reasoning_effort takes
 
 
 def conf_dir() -> Path:
@@ -57,6 +59,9 @@ class LMSettings(pydantic.BaseModel):
     temperature: float | None = 0.0
     temperature_range: tuple[float, float] = (0.0, 2.0)
     seed: int | None = 0  # sampling seed sent with every call (null: none sent)
+    # a reasoning model's thinking budget, as litellm's `reasoning_effort` (OpenAI o-series and gpt-5,
+    # Gemini thinking, Anthropic, DeepSeek ...); null: not sent, the provider's default
+    reasoning_effort: Literal[REASONING_EFFORTS] | None = None  # type: ignore[valid-type]
     cache: bool = True
     # caps added to free strings / arrays of a schema a grammar enforces (embedded, llama.cpp, vLLM, Ollama)
     max_string_length: int | None = pydantic.Field(400, gt=0)
@@ -143,6 +148,10 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         "structured": plan_for(settings.structured, settings.model, settings.backend, settings.api_base,
                                settings.max_string_length, settings.max_array_items),
     }
+    if settings.reasoning_effort is not None and settings.backend != "litellm":
+        raise LMConfigError(f"lm.reasoning_effort={settings.reasoning_effort} reaches hosted or served reasoning "
+                            f"models through litellm; lm={settings.name} (backend {settings.backend}) takes none: "
+                            "set lm.reasoning_effort=null")
     if settings.backend == "embedded":
         lm = _embedded(settings, common)
     elif settings.backend == "replay":
@@ -171,6 +180,8 @@ def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
                               "max_tokens": settings.max_tokens}
     if settings.seed is not None:
         kwargs["seed"] = settings.seed
+    if settings.reasoning_effort is not None:  # litellm maps it per provider (docs/reasoning.md)
+        kwargs["reasoning_effort"] = settings.reasoning_effort
     # OpenAI's own endpoint names the cap max_completion_tokens (max_tokens is deprecated there and refused
     # by its reasoning models); every OpenAI-compatible server, vLLM and llama.cpp's included, honours
     # max_tokens, and litellm renames it for Gemini (maxOutputTokens) and Ollama (options.num_predict).
@@ -190,7 +201,11 @@ def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
         kwargs["api_base"] = settings.api_base
     if settings.timeout_s is not None:
         kwargs["timeout"] = settings.timeout_s
-    return TranscribedLM(settings.model, **kwargs, **common)
+    try:
+        return TranscribedLM(settings.model, **kwargs, **common)
+    except LMConfigurationError as exc:  # dspy.LM's own checks (OpenAI's reasoning models: temperature, cap)
+        raise LMConfigError(f"lm={settings.name} ({settings.model}): {' '.join(str(exc).split())} "
+                            "(docs/reasoning.md: lm.temperature=1.0 lm.max_tokens=16000 schedule=reasoning)") from None
 
 
 def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:

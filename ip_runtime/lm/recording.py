@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import datetime
 import logging
+import re
 import time
 from contextvars import ContextVar
 from dataclasses import dataclass
@@ -33,6 +34,7 @@ from dspy.utils.exceptions import LMTimeoutError, is_retryable_lm_error
 from ip_runtime.core.errors import OutputError
 from ip_runtime.lm.errors import TemperatureError
 from ip_runtime.lm.structured import Structured, StructuredPlan
+from ip_runtime.lm.thinking import reasoning_tokens, separate
 from ip_runtime.lm.transcripts import SCHEMA_VERSION, TranscriptWriter, current_scope, request_key, scrub
 
 log = logging.getLogger(__name__)
@@ -97,6 +99,24 @@ def _finish_reason(result: Any) -> str | None:
         return None
 
 
+# OpenAI's reasoning families (o1, o3, o4-mini, gpt-5 ...), for which `dspy.LM` itself sends max_tokens as
+# max_completion_tokens (and requires temperature 1.0 or None and a cap of at least 16000): renaming it here
+# too gave dspy.LM the keyword twice (a TypeError at build time)
+_OPENAI_REASONING = re.compile(r"^(?:o[1345](?:-(?:mini|nano|pro))?(?:-\d{4}-\d{2}-\d{2})?|gpt-5(?:\.\d+)*(?!-chat)(?:-.*)?)$")
+
+
+def _dspy_renames_cap(model: str) -> bool:
+    return _OPENAI_REASONING.match(model.split("/")[-1].lower()) is not None
+
+
+def _answers(outputs: Any, result: Any) -> Any:
+    """The outputs the adapter parses: thinking taken out of every answer (`thinking.separate`), so it is
+    never parsed as the answer. A typed `Response` (a caller that passed a Request) is left as it is."""
+    if not isinstance(outputs, list):
+        return outputs
+    return separate(outputs, getattr(result, "raw", None))[0]
+
+
 class TranscribedLM(dspy.LM):
     """A `dspy.LM` (any engine) with provider-shaped schemas, counted retries, transcripts and meters.
 
@@ -125,7 +145,7 @@ class TranscribedLM(dspy.LM):
         token_cap: str = "max_tokens",
         **kwargs: Any,
     ) -> None:
-        if token_cap != "max_tokens" and kwargs.get("max_tokens") is not None:
+        if token_cap != "max_tokens" and kwargs.get("max_tokens") is not None and not _dspy_renames_cap(model):
             kwargs[token_cap] = kwargs.pop("max_tokens")
         super().__init__(model, num_retries=0, **kwargs)  # DSPy's loop makes one attempt; ours retries
         self.transcript = transcript
@@ -231,7 +251,7 @@ class TranscribedLM(dspy.LM):
         finally:
             _CALL.reset(token)
         latency = time.perf_counter() - start
-        outputs = finalize(self, call, result)
+        outputs = _answers(finalize(self, call, result), result)
         self._record(context, call, result, latency, None, attempt, structured, final=True)
         return outputs
 
@@ -265,7 +285,7 @@ class TranscribedLM(dspy.LM):
         finally:
             _CALL.reset(token)
         latency = time.perf_counter() - start
-        outputs = finalize(self, call, result)
+        outputs = _answers(finalize(self, call, result), result)
         self._record(context, call, result, latency, None, attempt, structured, final=True)
         return outputs
 
@@ -284,13 +304,14 @@ class TranscribedLM(dspy.LM):
         details = usage.get("prompt_tokens_details") or {}
         prompt_tokens = int(usage.get("prompt_tokens") or 0)
         completion_tokens = int(usage.get("completion_tokens") or 0)
+        reasoning = reasoning_tokens(usage)  # of the completion tokens; None: the server reports none
         cached = int(details.get("cached_tokens") or 0) if isinstance(details, dict) else 0
         cache_hit = bool(result is not None and result.cache_hit)
         repair = bool(scope.tags.get("repair"))
         for meter in scope.meters:
             meter.add(prompt_tokens=prompt_tokens, completion_tokens=completion_tokens,
                       cached_prompt_tokens=cached, cache_hit=cache_hit, error=error is not None, latency_s=latency,
-                      final=final, repair=repair and final)
+                      final=final, repair=repair and final, reasoning_tokens=reasoning or 0)
         if self.transcript is None:
             return
         defaults = {k: v for k, v in self.kwargs.items() if k not in CLIENT_KEYS and v is not None}
@@ -315,14 +336,20 @@ class TranscribedLM(dspy.LM):
             if scrub(sent) != context.config:
                 record["sent"] = scrub(sent)  # the provider's form of `config` (schema placement, cap name)
         if result is not None:
-            outputs = list(result.outputs or [])
+            outputs, thinking = separate(list(result.outputs or []), result.raw)
             first = outputs[0] if outputs else None
+            thought = thinking[0] if thinking else None
+            # the answer as the adapter parsed it; the thinking beside it (`reasoning`), never inside it
+            plain = len(outputs) == 1 and (not isinstance(first, dict) or set(first) <= {"text", "reasoning_content"})
             record.update({
                 "response": first.get("text") if isinstance(first, dict) else first,
-                "outputs": outputs if len(outputs) != 1 or isinstance(first, dict) else None,
+                "outputs": None if plain else outputs,
+                "reasoning": thought.text if thought else None,
+                "reasoning_source": thought.source if thought else None,
                 "finish_reason": _finish_reason(result),
                 "prompt_tokens": prompt_tokens,
                 "completion_tokens": completion_tokens,
+                "reasoning_tokens": reasoning,
                 "cached_prompt_tokens": cached,
                 "cache_hit": cache_hit,
             })

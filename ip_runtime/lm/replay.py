@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from dspy.clients.engines.base import validate_request
-from dspy.lm15 import Message, Request, Response, Usage, response_to_events
+from dspy.lm15 import Message, Request, Response, TextPart, ThinkingPart, Usage, response_to_events
 
 from ip_runtime.lm.errors import LMConfigError, ReplayMissError
 from ip_runtime.lm.recording import current_call
@@ -71,6 +71,22 @@ def _text(record: dict[str, Any], candidate: int) -> str:
     return record.get("response") or ""
 
 
+def _thinking(record: dict[str, Any], candidate: int) -> str | None:
+    """The recorded thinking of the answer (a reasoning model's), replayed as thinking, never as answer."""
+    outputs = record.get("outputs")
+    if outputs:
+        item = outputs[min(candidate, len(outputs) - 1)]
+        return item.get("reasoning_content") if isinstance(item, dict) else None
+    return record.get("reasoning")
+
+
+def _message(record: dict[str, Any], candidate: int) -> Message:
+    thought = _thinking(record, candidate)
+    if not thought:
+        return Message.assistant(_text(record, candidate))
+    return Message(role="assistant", parts=(ThinkingPart(thought), TextPart(_text(record, candidate))))
+
+
 class ReplayEngine:
     """A DSPy custom engine that returns recorded answers; it must run under `TranscribedLM`,
     which computes the request key of each call (the canonical `Request` alone does not carry it)."""
@@ -97,10 +113,11 @@ class ReplayEngine:
         return Response(
             id=None,
             model=request.model,
-            message=Message.assistant(_text(record, candidate)),
+            message=_message(record, candidate),
             finish_reason=finish if finish in ("stop", "length", "tool_call", "content_filter", "error") else "stop",
             usage=Usage(input_tokens=int(record.get("prompt_tokens") or 0),
-                        output_tokens=int(record.get("completion_tokens") or 0)),
+                        output_tokens=int(record.get("completion_tokens") or 0),
+                        reasoning_tokens=record.get("reasoning_tokens")),
         )
 
     def stream(self, request: Request):

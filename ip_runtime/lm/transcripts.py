@@ -77,7 +77,9 @@ class UsageMeter:
       call of its own, also counted in `lm_repairs`);
     - `lm_requests`: requests sent to the model, every retry included (a cache hit sends none);
     - `lm_failed_requests`: requests that got no answer (timeout, HTTP error, refused connection);
-    - `lm_errors`: calls that failed after their retries.
+    - `lm_errors`: calls that failed after their retries;
+    - `reasoning_tokens`: of the completion tokens, those the server reports as thinking
+      (`usage.completion_tokens_details.reasoning_tokens`; 0 where it reports none).
     Cache hits count as calls (`cache_hits` says how many) but add no tokens: nothing was sent.
     Meters nest; every active meter sees each call.
     """
@@ -90,6 +92,7 @@ class UsageMeter:
         self.repairs = 0
         self.prompt_tokens = 0
         self.completion_tokens = 0
+        self.reasoning_tokens = 0  # of the completion tokens: what the server reports as thinking
         self.cached_prompt_tokens = 0
         self.cache_hits = 0
         self.errors = 0
@@ -108,7 +111,7 @@ class UsageMeter:
 
     def add(self, *, prompt_tokens: int = 0, completion_tokens: int = 0, cached_prompt_tokens: int = 0,
             cache_hit: bool = False, error: bool = False, latency_s: float = 0.0, final: bool = True,
-            repair: bool = False) -> None:
+            repair: bool = False, reasoning_tokens: int = 0) -> None:
         """One attempt of a call; `final` marks the call's last attempt (answered, or failed for good)."""
         with self._lock:
             self.latency_s += latency_s
@@ -126,6 +129,7 @@ class UsageMeter:
                 return
             self.prompt_tokens += prompt_tokens
             self.completion_tokens += completion_tokens
+            self.reasoning_tokens += reasoning_tokens
             self.cached_prompt_tokens += cached_prompt_tokens
 
     def as_dict(self) -> dict[str, Any]:
@@ -133,7 +137,7 @@ class UsageMeter:
             return {"lm_calls": self.lm_calls, "lm_requests": self.requests,
                     "lm_failed_requests": self.failed_requests, "lm_repairs": self.repairs,
                     "prompt_tokens": self.prompt_tokens, "completion_tokens": self.completion_tokens,
-                    "cached_prompt_tokens": self.cached_prompt_tokens, "cache_hits": self.cache_hits,
+                    "reasoning_tokens": self.reasoning_tokens, "cached_prompt_tokens": self.cached_prompt_tokens, "cache_hits": self.cache_hits,
                     "lm_errors": self.errors, "lm_latency_s": round(self.latency_s, 6)}
 
 

@@ -130,6 +130,9 @@ class EpisodeRecord(BaseModel):
     lm_failed_requests: int = 0  # requests that got no answer (timeout, HTTP error, refused connection)
     prompt_tokens: int = 0
     completion_tokens: int = 0
+    # of the completion tokens, those the server reported as a reasoning model's thinking
+    # (usage.completion_tokens_details.reasoning_tokens; 0: none reported, or a record older than the field)
+    reasoning_tokens: int = 0
     wall_s: float = 0.0
     error: str | None = None
     domain_file: str = ""

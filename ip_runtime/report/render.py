@@ -118,12 +118,13 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
         out += [f"## Cost — {model}", ""]
         out += md_table(
             ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved", "tokens",
-             "tokens / solved", "mean wall s", "mean attempts"],
+             "of which reasoning", "tokens / solved", "mean wall s", "mean attempts"],
             ([method_label(c.method), str(c.episodes), str(c.not_run), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
-              fmt_num(c.calls_per_solved), f"{c.tokens:,}", fmt_num(c.tokens_per_solved, 0), fmt_num(c.mean_wall_s, 2),
-              fmt_num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
+              fmt_num(c.calls_per_solved), f"{c.tokens:,}", f"{c.reasoning_tokens:,}", fmt_num(c.tokens_per_solved, 0),
+              fmt_num(c.mean_wall_s, 2), fmt_num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
         out += ["", "Per solved task: everything spent (failed episodes and those not run included) over the tasks "
-                "solved. Episodes: every episode once, those not run (infrastructure errors) included.", ""]
+                "solved. Episodes: every episode once, those not run (infrastructure errors) included. Of which "
+                "reasoning: the completion tokens a reasoning model's server reported as thinking.", ""]
 
         out += [f"## Fig. 4: planning attempts — {model}", ""]
         att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
@@ -174,11 +175,11 @@ def write_csvs(rep: Report, out: Path) -> list[Path]:
                  *rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
     write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
                           "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
-                          "wall_s_mean", "attempts_mean", "not_run"],
+                          "wall_s_mean", "attempts_mean", "not_run", "reasoning_tokens"],
                ([c.model, c.method, c.episodes, c.solved, c.errors, c.lm_calls, c.prompt_tokens,
                  c.completion_tokens, c.tokens, "" if c.calls_per_solved is None else round(c.calls_per_solved, 4),
                  "" if c.tokens_per_solved is None else round(c.tokens_per_solved, 2), round(c.wall_s, 4),
-                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run] for c in rep.cost))
+                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run, c.reasoning_tokens] for c in rep.cost))
     write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
                ([a.model, *_sc_cols(a.scenario), a.method, a.episodes, round(a.mean, 4), round(a.sd, 4)]
                 for a in rep.attempts))

@@ -63,6 +63,11 @@ METHOD_LABELS: dict[str, str] = {
     "self_correction": "Self-corr. w/o IP",
     "inverse_prompt": "InversePrompt",
     "llm_plus_p": "LLM+P",
+    # the methods of 2025-26 (issue 22)
+    "tree_search": "Tree search",
+    "intrinsic_critique": "Intrinsic self-critique",
+    "llm_modulo": "LLM-Modulo",
+    "self_consistency": "Self-consistency",
 }
 
 Z95 = 1.959963984540054
@@ -258,6 +263,7 @@ class CostRow:
     wall_s: float
     attempts: int
     not_run: int = 0  # of `episodes`, those that ended in an infrastructure error
+    reasoning_tokens: int = 0  # of the completion tokens, a reasoning model's thinking (as its server reports it)
 
     @property
     def tokens(self) -> int:
@@ -421,5 +427,6 @@ def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path]
                 wall_s=sum(r.wall_s for r in pooled),
                 attempts=sum(r.attempts for r in pooled),
                 not_run=skipped,
+                reasoning_tokens=sum(r.reasoning_tokens for r in pooled),
             ))
     return rep

@@ -345,7 +345,7 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
             execution=execution_record(runtime, start, result.execution, run_dir) if s.execute and result else None,
             lm_calls=u["lm_calls"], lm_requests=u["lm_requests"], lm_failed_requests=u["lm_failed_requests"],
             prompt_tokens=u["prompt_tokens"], completion_tokens=u["completion_tokens"],
-            wall_s=round(time.perf_counter() - t0, 3),
+            reasoning_tokens=u["reasoning_tokens"], wall_s=round(time.perf_counter() - t0, 3),
             error=error or (result.error if result else None) or (score.error if score else None),
             domain_file=f"{PROBLEMS_DIR}/domain.pddl", problem_file=f"{PROBLEMS_DIR}/{problem.problem_id}.pddl",
             reference_plan_length=problem.reference_length, reference_planner=problem.planner,
@@ -434,7 +434,11 @@ RUN_HASHED = frozenset({"domain", "method", "schedule", "lm", "runtime", "max_re
 # (`dialect`: OpenAI's own endpoint takes a strict subset); the embedded model by its file's name, a
 # replay by its recording's content.
 LM_HASHED = frozenset({"backend", "model", "engine", "structured", "repair", "max_tokens", "temperature", "seed",
-                       "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path"})
+                       "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path",
+                       "reasoning_effort"})
+# keys added after HASH_VERSION 2 whose default (null) sends nothing: hashed only when set, so every config
+# that does not set them keeps the hash it had (its run directories resume)
+LM_HASHED_WHEN_SET = frozenset({"reasoning_effort"})
 # where the model is and how it is reached: a moved server, another key variable, timeouts, retries,
 # threads, caches and the breaker do not change an answer
 LM_NOT_HASHED = frozenset({"name", "api_base", "api_key_env", "api_key_required", "timeout_s", "num_retries",
@@ -446,6 +450,9 @@ RUNTIME_NOT_HASHED = frozenset({"frames", "snapshot_dir", "snapshot_size"})  # w
 def _lm_identity(lm: dict[str, Any]) -> dict[str, Any]:
     settings: LMSettings = load_settings(lm)
     data = settings.model_dump(exclude=set(LM_NOT_HASHED))
+    for key in LM_HASHED_WHEN_SET:
+        if data.get(key) is None:
+            data.pop(key, None)
     data["dialect"] = dialect_of(settings.model, settings.api_base)
     if settings.model_path:
         data["model_path"] = Path(settings.model_path).name  # the same file elsewhere is the same model
@@ -479,7 +486,8 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
     data["method"]["programs"] = {step: _file_digest(path) for step, path in s.method.programs.items()}
     if s.program:
         data["program"] = _file_digest(str(resolve_program(s.program)))
-    data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache", "breaker")}
+    data["lm"] = {k: v for k, v in data["lm"].items() if k not in ("num_retries", "timeout_s", "cache", "breaker")
+                  and not (k in LM_HASHED_WHEN_SET and v is None)}
     data["runtime"] = {k: v for k, v in data["runtime"].items() if k not in RUNTIME_NOT_HASHED}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:12]
 

@@ -100,11 +100,11 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
                                              "claimed state is right."})
         tables.append({"id": "cost", "title": f"Cost — {model}",
                        "header": ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved",
-                                  "tokens", "tokens / solved", "mean wall s", "mean attempts"],
+                                  "tokens", "of which reasoning", "tokens / solved", "mean wall s", "mean attempts"],
                        "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.not_run, 0),
                                  _num_cell(c.solved, 0),
                                  _num_cell(c.errors, 0), _num_cell(c.lm_calls, 0), _num_cell(c.calls_per_solved),
-                                 _num_cell(c.tokens, 0), _num_cell(c.tokens_per_solved, 0),
+                                 _num_cell(c.tokens, 0), _num_cell(c.reasoning_tokens, 0), _num_cell(c.tokens_per_solved, 0),
                                  _num_cell(c.mean_wall_s, 2), _num_cell(c.mean_attempts, 2)]
                                 for c in rep.cost if c.model == model],
                        "note": "Per solved task: everything spent (failed episodes and those not run included) over "
@@ -255,12 +255,14 @@ def _call_head(k: int, call: dict[str, Any], where: dict[str, Any]) -> dict[str,
             "latency": call.get("latency_s"), "pt": call.get("prompt_tokens"), "ct": call.get("completion_tokens"),
             "cached": call.get("cached_prompt_tokens"), "hit": call.get("cache_hit"),
             "finish": call.get("finish_reason"), "temperature": call.get("temperature"),
+            "rt": call.get("reasoning_tokens"), "thinks": bool(call.get("reasoning")),
             "error": (f"{err.get('type')}: {err.get('message')}" if isinstance(err, dict) else err) or None,
             "answer": (call.get("response") or "")[:160] if isinstance(call.get("response"), str) else None}
 
 
 def _call_body(call: dict[str, Any]) -> dict[str, Any]:
     return {"messages": call.get("messages"), "response": call.get("response"), "outputs": call.get("outputs"),
+            "reasoning": call.get("reasoning"), "reasoning_source": call.get("reasoning_source"),
             "config": call.get("config"), "model": call.get("model"), "lm": call.get("lm"),
             "request_key": call.get("request_key"), "tags": call.get("tags")}
 

@@ -495,9 +495,10 @@
         h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
           c.attempt ? " · attempt " + c.attempt : "", c.rec !== null && c.rec !== undefined && d.record.steps[c.rec] ? " · step " + (d.record.steps[c.rec].index + 1) + " " + d.record.steps[c.rec].action :
             c.si !== null && c.si !== undefined ? " · at plan step " + (c.si + 1) : "",
-          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out · " +
+          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out" + (c.rt ? " (" + fmt(c.rt) + " thinking)" : "") + " · " +
           (c.latency === null || c.latency === undefined ? "—" : c.latency.toFixed(2) + " s") + (c.hit ? " · cache hit" : "") +
           (c.temperature !== null && c.temperature !== undefined ? " · T=" + c.temperature : "") + (c.finish ? " · " + c.finish : ""),
+          c.thinks ? h("span", { cls: "thinks", title: "a reasoning model's thinking, kept apart from the answer" }, " · thinking") : null,
           c.error ? h("span", { cls: "err" }, " " + c.error) : null));
       var filled = null;
       var fill = function () {  // the request and the answer, built when the call is first opened
@@ -518,6 +519,8 @@
     add(det, [(body.messages || []).map(function (m) {
       return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
     }),
+    body.reasoning ? h("div", { cls: "msg role-thinking", "data-source": body.reasoning_source || "" },
+      h("div", { cls: "role" }, "thinking (" + (body.reasoning_source || "?") + "; never parsed as the answer)"), h("pre", null, String(body.reasoning))) : null,
     h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
     body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null]);
   }
