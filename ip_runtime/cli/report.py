@@ -2,7 +2,8 @@
 
 Reads every ``episodes.jsonl`` under the given directories (a Hydra sweep directory holds one per job),
 counts each episode once, and writes ``report.md``, ``table1.csv``, ``table2.csv``, ``steps.csv``,
-``cost.csv``, ``attempts.csv`` and ``attempts.png`` into ``--out`` (default: the run directory when one
+``cost.csv``, ``attempts.csv``, ``attempts.png``, and success against cost per domain (``frontier.csv``,
+``frontier.png``: `ip_runtime.report.frontier`) into ``--out`` (default: the run directory when one
 is given, ``./report`` for several). The Markdown is printed too. ``--html`` also writes the run viewer
 (``view.html`` and ``view_files/``, as ``ip-view`` does) into the same folder.
 
@@ -36,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def report_main(argv: list[str]) -> int:
+    from ip_runtime.report.frontier import frontier_markdown, frontier_points, write_frontier
     from ip_runtime.report.tables import build_report, load_record_set
     from ip_runtime.report.render import render_markdown, write_report
 
@@ -49,10 +51,12 @@ def report_main(argv: list[str]) -> int:
         rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded_records)
         try:
             paths = write_report(rep, out)
+            paths.update(write_frontier(found.records, out, markdown=paths["report.md"]))  # success against cost
         except OSError as exc:  # --out an existing file, a read-only place, a full disk
             raise OutputError.of(exc, exc.filename or out, "cannot write the report") from None
         if not args.quiet:
             print(render_markdown(rep, image=None))
+            print(frontier_markdown(frontier_points(found.records), image=None))
         not_run = f" ({rep.not_run} not run: infrastructure errors)" if rep.not_run else ""
         print(f"ip-report: {rep.episodes} episodes{not_run} -> {paths['report.md'].parent}", file=sys.stderr)
     if args.html:

@@ -1,6 +1,7 @@
 """Writing the run viewer: one static page plus per-episode data files beside it.
 
-    <out>/view.html          the page: styles, script, the overview tables, the attempts plot and the
+    <out>/view.html          the page: styles, script, the overview tables, the attempts plot, success
+                             against cost per domain (view/frontier.py) and the
                              episode index inline (opens from disk: no server, no network, no CDN)
     <out>/view_files/e/N.js  episode N in detail (loaded by a <script> tag when it is opened: file://
     <out>/view_files/c/N.K.js  pages may not fetch) and its LM calls, requests and answers in full, 100
@@ -23,10 +24,12 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ip_runtime.core.errors import InputError
+from ip_runtime.report.frontier import frontier_points
 from ip_runtime.report.tables import METHOD_LABELS, Report, build_report
 from ip_runtime.report.render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
+from ip_runtime.view.frontier import frontier_svg, frontier_tables
 
 __all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
 
@@ -353,6 +356,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
 
     records = [ep.record for ep in data.episodes if ep.kind == "episode"]
     rep = build_report(records, sources=data.sources)
+    points = frontier_points(records)  # success against cost, as ip-report draws it
     verified = [ep.verification for ep in data.episodes if ep.verification is not None]
     payload = {
         "title": title or "InversePrompt runs",
@@ -361,14 +365,14 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
         "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
         "models": sorted({*rep.models, *(v.model for v in verified)}),
-        "tables": overview_tables(rep) + verification_tables(verified),
+        "tables": overview_tables(rep) + frontier_tables(points) + verification_tables(verified),
         "episodes": [rows[ep.index] for ep in data.episodes],
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
         "duplicates": data.duplicates,
         "superseded": data.superseded,
     }
-    html = _page(payload, attempts_svg(rep))
+    html = _page(payload, attempts_svg(rep), frontier_svg(points))
     if files.exists():  # replace the data files whole: a page never points into a half-written folder
         old = out / f".{FILES_DIR}.{os.getpid()}.old"
         files.replace(old)
@@ -381,7 +385,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
     return page
 
 
-def _page(payload: dict[str, Any], svg: str) -> str:
+def _page(payload: dict[str, Any], svg: str, frontier: str = "") -> str:
     css = (ASSETS / "viewer.css").read_text(encoding="utf-8")
     script = (ASSETS / "viewer.js").read_text(encoding="utf-8")
     title = escape(payload["title"])
@@ -395,6 +399,7 @@ def _page(payload: dict[str, Any], svg: str) -> str:
         f"<header><h1>{title}</h1><nav id=\"tabs\"></nav></header>\n<main id=\"app\"><noscript>This page needs "
         "JavaScript (it runs from disk, no network).</noscript></main>\n"
         f"<template id=\"attempts-plot\">{svg}</template>\n"
+        f"<template id=\"frontier-plot\">{frontier}</template>\n"
         f"<script>window.IPV_DATA={_js(payload)};</script>\n<script>{script}</script>\n</body></html>\n"
     )
 

@@ -170,6 +170,13 @@
     var plot = h("div", { cls: "plots" });
     plot.appendChild(document.getElementById("attempts-plot").content.cloneNode(true));
     sec.appendChild(plot);
+    var frontier = document.getElementById("frontier-plot");
+    if (frontier && frontier.content.childNodes.length) {  // success against cost, per domain (ip-report's frontier)
+      sec.appendChild(h("h2", { id: "frontier-head" }, "Success against cost"));
+      var fp = h("div", { cls: "plots" });
+      fp.appendChild(frontier.content.cloneNode(true));
+      sec.appendChild(fp);
+    }
     app.appendChild(sec);
   }
 
