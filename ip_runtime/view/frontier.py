@@ -17,7 +17,7 @@ from ip_runtime.report.render import fmt_rate
 __all__ = ["frontier_svg", "frontier_tables"]
 
 PALETTE = ("#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#76b7b2", "#edc948", "#b07aa1", "#ff9da7", "#9c755f")
-W, H, LEFT, BOTTOM, TOP, RIGHT = 360, 240, 48, 40, 24, 16
+W, H, LEFT, BOTTOM, TOP, RIGHT = 420, 240, 48, 40, 24, 110  # room on the right for the labels
 
 
 def _scale(costs: Sequence[float]) -> tuple[Any, float, float, bool]:
@@ -61,9 +61,14 @@ def _panel(points: Sequence[FrontierPoint], kind: str, colours: dict[str, str]) 
     if len(line) > 1:
         path = " ".join(f"{x(p.cost(kind)):.1f},{y(p.success.value):.1f}" for p in line)  # type: ignore[arg-type]
         svg.append(f'<polyline class="frontier-line" points="{path}" fill="none" stroke="#555" stroke-dasharray="4 3"/>')
+    placed: list[tuple[float, float]] = []  # label anchors so far: a label near another moves down a line
     for p in points:
         lo_ci, hi_ci = p.success.interval  # type: ignore[misc]
         cx, cy = x(p.cost(kind)), y(p.success.value)  # type: ignore[arg-type]
+        ly = cy - 5
+        while any(abs(lx - cx) < 60 and abs(ly - py) < 11 for lx, py in placed):
+            ly += 11
+        placed.append((cx, ly))
         colour = colours[p.label]
         on = p.on_frontier(kind)
         svg.append(f'<g class="fpoint" data-method="{escape(p.method)}" data-model="{escape(p.model)}" '
@@ -73,7 +78,7 @@ def _panel(points: Sequence[FrontierPoint], kind: str, colours: dict[str, str]) 
                    f'<line x1="{cx:.1f}" x2="{cx:.1f}" y1="{y(hi_ci):.1f}" y2="{y(lo_ci):.1f}" stroke="{colour}"/>'
                    f'<circle cx="{cx:.1f}" cy="{cy:.1f}" r="4.5" stroke="{colour}" stroke-width="1.5" '
                    f'fill="{colour if on else "#fff"}"/>'
-                   f'<text x="{cx + 7:.1f}" y="{cy - 5:.1f}" class="tick">{escape(p.label)}</text></g>')
+                   f'<text x="{cx + 7:.1f}" y="{ly:.1f}" class="tick">{escape(p.label)}</text></g>')
     svg.append("</svg>")
     return "".join(svg)
 
