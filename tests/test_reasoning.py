@@ -56,6 +56,11 @@ def test_separate_takes_every_form_and_leaves_plain_answers_alone():
         {"type": "thinking", "thinking": "block one"}, {"type": "thinking", "thinking": "block two"}]}}]}
     blocks, (b,) = separate(['{"a": 1}'], raw)
     assert blocks == ['{"a": 1}'] and (b.text, b.source) == ("block one\n\nblock two", "thinking_blocks")
+    import litellm  # the raw response as DSPy's litellm engine holds it: objects, not dicts
+
+    response = litellm.ModelResponse(choices=[{"index": 0, "finish_reason": "stop", "message": {
+        "role": "assistant", "content": '{"a": 1}', "thinking_blocks": [{"type": "thinking", "thinking": "obj"}]}}])
+    assert [t.text for t in separate(['{"a": 1}'], response)[1]] == ["obj"]
 
 
 def test_reasoning_tokens_are_read_where_servers_report_them():
