@@ -9,13 +9,17 @@ The real llama-cpp-python server behind the same proxy is in tests/test_reasonin
 
 from __future__ import annotations
 
-import json
 import os
+import re
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
 import dspy
 import pytest
+from dspy.lm15 import Message, Response, ThinkingPart, Usage
+from fakes import ScriptedEngine
 from netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
@@ -181,3 +185,80 @@ def test_the_new_key_leaves_every_old_hash_alone_and_counts_when_set():
         high = settings_from(compose("config", overrides=["lm=vllm", "lm.reasoning_effort=high"]))
         low = settings_from(compose("config", overrides=["lm=vllm", "lm.reasoning_effort=low"]))
     assert len({config_hash(base), config_hash(high), config_hash(low)}) == 3
+
+
+# ------------------------------------------------------------------------- whole episodes, scripted model
+
+
+class ThinkingEngine(ScriptedEngine):
+    """The scripted engine answering as a reasoning model: its thinking (with a decoy answer) in `<think>`
+    tags before the answer, or as a thinking part with its token count (`reasoning_content` downstream)."""
+
+    def __init__(self, answer, form: str) -> None:
+        super().__init__(answer)
+        self.form = form
+
+    def complete(self, request):
+        plain = super().complete(request)
+        thought = thought_for(len(self.calls))
+        if self.form == "think_tags":
+            message = Message.assistant(f"<think>\n{thought}\n</think>\n\n{plain.message.parts[0].text}")
+            usage = plain.usage
+        else:
+            message = Message(role="assistant", parts=(ThinkingPart(thought), plain.message.parts[0]))
+            usage = Usage(input_tokens=plain.usage.input_tokens,
+                          output_tokens=plain.usage.output_tokens + REASONING_TOKENS, reasoning_tokens=REASONING_TOKENS)
+        return Response(id=None, model="scripted", message=message, finish_reason="stop", usage=usage)
+
+
+def episode_with(form: str | None, run_dir: Path) -> tuple[dict, list[dict]]:
+    from fakes import AsyncScripted, Oracle
+    from synthetic_runs import composed
+
+    from ip_runtime.domains import load_domain
+    from ip_runtime.lm import TranscribedLM
+    from ip_runtime.planning.generators import generate
+    from ip_runtime.records.episode import read_jsonl
+    from ip_runtime.run.job import run
+
+    dom = load_domain("blocksworld")
+    oracle = Oracle(dom, {p.text: p.task(dom) for p in generate(dom, 3, 1, 0)})
+
+    def factory(writer):
+        eng = ThinkingEngine(oracle, form) if form else ScriptedEngine(oracle)
+        return TranscribedLM("local/scripted", engine=eng, async_engine=AsyncScripted(eng), transcript=writer,
+                             lm_name="scripted", cache=False, num_retries=0)
+
+    run(composed(["domain=blocksworld", "n=3", "count=1", "method=inverse_prompt", f"run_dir={run_dir}",
+                  "progress=false"]), lm_factory=factory)
+    (record,) = read_jsonl(run_dir / "episodes.jsonl")
+    return record, read_transcript(run_dir / "transcripts.jsonl")
+
+
+@pytest.mark.parametrize("form", ["think_tags", "reasoning_content"])
+def test_a_whole_episode_with_thinking_records_as_without_it_and_shows_it(form, tmp_path):
+    plain, plain_lines = episode_with(None, tmp_path / "plain")
+    record, lines = episode_with(form, tmp_path / form)
+    assert plain["success"] and plain["steps"]
+    same = ("plan", "steps", "success", "validator_accepted", "attempts", "goal_check", "translation", "lm_calls",
+            "prompt_tokens")
+    assert {k: record[k] for k in same} == {k: plain[k] for k in same}
+    assert [line["response"] for line in lines] == [line["response"] for line in plain_lines]
+    assert [line["reasoning"] for line in lines] == [thought_for(k + 1) for k in range(len(lines))]
+    assert record["reasoning_tokens"] == (REASONING_TOKENS * len(lines) if form == "reasoning_content" else 0)
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        return
+    from ip_runtime.view import build_view
+
+    page = build_view([tmp_path / form])
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                           "--no-first-run", "--user-data-dir=" + str(tmp_path / ".chromium-profile"),
+                           "--virtual-time-budget=4000", "--dump-dom", page.resolve().as_uri() + "#episode/0"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    # every step card says its calls carry thinking, and links to them
+    cards = re.findall(r'<div class="step [^"]*" data-step="(\d+)".*?</div>', proc.stdout, re.S)
+    links = re.findall(r'class="thinks"[^>]*>\s*· (\d+) with thinking<', proc.stdout)
+    assert len(cards) == len(record["steps"]) and len(links) == len(record["steps"])
+    assert all(int(n) >= 1 for n in links)

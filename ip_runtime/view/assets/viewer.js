@@ -425,11 +425,13 @@
   function stepCard(i, d, s, j) {
     var k = stepClass(s, !!d.verification);
     var n = d.calls.filter(function (c) { return c.rec === j; }).length;
+    var thinking = d.calls.filter(function (c) { return c.rec === j && c.thinks; }).length;  // a reasoning model's
     var hasInverse = s.inverse_action !== null && s.inverse_action !== undefined;
     return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] || VERIFIED_LABEL[k] },
       h("div", { cls: "step-head" }, h("span", { cls: "idx" }, "step " + (s.index + 1)), " ", h("code", { cls: "action" }, s.action || "(unreadable)"),
         " ", h("span", { cls: "verdict " + cls(s.verdict) }, s.verdict === true ? "accepted" : s.verdict === false ? "rejected" : "no verdict"),
-        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls")),
+        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls"),
+        thinking ? h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "thinks", title: "the model's thinking, kept apart from its answers" }, " · " + thinking + " with thinking") : null),
       s.parse_error ? h("div", { cls: "err" }, s.parse_error) : null,
       h("div", { cls: "cols" },
         h("div", { cls: "col" }, h("h5", null, "planner"), kv([["claimed state", [atoms(s.claimed_state, s.true_state), missing(s.claimed_state, s.true_state)]]])),
