@@ -170,6 +170,13 @@
     var plot = h("div", { cls: "plots" });
     plot.appendChild(document.getElementById("attempts-plot").content.cloneNode(true));
     sec.appendChild(plot);
+    var frontier = document.getElementById("frontier-plot");
+    if (frontier && frontier.content.childNodes.length) {  // success against cost, per domain (ip-report's frontier)
+      sec.appendChild(h("h2", { id: "frontier-head" }, "Success against cost"));
+      var fp = h("div", { cls: "plots" });
+      fp.appendChild(frontier.content.cloneNode(true));
+      sec.appendChild(fp);
+    }
     app.appendChild(sec);
   }
 
@@ -461,11 +468,13 @@
   function stepCard(i, d, s, j) {
     var k = stepClass(s, !!d.verification);
     var n = d.calls.filter(function (c) { return c.rec === j; }).length;
+    var thinking = d.calls.filter(function (c) { return c.rec === j && c.thinks; }).length;  // a reasoning model's
     var hasInverse = s.inverse_action !== null && s.inverse_action !== undefined;
     return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] || VERIFIED_LABEL[k] },
       h("div", { cls: "step-head" }, h("span", { cls: "idx" }, "step " + (s.index + 1)), " ", h("code", { cls: "action" }, s.action || "(unreadable)"),
         " ", h("span", { cls: "verdict " + cls(s.verdict) }, s.verdict === true ? "accepted" : s.verdict === false ? "rejected" : "no verdict"),
-        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls")),
+        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls"),
+        thinking ? h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "thinks", title: "the model's thinking, kept apart from its answers" }, " · " + thinking + " with thinking") : null),
       s.parse_error ? h("div", { cls: "err" }, s.parse_error) : null,
       h("div", { cls: "cols" },
         h("div", { cls: "col" }, h("h5", null, "planner"), kv([["claimed state", [atoms(s.claimed_state, s.true_state), missing(s.claimed_state, s.true_state)]]])),
@@ -539,9 +548,10 @@
         h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
           c.attempt ? " · attempt " + c.attempt : "", c.rec !== null && c.rec !== undefined && d.record.steps[c.rec] ? " · step " + (d.record.steps[c.rec].index + 1) + " " + d.record.steps[c.rec].action :
             c.si !== null && c.si !== undefined ? " · at plan step " + (c.si + 1) : "",
-          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out · " +
+          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out" + (c.rt ? " (" + fmt(c.rt) + " thinking)" : "") + " · " +
           (c.latency === null || c.latency === undefined ? "—" : c.latency.toFixed(2) + " s") + (c.hit ? " · cache hit" : "") +
           (c.temperature !== null && c.temperature !== undefined ? " · T=" + c.temperature : "") + (c.finish ? " · " + c.finish : ""),
+          c.thinks ? h("span", { cls: "thinks", title: "a reasoning model's thinking, kept apart from the answer" }, " · thinking") : null,
           c.error ? h("span", { cls: "err" }, " " + c.error) : null));
       var filled = null;
       var fill = function () {  // the request and the answer, built when the call is first opened
@@ -562,6 +572,8 @@
     add(det, [(body.messages || []).map(function (m) {
       return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
     }),
+    body.reasoning ? h("div", { cls: "msg role-thinking", "data-source": body.reasoning_source || "" },
+      h("div", { cls: "role" }, "thinking (" + (body.reasoning_source || "?") + "; never parsed as the answer)"), h("pre", null, String(body.reasoning))) : null,
     h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
     body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null]);
   }
