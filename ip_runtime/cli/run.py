@@ -169,6 +169,14 @@ def in_sweep() -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
+def died_in_launcher(exc: BaseException) -> bool:
+    """Whether `exc` is Submitit's word that a sweep job's process ended without a result (killed, out of
+    memory, timed out, preempted past its requeues): infrastructure, like an endpoint that is down, so one
+    line and exit 3, and the same command resumes it. Matched by name: Submitit is an optional extra."""
+    kind = type(exc)
+    return kind.__module__.startswith("submitit.") and kind.__name__ == "UncompletedJobError"
+
+
 def main() -> None:
     os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
     # Hydra's own writes (.hydra/*.yaml) raise to us instead of a stripped traceback: a full disk is one line
@@ -194,6 +202,12 @@ def main() -> None:
     except OSError as exc:  # Hydra cannot write the run directory (a full or read-only disk)
         print(f"{PROG}: error: {OutputError.of(exc, exc.filename or hydra_output_dir(), 'cannot write')}", file=sys.stderr)
         raise SystemExit(2) from None
+    except Exception as exc:
+        if not died_in_launcher(exc):
+            raise
+        print(f"{PROG}: error: a sweep job ended without finishing ({_one_line(exc)}); the records it wrote are "
+              "kept: rerun the same command to run the rest", file=sys.stderr)
+        raise SystemExit(EXIT_INFRASTRUCTURE) from None
     if _broken_jobs:
         print(f"{PROG}: error: {len(_broken_jobs)} job(s) ended in infrastructure errors only: "
               f"{', '.join(_broken_jobs)}", file=sys.stderr)

@@ -1,0 +1,300 @@
+"""Issue 23: the documented ways to run a campaign beyond one process, run for real.
+
+- Submitit: ``ip-run -m ... hydra/launcher=submitit_workstation``, Submitit's local executor, the job layout
+  of Slurm (one process per job, logs under ``<sweep dir>/.submitit``). One job is killed in the middle of
+  its run; the same command then adds only its missing records and leaves every byte already written.
+- Ray: a Ray head of the test's own on 127.0.0.1, the ``ray job submit ... -- ip-run ...`` block of
+  docs/experiments.md run as it stands (one cell per job), one job killed and the block run again.
+
+Every job is a real ``ip-run`` process with a real model config, so nothing of the test reaches into it: a
+job is killed from outside, by the PID its run directory's lock names. To land the kill in the middle of
+the run however busy the machine is, the test runs the job in slices (SIGCONT, a few milliseconds,
+SIGSTOP) and counts its records while it stands still.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from netutil import NO_LOOPBACK, loopback_ok
+
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "PYTHONPATH": str(REPO),
+       "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
+METHODS = ("no_validator", "inverse_prompt")
+COUNT = 2  # episodes per job: the killed job has written one and not the other
+SLICE_S = 0.02
+SYNTHETIC = (REPO / "conf" / "lm" / "synthetic.yaml").is_file()
+
+
+@pytest.fixture(scope="module")
+def model_args(tmp_path_factory) -> list[str]:
+    """The model of every job: ``lm=synthetic`` where it exists; before that, a replay of a recording of
+    the scripted oracle (tests/fakes.py), made here in this process, of both methods' episodes."""
+    if SYNTHETIC:
+        return ["lm=synthetic", "cache=false", "progress=false"]
+    from test_run import composed, oracle_factory
+
+    from ip_runtime.run.job import run
+
+    rec = tmp_path_factory.mktemp("recording")
+    for m in METHODS:
+        run(composed([f"count={COUNT}", f"run_dir={rec / m}", f"method={m}", "cache=false", "progress=false"]),
+            lm_factory=oracle_factory("blocksworld", count=COUNT))
+    (rec / "transcripts.jsonl").write_bytes(b"".join((rec / m / "transcripts.jsonl").read_bytes() for m in METHODS))
+    return ["lm=replay", f"lm.path={rec / 'transcripts.jsonl'}", "cache=false", "progress=false"]
+
+
+def complete_lines(path: Path) -> int:
+    return path.read_bytes().count(b"\n") if path.is_file() else 0
+
+
+def records(path: Path) -> list[dict]:
+    """The whole records of an episodes.jsonl (a torn last line, left by a kill, is not one)."""
+    out = []
+    for line in path.read_bytes().split(b"\n"):
+        try:
+            out.append(json.loads(line))
+        except ValueError:
+            continue
+    return out
+
+
+def kill_mid_run(run_dir: Path, planned: int, proc: subprocess.Popen | None = None, timeout_s: float = 600) -> int:
+    """SIGKILL the ``ip-run`` process that owns `run_dir` once it has written at least one of its `planned`
+    records and not all; return how many it had written. The owner is the PID in ``.ip-run.lock``."""
+    lock = run_dir / ".ip-run.lock"
+    deadline = time.monotonic() + timeout_s
+    while not (lock.is_file() and lock.read_text().strip().isdigit()):
+        assert proc is None or proc.poll() is None, f"the launch ended before {run_dir} was started"
+        assert time.monotonic() < deadline, f"no process took {run_dir} in {timeout_s:.0f} s"
+        time.sleep(0.005)
+    pid = int(lock.read_text())
+    episodes = run_dir / "episodes.jsonl"
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        while complete_lines(episodes) == 0:
+            assert time.monotonic() < deadline, f"{run_dir}: no record in {timeout_s:.0f} s"
+            os.kill(pid, signal.SIGCONT)
+            time.sleep(SLICE_S)
+            os.kill(pid, signal.SIGSTOP)
+        written = complete_lines(episodes)
+        assert written < planned, f"{run_dir}: all {planned} records were written within one slice: raise COUNT"
+    finally:
+        os.kill(pid, signal.SIGKILL)
+    return written
+
+
+def check_cell(run_dir: Path, method: str, model: str) -> list[dict]:
+    recs = records(run_dir / "episodes.jsonl")
+    ids = Counter(r["problem_id"] for r in recs)
+    assert sorted(ids) == [f"p{i:02d}" for i in range(1, COUNT + 1)] and set(ids.values()) == {1}, (run_dir, ids)
+    assert {r["method"] for r in recs} == {method} and len({r["model"] for r in recs}) == 1
+    assert recs[0]["model"].startswith(model), recs[0]["model"]
+    assert all(r["error"] is None for r in recs), [r["error"] for r in recs]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["planned"] == COUNT and summary["not_started"] == 0, summary
+    return recs
+
+
+def check_report(folder: Path, cells: dict[str, list[dict]]) -> None:
+    """`ip-report` over the whole folder: Table I holds each method's episodes and successes, as
+    counted from the records themselves."""
+    proc = subprocess.run([str(BIN / "ip-report"), "-q", str(folder)], env=ENV, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [r for r in csv.DictReader((folder / "table1.csv").open()) if r["scenario"] != "Average"]
+    got = {r["method"]: (int(r["M"]), int(r["successes"])) for r in rows}
+    want = {m: (len(recs), sum(bool(r["success"]) for r in recs)) for m, recs in cells.items()}
+    assert got == want
+
+
+def expected_model(model_args: list[str]) -> str:
+    return "synthetic" if SYNTHETIC else "replay"
+
+
+# ------------------------------------------------------------------------------------------------ Submitit
+
+@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
+                    reason='needs the Submitit launcher: pip install -e ".[submitit]"')
+def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(model_args, tmp_path):
+    sweep = tmp_path / "sweep"
+    argv = [str(BIN / "ip-run"), "-m", *model_args, f"method={','.join(METHODS)}", f"count={COUNT}",
+            "hydra/launcher=submitit_workstation", f"hydra.sweep.dir={sweep}"]
+    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # the last job: the launcher waits for the jobs in order, so the others have ended when it reports
+        killed = kill_mid_run(sweep / str(len(METHODS) - 1), COUNT, proc)
+        out, err = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 3, err[-3000:]
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("ip-run: error: a sweep job ended without finishing") and "Traceback" not in err, err[-3000:]
+    before = {m: (sweep / str(i) / "episodes.jsonl").read_bytes() for i, m in enumerate(METHODS)}
+    assert before[METHODS[-1]].count(b"\n") == killed >= 1
+
+    proc = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cells = {}
+    for i, m in enumerate(METHODS):
+        job = sweep / str(i)
+        after = (job / "episodes.jsonl").read_bytes()
+        assert after.startswith(before[m]), f"{job}: a record written before the kill changed"
+        if i < len(METHODS) - 1:
+            assert after == before[m], f"{job}: the rerun added to a finished job"
+        cells[m] = check_cell(job, m, expected_model(model_args))
+    assert len(records(sweep / str(len(METHODS) - 1) / "episodes.jsonl")) == COUNT
+
+    # Slurm's layout: every job ran in a process of its own, with its logs under .submitit/<job id>
+    ids = [str(__import__("yaml").safe_load((sweep / str(i) / ".hydra" / "hydra.yaml").read_text())["hydra"]["job"]["id"])
+           for i in range(len(METHODS))]
+    assert len(set(ids)) == len(METHODS) and all(i.isdigit() for i in ids), ids
+    assert all(list((sweep / ".submitit" / i).glob(f"{i}_0_log.err")) for i in ids), sorted((sweep / ".submitit").iterdir())
+    check_report(sweep, cells)
+
+
+# ------------------------------------------------------------------------------------------------ Ray
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def docs_ray_block() -> str:
+    """The one shell block of docs/experiments.md that submits a campaign to Ray."""
+    text = (REPO / "docs" / "experiments.md").read_text(encoding="utf-8")
+    blocks = [b for b in re.findall(r"```bash\n(.*?)```", text, re.S) if "ray job submit" in b and "for " in b]
+    assert len(blocks) == 1, "docs/experiments.md should hold one block of `ray job submit` commands"
+    return blocks[0]
+
+
+def session_processes(sid: int) -> list[int]:
+    """The live (not zombie) processes of session `sid`: a Ray head and every process it started."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if int(fields[3]) == sid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
+@pytest.fixture
+def ray_head(tmp_path):
+    """A Ray head of this test's own: 127.0.0.1 only (Ray binds a head to the machine's outward address
+    unless it is told it is no cluster: RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0), a token of its own (Ray asks
+    for one), its own temporary folder, in a session of its own. It is stopped by ending that session's
+    processes, by their ids: `ray stop` would end every Ray of this user on the machine."""
+    temp = Path(tempfile.mkdtemp(prefix="ipray", dir="/tmp"))  # short: Ray's socket paths must fit 107 bytes
+    token = temp / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    env = {**ENV, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+    dashboard = free_port()
+    ports = {"--port": free_port(), "--dashboard-port": dashboard, "--ray-client-server-port": free_port(),
+             "--dashboard-agent-listen-port": free_port(), "--dashboard-agent-grpc-port": free_port(),
+             "--metrics-export-port": free_port(), "--runtime-env-agent-port": free_port()}
+    argv = [str(BIN / "ray"), "start", "--head", "--node-ip-address=127.0.0.1", "--dashboard-host=127.0.0.1",
+            "--num-cpus=2", "--disable-usage-stats", f"--temp-dir={temp}", *(f"{k}={v}" for k, v in ports.items())]
+    start = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True)
+    try:
+        out, _ = start.communicate(timeout=300)
+        assert start.returncode == 0, out[-3000:]
+        yield f"http://127.0.0.1:{dashboard}", env
+    finally:
+        if start.poll() is None:
+            start.kill()
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            for pid in session_processes(start.pid):
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + 15
+            while session_processes(start.pid) and time.monotonic() < deadline:
+                time.sleep(0.2)
+        left = session_processes(start.pid)
+        shutil.rmtree(temp, ignore_errors=True)
+        assert not left, f"Ray processes left running: {left}"
+
+
+def ray_jobs(address: str, env: dict) -> list[dict]:
+    token = Path(env["RAY_AUTH_TOKEN_PATH"]).read_text().strip()
+    req = urllib.request.Request(f"{address}/api/jobs/", headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(req, timeout=30) as resp:
+        return json.loads(resp.read())
+
+
+def wait_jobs(address: str, env: dict, n: int, timeout_s: float = 900) -> list[dict]:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        jobs = ray_jobs(address, env)
+        if len(jobs) >= n and all(j["status"] in ("SUCCEEDED", "FAILED", "STOPPED") for j in jobs):
+            return jobs
+        assert time.monotonic() < deadline, [(j["submission_id"], j["status"]) for j in jobs]
+        time.sleep(1)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None or not (BIN / "ray").is_file(),
+                    reason='needs Ray: pip install "ray[default]>=2.9,<3" (or pip install -e ".[ray]")')
+@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
+def test_ray_jobs_campaign_from_the_docs_resumes_a_killed_job(model_args, ray_head, tmp_path):
+    address, env = ray_head
+    out = tmp_path / "campaign"
+    block = docs_ray_block()
+    assert "--address $ADDRESS" in block and "--working-dir ." in block and "-- \\\n" in block
+    settings = {"ADDRESS": address, "OUT": str(out), "ARGS": " ".join([*model_args, f"count={COUNT}"]),
+                "DOMAINS": "blocksworld", "NS": "3", "METHODS": " ".join(METHODS), "RUNTIME_ENV": "{}"}
+
+    def submit() -> None:
+        proc = subprocess.run(["bash", "-euo", "pipefail", "-c", block], cwd=REPO, env={**env, **settings},
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        assert len(re.findall(r"Job '(raysubmit_\w+)' submitted successfully", proc.stdout + proc.stderr)) == len(METHODS)
+
+    cell = {m: out / "blocksworld-n3" / m for m in METHODS}
+    submit()
+    killed = kill_mid_run(cell[METHODS[-1]], COUNT)
+    jobs = wait_jobs(address, env, len(METHODS))
+    assert sorted(j["status"] for j in jobs) == ["FAILED", "SUCCEEDED"], [(j["entrypoint"], j["status"]) for j in jobs]
+    before = {m: (cell[m] / "episodes.jsonl").read_bytes() for m in METHODS}
+    assert before[METHODS[-1]].count(b"\n") == killed >= 1
+
+    submit()  # the same commands again: the finished cell adds nothing, the killed one its missing records
+    jobs = wait_jobs(address, env, 2 * len(METHODS))
+    assert Counter(j["status"] for j in jobs) == {"SUCCEEDED": len(METHODS) + 1, "FAILED": 1}
+    cells = {}
+    for m in METHODS:
+        after = (cell[m] / "episodes.jsonl").read_bytes()
+        assert after.startswith(before[m]), f"{cell[m]}: a record written before the kill changed"
+        cells[m] = check_cell(cell[m], m, expected_model(model_args))
+    assert (cell[METHODS[0]] / "episodes.jsonl").read_bytes() == before[METHODS[0]]
+    check_report(out, cells)
