@@ -16,6 +16,7 @@ from ip_runtime.core.paths import CONF_DIR
 from ip_runtime.lm.errors import LMConfigError
 from ip_runtime.lm.recording import TranscribedLM
 from ip_runtime.lm.structured import MODES, dialect_of, plan_for
+from ip_runtime.lm.synthetic import SyntheticErrors, label, parse_label
 from ip_runtime.lm.transcripts import TranscriptWriter
 
 log = logging.getLogger(__name__)
@@ -38,7 +39,7 @@ class LMSettings(pydantic.BaseModel):
     model_config = pydantic.ConfigDict(extra="forbid")
 
     name: str
-    backend: Literal["embedded", "litellm", "replay"]
+    backend: Literal["embedded", "litellm", "replay", "synthetic"]
     model: str
     api_base: str | None = None
     api_key_env: str | None = None
@@ -70,6 +71,8 @@ class LMSettings(pydantic.BaseModel):
     grammar_sampling: Literal["check_first", "full"] = "check_first"
     # replay
     path: str | None = None
+    # synthetic: the rate of each kind of error (ip_runtime.lm.synthetic); None for every other backend
+    errors: SyntheticErrors | None = None
 
     @pydantic.field_validator("temperature_range")
     @classmethod
@@ -147,6 +150,8 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         lm = _embedded(settings, common)
     elif settings.backend == "replay":
         lm = _replay(settings, common)
+    elif settings.backend == "synthetic":
+        lm = _synthetic(settings, common, writer)
     else:
         lm = _hosted(settings, common)
     lm.repair = settings.repair  # read by TypedJSONAdapter
@@ -207,3 +212,34 @@ def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
     common = {**common, "cache": False, "num_retries": 0, "retry_timeouts": False}
     return TranscribedLM(f"replay/{engine.recording.model}", engine=engine, async_engine=AsyncReplayEngine(engine),
                          temperature=defaults.get("temperature"), max_tokens=defaults.get("max_tokens"), **common)
+
+
+def check_synthetic(settings: LMSettings) -> None:
+    """A synthetic model's name is its label with its rates (`synthetic.label`), so that no record, table or
+    plot can mix it with another model or with other rates; a real model cannot take the name."""
+    if settings.backend != "synthetic":
+        if parse_label(settings.model) is not None:
+            raise LMConfigError(f"lm.model={settings.model!r} names a synthetic model, but lm.backend is "
+                                f"{settings.backend!r}: use lm=synthetic")
+        if settings.errors is not None:
+            raise LMConfigError(f"lm.errors is a setting of lm=synthetic, not of lm={settings.name}")
+        return
+    errors = settings.errors or SyntheticErrors()
+    rates = parse_label(settings.model)
+    if rates != {k: float(v) for k, v in errors.model_dump().items()}:
+        raise LMConfigError(f"lm=synthetic: lm.model must be its label {label(errors)} (conf/lm/synthetic.yaml "
+                            f"builds it from lm.errors), got {settings.model!r}: set the rates with "
+                            "lm.errors.<kind>=..., not lm.model")
+
+
+def _synthetic(settings: LMSettings, common: dict[str, Any], writer: TranscriptWriter | None) -> TranscribedLM:
+    from ip_runtime.lm.synthetic import AsyncSyntheticEngine, SyntheticEngine
+
+    check_synthetic(settings)
+    # the run's problem set sits beside its transcripts (ip-run writes problems/ before the first call)
+    problems = writer.path.parent / "problems" if writer is not None else None
+    engine = SyntheticEngine(settings.errors or SyntheticErrors(), settings.seed or 0, problems)
+    # no response cache: each call is its own seeded draw, as each call of a sampled model is
+    common = {**common, "cache": False, "num_retries": 0, "retry_timeouts": False}
+    return TranscribedLM(settings.model, engine=engine, async_engine=AsyncSyntheticEngine(engine),
+                         temperature=settings.temperature, max_tokens=settings.max_tokens, **common)

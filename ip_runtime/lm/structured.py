@@ -74,7 +74,7 @@ def resolve_mode(mode: str, model: str, backend: str = "litellm") -> str:
     if mode not in MODES:
         raise LMConfigError(f"lm.structured={mode!r} is not one of {', '.join(MODES)}")
     provider = provider_of(model)
-    if backend in ("embedded", "replay"):
+    if backend in ("embedded", "replay", "synthetic"):
         # In-process engines take the schema as DSPy hands it (the embedded one makes it a grammar).
         if mode in ("auto", "json_schema"):
             return "json_schema"
@@ -216,5 +216,5 @@ def _schema_of(fmt: Any) -> tuple[str, dict[str, Any] | None]:
 def plan_for(mode: str, model: str, backend: str, api_base: str | None = None,
              max_string_length: int | None = None, max_array_items: int | None = None) -> StructuredPlan:
     resolved = resolve_mode(mode, model, backend)
-    return StructuredPlan(resolved, dialect_of(model, api_base), passthrough=backend in ("embedded", "replay"),
+    return StructuredPlan(resolved, dialect_of(model, api_base), passthrough=backend in ("embedded", "replay", "synthetic"),
                           max_string_length=max_string_length, max_array_items=max_array_items)

@@ -434,7 +434,8 @@ RUN_HASHED = frozenset({"domain", "method", "schedule", "lm", "runtime", "max_re
 # (`dialect`: OpenAI's own endpoint takes a strict subset); the embedded model by its file's name, a
 # replay by its recording's content.
 LM_HASHED = frozenset({"backend", "model", "engine", "structured", "repair", "max_tokens", "temperature", "seed",
-                       "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path"})
+                       "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path",
+                       "errors"})  # errors: lm=synthetic's rates
 # where the model is and how it is reached: a moved server, another key variable, timeouts, retries,
 # threads, caches and the breaker do not change an answer
 LM_NOT_HASHED = frozenset({"name", "api_base", "api_key_env", "api_key_required", "timeout_s", "num_retries",
