@@ -237,6 +237,7 @@ WIRE_CHECKS = {
     # (test_engine_turns_a_json_schema_into_a_grammar), replay answers without sending anything
     "embedded": "test_in_process_configs_hand_dspy_s_schema_through",
     "replay": "test_in_process_configs_hand_dspy_s_schema_through",
+    "synthetic": "test_in_process_configs_hand_dspy_s_schema_through",  # tests/test_synthetic.py: its answers
 }
 
 
@@ -246,7 +247,7 @@ def test_every_lm_config_has_a_wire_check():
 
 
 def test_in_process_configs_hand_dspy_s_schema_through():
-    for name in ("embedded", "replay"):
+    for name in ("embedded", "replay", "synthetic"):
         plan = plan_for(name and "auto", "local/smollm2", name)
         assert plan.passthrough and plan.mode == "json_schema"
         fmt = {"type": "json_schema", "json_schema": {"name": "X", "schema": {"type": "object"}}}

@@ -135,6 +135,7 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         **overrides: settings replacing those of `cfg` (e.g. `model=...`, `api_base=...`).
     """
     settings = load_settings(cfg, **overrides)
+    check_synthetic(settings)
     writer = _writer(transcript)
     common: dict[str, Any] = {
         "transcript": writer,
@@ -235,7 +236,6 @@ def check_synthetic(settings: LMSettings) -> None:
 def _synthetic(settings: LMSettings, common: dict[str, Any], writer: TranscriptWriter | None) -> TranscribedLM:
     from ip_runtime.lm.synthetic import AsyncSyntheticEngine, SyntheticEngine
 
-    check_synthetic(settings)
     # the run's problem set sits beside its transcripts (ip-run writes problems/ before the first call)
     problems = writer.path.parent / "problems" if writer is not None else None
     engine = SyntheticEngine(settings.errors or SyntheticErrors(), settings.seed or 0, problems)

@@ -1,0 +1,107 @@
+"""lm=synthetic: a model of known fallibility, answering through the real adapter path (no test double).
+
+Every run here goes through `ip_runtime.run.job.run` with `build_lm(cfg.lm)`, as `ip-run` does, so the
+synthetic model's answers are parsed by the project's adapter and land in the records and transcripts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from ip_runtime.cli.run import CONF_DIR
+from ip_runtime.lm import LMConfigError, build_lm, read_transcript
+from ip_runtime.lm.synthetic import ERROR_KINDS, label, parse_label
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import config_hash, run, settings_from
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
+
+
+def composed(overrides: list[str]):
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            return compose("config", overrides=overrides)
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def records(run_dir: Path) -> list[dict]:
+    return [json.loads(json.dumps(r)) for r in read_jsonl(run_dir / "episodes.jsonl")]
+
+
+def _stable(rec: dict) -> dict:
+    return {k: v for k, v in rec.items() if k not in ("wall_s",)}
+
+
+@pytest.mark.parametrize("method", PAPER_METHODS)
+def test_a_perfect_synthetic_model_solves_every_episode_through_the_adapter(method, tmp_path):
+    cfg = composed(["lm=synthetic", f"method={method}", "count=2", f"run_dir={tmp_path}", "progress=false"])
+    summary = run(cfg)
+    recs = records(tmp_path)
+    expected = label({k: 0 for k in ERROR_KINDS})
+    assert len(recs) == 2 and all(r["success"] and r["error"] is None for r in recs)
+    assert {r["model"] for r in recs} == {expected} and summary.rows[0].model == expected
+    assert all(r["translation_ok"] for r in recs) and all(r["attempts"] == 1 for r in recs)
+    lines = read_transcript(tmp_path / "transcripts.jsonl")
+    assert lines and {ln["model"] for ln in lines} == {expected}
+    assert all(json.loads(ln["response"]) for ln in lines)  # JSON the adapter parsed, not a shortcut
+    if method != "no_validator":
+        assert all(s["verdict"] is True for r in recs for s in r["steps"])
+    assert (tmp_path / "view.html").is_file() and expected in (tmp_path / "view.html").read_text(encoding="utf-8")
+
+
+def test_the_rates_name_the_model_and_change_the_config_hash():
+    zero = settings_from(composed(["lm=synthetic"]))
+    some = settings_from(composed(["lm=synthetic", "lm.errors.false_accept=0.1", "lm.errors.state=0.25"]))
+    assert zero.lm["model"] == label({}) and parse_label(some.lm["model"])["false_accept"] == 0.1
+    assert parse_label(some.lm["model"])["state"] == 0.25 and parse_label(some.lm["model"])["translation"] == 0
+    assert config_hash(zero) != config_hash(some)
+    assert settings_from(composed([])).lm["backend"] == "embedded"  # never the default
+    with pytest.raises(LMConfigError, match="lm.errors"):
+        build_lm({**some.lm, "model": "synthetic(false_accept=0.5)"})
+    with pytest.raises(LMConfigError, match="lm=synthetic"):
+        build_lm({**settings_from(composed([])).lm, "model": label({})})  # a real backend cannot take the name
+    with pytest.raises(LMConfigError, match="inapplicable"):
+        build_lm({**some.lm, "errors": {"inapplicable": 0.7, "detour": 0.6}})
+
+
+def test_reruns_and_threads_reproduce_every_answer(tmp_path):
+    rates = ["lm.errors.state=0.3", "lm.errors.inapplicable=0.1", "lm.errors.false_accept=0.2",
+             "lm.errors.false_reject=0.1", "lm.errors.inverse=0.1", "lm.errors.difference=0.1",
+             "lm.errors.translation=0.2"]
+    runs = []
+    for name, workers in (("a", 1), ("b", 1), ("c", 3)):
+        d = tmp_path / name
+        run(composed(["lm=synthetic", *rates, "count=4", f"workers={workers}", f"run_dir={d}", "progress=false"]))
+        runs.append(d)
+    first = sorted((_stable(r) for r in records(runs[0])), key=lambda r: r["key"])
+    assert any(not r["success"] for r in first) or any(r["attempts"] > 1 for r in first)  # it did err
+    for d in runs[1:]:
+        assert sorted((_stable(r) for r in records(d)), key=lambda r: r["key"]) == first
+
+    def answers(d: Path) -> list:
+        return sorted((json.dumps(ln["tags"], sort_keys=True), ln["response"])
+                      for ln in read_transcript(d / "transcripts.jsonl"))
+
+    assert answers(runs[0]) == answers(runs[2])
+
+
+def test_a_sweep_over_a_rate_is_one_job_per_rate(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
+    out = subprocess.run([sys.executable, "-m", "ip_runtime.cli.run", "-m", "lm=synthetic",
+                          "lm.errors.false_accept=0,0.3", "count=1", "progress=false",
+                          f"hydra.sweep.dir={tmp_path}"], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    models = sorted(r["model"] for d in sorted(tmp_path.glob("[0-9]*")) for r in records(d))
+    assert [parse_label(m)["false_accept"] for m in models] == [0.0, 0.3]
