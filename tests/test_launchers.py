@@ -32,6 +32,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+import yaml
 from netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
@@ -43,25 +44,12 @@ ENV = {**os.environ, "LITELLM_LOCAL_MODEL_COST_MAP": "True", "PYTHONPATH": str(R
 METHODS = ("no_validator", "inverse_prompt")
 COUNT = 2  # episodes per job: the killed job has written one and not the other
 SLICE_S = 0.02
-SYNTHETIC = (REPO / "conf" / "lm" / "synthetic.yaml").is_file()
 
 
-@pytest.fixture(scope="module")
-def model_args(tmp_path_factory) -> list[str]:
-    """The model of every job: ``lm=synthetic`` where it exists; before that, a replay of a recording of
-    the scripted oracle (tests/fakes.py), made here in this process, of both methods' episodes."""
-    if SYNTHETIC:
-        return ["lm=synthetic", "cache=false", "progress=false"]
-    from test_run import composed, oracle_factory
-
-    from ip_runtime.run.job import run
-
-    rec = tmp_path_factory.mktemp("recording")
-    for m in METHODS:
-        run(composed([f"count={COUNT}", f"run_dir={rec / m}", f"method={m}", "cache=false", "progress=false"]),
-            lm_factory=oracle_factory("blocksworld", count=COUNT))
-    (rec / "transcripts.jsonl").write_bytes(b"".join((rec / m / "transcripts.jsonl").read_bytes() for m in METHODS))
-    return ["lm=replay", f"lm.path={rec / 'transcripts.jsonl'}", "cache=false", "progress=false"]
+# The model of every job: the synthetic model (conf/lm/synthetic.yaml), a real model config that erring
+# claimed states make re-plan now and then, so that the records are not all alike; instant, offline.
+MODEL_ARGS = ["lm=synthetic", "lm.errors.state=0.3", "cache=false", "progress=false"]
+MODEL_LABEL = "synthetic("
 
 
 def complete_lines(path: Path) -> int:
@@ -128,17 +116,13 @@ def check_report(folder: Path, cells: dict[str, list[dict]]) -> None:
     assert got == want
 
 
-def expected_model(model_args: list[str]) -> str:
-    return "synthetic" if SYNTHETIC else "replay"
-
-
 # ------------------------------------------------------------------------------------------------ Submitit
 
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
                     reason='needs the Submitit launcher: pip install -e ".[submitit]"')
-def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(model_args, tmp_path):
+def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(tmp_path):
     sweep = tmp_path / "sweep"
-    argv = [str(BIN / "ip-run"), "-m", *model_args, f"method={','.join(METHODS)}", f"count={COUNT}",
+    argv = [str(BIN / "ip-run"), "-m", *MODEL_ARGS, f"method={','.join(METHODS)}", f"count={COUNT}",
             "hydra/launcher=submitit_workstation", f"hydra.sweep.dir={sweep}"]
     proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -163,11 +147,11 @@ def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(model_arg
         assert after.startswith(before[m]), f"{job}: a record written before the kill changed"
         if i < len(METHODS) - 1:
             assert after == before[m], f"{job}: the rerun added to a finished job"
-        cells[m] = check_cell(job, m, expected_model(model_args))
+        cells[m] = check_cell(job, m, MODEL_LABEL)
     assert len(records(sweep / str(len(METHODS) - 1) / "episodes.jsonl")) == COUNT
 
     # Slurm's layout: every job ran in a process of its own, with its logs under .submitit/<job id>
-    ids = [str(__import__("yaml").safe_load((sweep / str(i) / ".hydra" / "hydra.yaml").read_text())["hydra"]["job"]["id"])
+    ids = [str(yaml.safe_load((sweep / str(i) / ".hydra" / "hydra.yaml").read_text())["hydra"]["job"]["id"])
            for i in range(len(METHODS))]
     assert len(set(ids)) == len(METHODS) and all(i.isdigit() for i in ids), ids
     assert all(list((sweep / ".submitit" / i).glob(f"{i}_0_log.err")) for i in ids), sorted((sweep / ".submitit").iterdir())
@@ -266,12 +250,12 @@ def wait_jobs(address: str, env: dict, n: int, timeout_s: float = 900) -> list[d
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None or not (BIN / "ray").is_file(),
                     reason='needs Ray: pip install "ray[default]>=2.9,<3" (or pip install -e ".[ray]")')
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
-def test_ray_jobs_campaign_from_the_docs_resumes_a_killed_job(model_args, ray_head, tmp_path):
+def test_ray_jobs_campaign_from_the_docs_resumes_a_killed_job(ray_head, tmp_path):
     address, env = ray_head
     out = tmp_path / "campaign"
     block = docs_ray_block()
     assert "--address $ADDRESS" in block and "--working-dir ." in block and "-- \\\n" in block
-    settings = {"ADDRESS": address, "OUT": str(out), "ARGS": " ".join([*model_args, f"count={COUNT}"]),
+    settings = {"ADDRESS": address, "OUT": str(out), "ARGS": " ".join([*MODEL_ARGS, f"count={COUNT}"]),
                 "DOMAINS": "blocksworld", "NS": "3", "METHODS": " ".join(METHODS), "RUNTIME_ENV": "{}"}
 
     def submit() -> None:
@@ -295,6 +279,6 @@ def test_ray_jobs_campaign_from_the_docs_resumes_a_killed_job(model_args, ray_he
     for m in METHODS:
         after = (cell[m] / "episodes.jsonl").read_bytes()
         assert after.startswith(before[m]), f"{cell[m]}: a record written before the kill changed"
-        cells[m] = check_cell(cell[m], m, expected_model(model_args))
+        cells[m] = check_cell(cell[m], m, MODEL_LABEL)
     assert (cell[METHODS[0]] / "episodes.jsonl").read_bytes() == before[METHODS[0]]
     check_report(out, cells)
