@@ -67,6 +67,20 @@ def records(path: Path) -> list[dict]:
     return out
 
 
+def end_processes(find) -> list[int]:
+    """SIGTERM what `find()` lists, then SIGKILL what is left; return what outlived both."""
+    for sig, grace_s in ((signal.SIGTERM, 5), (signal.SIGKILL, 15)):
+        for pid in find():
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + grace_s
+        while find() and time.monotonic() < deadline:
+            time.sleep(0.2)
+    return find()
+
+
 def kill_mid_run(run_dir: Path, planned: int, proc: subprocess.Popen | None = None, timeout_s: float = 600) -> int:
     """SIGKILL the ``ip-run`` process that owns `run_dir` once it has written at least one of its `planned`
     records and not all; return how many it had written. The owner is the PID in ``.ip-run.lock``."""
@@ -118,6 +132,21 @@ def check_report(folder: Path, cells: dict[str, list[dict]]) -> None:
 
 # ------------------------------------------------------------------------------------------------ Submitit
 
+def submitit_jobs(sweep: Path) -> list[int]:
+    """The live processes of a local Submitit sweep: each job's controller (its job id is its PID) and the
+    ip-run job under it (the PID in its run directory's lock)."""
+    pids = [int(d.name) for d in (sweep / ".submitit").glob("*") if d.name.isdigit()]
+    pids += [int(f.read_text()) for f in sweep.glob("*/.ip-run.lock") if f.read_text().strip().isdigit()]
+    live = []
+    for pid in pids:
+        try:
+            if "submitit" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace"):
+                live.append(pid)
+        except OSError:
+            continue
+    return live
+
+
 @pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
                     reason='needs the Submitit launcher: pip install -e ".[submitit]"')
 def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(tmp_path):
@@ -132,6 +161,7 @@ def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(tmp_path)
     finally:
         if proc.poll() is None:
             proc.kill()
+            end_processes(lambda: submitit_jobs(sweep))
     assert proc.returncode == 3, err[-3000:]
     last = err.strip().splitlines()[-1]
     assert last.startswith("ip-run: error: a sweep job ended without finishing") and "Traceback" not in err, err[-3000:]
@@ -174,19 +204,22 @@ def docs_ray_block() -> str:
     return blocks[0]
 
 
-def session_processes(sid: int) -> list[int]:
-    """The live (not zombie) processes of session `sid`: a Ray head and every process it started."""
+def head_processes(sid: int, temp: Path) -> list[int]:
+    """The live (not zombie) processes of a Ray head: those of its session `sid`, and the jobs' entrypoints,
+    which Ray starts in sessions of their own, in a working directory under the head's `temp`."""
     out = []
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
         try:
             stat = (d / "stat").read_text()
-        except OSError:
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] == "Z":
+                continue
+            if int(fields[3]) == sid or str(temp) in os.readlink(d / "cwd"):
+                out.append(int(d.name))
+        except (OSError, ValueError):
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if int(fields[3]) == sid and fields[0] != "Z":
-            out.append(int(d.name))
     return out
 
 
@@ -216,16 +249,7 @@ def ray_head(tmp_path):
     finally:
         if start.poll() is None:
             start.kill()
-        for sig in (signal.SIGTERM, signal.SIGKILL):
-            for pid in session_processes(start.pid):
-                try:
-                    os.kill(pid, sig)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + 15
-            while session_processes(start.pid) and time.monotonic() < deadline:
-                time.sleep(0.2)
-        left = session_processes(start.pid)
+        left = end_processes(lambda: head_processes(start.pid, temp))
         shutil.rmtree(temp, ignore_errors=True)
         assert not left, f"Ray processes left running: {left}"
 
