@@ -305,4 +305,8 @@ def test_ray_jobs_campaign_from_the_docs_resumes_a_killed_job(ray_head, tmp_path
         assert after.startswith(before[m]), f"{cell[m]}: a record written before the kill changed"
         cells[m] = check_cell(cell[m], m, MODEL_LABEL)
     assert (cell[METHODS[0]] / "episodes.jsonl").read_bytes() == before[METHODS[0]]
+    # the docs' way to follow a campaign lists every job
+    listed = subprocess.run([str(BIN / "ray"), "job", "list", "--address", address], env=env, capture_output=True,
+                            text=True, timeout=300)
+    assert listed.returncode == 0 and all(j["submission_id"] in listed.stdout for j in jobs), listed.stderr[-2000:]
     check_report(out, cells)
