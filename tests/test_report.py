@@ -185,8 +185,8 @@ def test_figures_equal_hand_computed(run_dir: Path) -> None:
 
 def test_markdown_cells(run_dir: Path) -> None:
     md = render_markdown(build_report(load_records([run_dir])))
-    assert "| blocksworld N=3 | 50% [30–70] (20) | 0% [0–79] (1) | 75% [53–89] (20) | — |" in md
-    assert "| Average | 50% [33–67] (30) |" in md
+    assert "| blocksworld N=3 † | 50% [30–70] (20) | 0% [0–79] (1) | 75% [53–89] (20) | — |" in md  # †: 50 vs 75 % needs 58 a cell
+    assert "| Average † | 50% [33–67] (30) |" in md
     assert "| blocksworld N=3 | — | 0% [0–79] (1) | 70% [48–85] (20) | — |" in md  # Table II
     assert "3/5 = 60.0% [23.1–88.2]" in md  # false accepts of self_correction
     assert "## Table I: success rate — m2" in md

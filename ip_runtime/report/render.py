@@ -10,11 +10,14 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from ip_runtime.report.compare import DIFFERENCES_CSV, MARK, render_differences, unresolved_cells, \
+    write_differences_csv
 from ip_runtime.report.tables import METHOD_LABELS, Rate, Report, Scenario
 
 __all__ = ["not_run_note", "render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
 
-OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png")
+OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png",
+                DIFFERENCES_CSV)
 
 DASH = "—"
 
@@ -76,16 +79,19 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
             "(the endpoint timed out, refused, rate-limited or failed) is no result and is counted apart as "
             "not run. Averages pool the counts of the scenarios.", ""]
 
+    unresolved = unresolved_cells(rep)  # ip_runtime.report.compare: too few episodes for a difference shown
     for model in rep.models:
         methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
         rows_sc: list[Scenario | None] = [*scenarios, None]
 
         out += [f"## Table I: success rate — {model}", ""]
         cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
+        mark = {sc: f" {MARK}" if (model, sc) in unresolved else "" for sc in rows_sc}
         out += md_table(["scenario", *map(method_label, methods)],
-                      ([_scenario(sc), *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
+                      ([_scenario(sc) + mark[sc], *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
                                           if (sc, m) in cell else DASH for m in methods)] for sc in rows_sc))
         out.append("")
+        out += render_differences(rep, model, METHOD_LABELS)
 
         out += [f"## Table II: self-correction accuracy (TP+TN)/M — {model}", ""]
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
@@ -221,6 +227,7 @@ def write_report(rep: Report, out: str | Path) -> dict[str, Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {p.name: p for p in write_csvs(rep, out)}
+    paths[DIFFERENCES_CSV] = write_differences_csv(rep, out)
     paths["attempts.png"] = plot_attempts(rep, out / "attempts.png")
     md = out / "report.md"
     md.write_text(render_markdown(rep), encoding="utf-8")
