@@ -105,3 +105,48 @@ def test_a_sweep_over_a_rate_is_one_job_per_rate(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     models = sorted(r["model"] for d in sorted(tmp_path.glob("[0-9]*")) for r in records(d))
     assert [parse_label(m)["false_accept"] for m in models] == [0.0, 0.3]
+
+
+# ----------------------------------------------------------------------------- the measurement, checked
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_synthetic import KINDS, campaign, measure, wilson  # noqa: E402
+
+from ip_runtime.report.calibration import true_state_confusion  # noqa: E402
+from ip_runtime.report.render import render_markdown  # noqa: E402
+from ip_runtime.report.tables import build_report, load_records  # noqa: E402
+
+RATES = {"translation": 0.25, "inapplicable": 0.15, "detour": 0.2, "state": 0.15, "false_accept": 0.25,
+         "false_reject": 0.1, "inverse": 0.15, "difference": 0.15}
+
+
+def test_rates_recomputed_from_the_records_match_the_configured_ones(tmp_path):
+    dirs = campaign(tmp_path / "checked", 10, RATES, ("self_correction", "inverse_prompt"))
+    dirs += campaign(tmp_path / "planned", 60, RATES, ("no_validator",))  # one pass each: translations are cheap
+    counts = measure(dirs)
+    for kind in KINDS:
+        k, n = counts[kind]
+        lo, hi = wilson(k, n)
+        assert n >= 40, (kind, counts[kind])  # enough opportunities to tell a rate
+        assert lo <= RATES[kind] <= hi, (kind, k, n, (lo, hi))
+        # and the check has power: a rate 0.15 off the configured one falls outside (0 or 1 clipped)
+        off = min(1.0, RATES[kind] + 0.15) if RATES[kind] < 0.5 else RATES[kind] - 0.15
+        assert not lo <= off <= hi, (kind, "the interval is too wide to tell", (lo, hi))
+
+
+def test_the_report_shows_the_validators_configured_error_rates(tmp_path):
+    """Only a planner that proposes inapplicable actions, and validators that err at known rates: on the steps
+    judged from the true state, the report's false-accept and false-reject rates are the configured ones, and
+    Table II is exact for the perfect validator."""
+    rates = {"inapplicable": 0.3, "false_accept": 0.2, "false_reject": 0.1}
+    dirs = campaign(tmp_path / "err", 12, rates, ("self_correction", "inverse_prompt"))
+    perfect = campaign(tmp_path / "perfect", 6, {"inapplicable": 0.3, "state": 0.2}, ("inverse_prompt",))
+    for s in true_state_confusion(load_records(dirs)):
+        for rate, want in ((s.false_accept_rate, 0.2), (s.false_reject_rate, 0.1)):
+            lo, hi = rate.interval
+            assert rate.n >= 40 and lo <= want <= hi, (s.method, rate, want)
+    rep = build_report(load_records(perfect))
+    acc = next(c for c in rep.accuracy if c.scenario is None)
+    assert acc.fp == acc.fn == 0 and acc.accuracy.k == acc.m  # accepted exactly when the plan succeeded
+    rep.true_state_steps = true_state_confusion(load_records(dirs))
+    md = render_markdown(rep)
+    assert "judged from the true state" not in md or "synthetic(" in md

@@ -37,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def report_main(argv: list[str]) -> int:
     from ip_runtime.report.tables import build_report, load_record_set
+    from ip_runtime.report.calibration import true_state_confusion
     from ip_runtime.report.render import render_markdown, write_report
 
     args = _parser().parse_args(argv)
@@ -47,6 +48,7 @@ def report_main(argv: list[str]) -> int:
         found = load_record_set(args.run_dirs)
     if found is not None and found.records:
         rep = build_report(found.records, sources=args.run_dirs, superseded=found.superseded_records)
+        rep.true_state_steps = true_state_confusion(found.records)
         try:
             paths = write_report(rep, out)
         except OSError as exc:  # --out an existing file, a read-only place, a full disk

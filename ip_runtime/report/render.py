@@ -10,6 +10,7 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from ip_runtime.report.calibration import render_true_state_confusion
 from ip_runtime.report.compare import DIFFERENCES_CSV, MARK, render_differences, unresolved_cells, \
     write_differences_csv
 from ip_runtime.report.tables import METHOD_LABELS, Rate, Report, Scenario
@@ -120,6 +121,7 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
                     "accepted (the state claim aside, which a precondition-only validator does not judge).", ""]
         else:
             out += ["No step carries a validator verdict.", ""]
+        out += render_true_state_confusion(rep.true_state_steps, model, fmt_rate, method_label)
 
         out += [f"## Cost — {model}", ""]
         out += md_table(

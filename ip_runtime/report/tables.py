@@ -311,6 +311,7 @@ class Report:
     superseded: int = 0  # records superseded by a later record of their episode (read, never counted)
     superseded_calls: int = 0  # what those spent: not in the cost table, which is per episode
     superseded_tokens: int = 0
+    true_state_steps: list[StepConfusion] = field(default_factory=list)  # report.calibration (ip-report sets it)
 
     @property
     def ran(self) -> int:
