@@ -3,6 +3,7 @@
 - Submitit: ``ip-run -m ... hydra/launcher=submitit_workstation``, Submitit's local executor, the job layout
   of Slurm (one process per job, logs under ``<sweep dir>/.submitit``). One job is killed in the middle of
   its run; the same command then adds only its missing records and leaves every byte already written.
+- joblib (the installed local launcher): the same kill and rerun.
 - Ray: a Ray head of the test's own on 127.0.0.1, the ``ray job submit ... -- ip-run ...`` block of
   docs/experiments.md run as it stands (one cell per job), one job killed and the block run again.
 
@@ -132,59 +133,73 @@ def check_report(folder: Path, cells: dict[str, list[dict]]) -> None:
 
 # ------------------------------------------------------------------------------------------------ Submitit
 
-def submitit_jobs(sweep: Path) -> list[int]:
-    """The live processes of a local Submitit sweep: each job's controller (its job id is its PID) and the
-    ip-run job under it (the PID in its run directory's lock)."""
+def sweep_jobs(sweep: Path) -> list[int]:
+    """The live processes of a local sweep's jobs: each Submitit job's controller (its job id is its PID)
+    and the process of every job (the PID in its run directory's lock; a joblib worker ends with its pool)."""
     pids = [int(d.name) for d in (sweep / ".submitit").glob("*") if d.name.isdigit()]
     pids += [int(f.read_text()) for f in sweep.glob("*/.ip-run.lock") if f.read_text().strip().isdigit()]
     live = []
     for pid in pids:
         try:
-            if "submitit" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace"):
+            if any(w in Path(f"/proc/{pid}/cmdline").read_text(errors="replace") for w in ("submitit", "loky")):
                 live.append(pid)
         except OSError:
             continue
     return live
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
-                    reason='needs the Submitit launcher: pip install -e ".[submitit]"')
-def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(tmp_path):
-    sweep = tmp_path / "sweep"
-    argv = [str(BIN / "ip-run"), "-m", *MODEL_ARGS, f"method={','.join(METHODS)}", f"count={COUNT}",
-            "hydra/launcher=submitit_workstation", f"hydra.sweep.dir={sweep}"]
+def sweep_killed_and_rerun(sweep: Path, launcher: list[str]) -> tuple[dict[str, list[dict]], dict[str, bytes]]:
+    """Launch a sweep of METHODS, kill the last job in the middle of its run, check the one-line exit 3, run
+    the same command again and check that it kept every byte and completed every job. Returns the records and
+    the bytes of episodes.jsonl before the rerun, by method."""
+    argv = [str(BIN / "ip-run"), "-m", *MODEL_ARGS, f"method={','.join(METHODS)}", f"count={COUNT}", *launcher,
+            f"hydra.sweep.dir={sweep}"]
     proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        # the last job: the launcher waits for the jobs in order, so the others have ended when it reports
         killed = kill_mid_run(sweep / str(len(METHODS) - 1), COUNT, proc)
         out, err = proc.communicate(timeout=600)
     finally:
         if proc.poll() is None:
             proc.kill()
-            end_processes(lambda: submitit_jobs(sweep))
+            end_processes(lambda: sweep_jobs(sweep))
     assert proc.returncode == 3, err[-3000:]
     last = err.strip().splitlines()[-1]
     assert last.startswith("ip-run: error: a sweep job ended without finishing") and "Traceback" not in err, err[-3000:]
-    before = {m: (sweep / str(i) / "episodes.jsonl").read_bytes() for i, m in enumerate(METHODS)}
+    files = {m: sweep / str(i) / "episodes.jsonl" for i, m in enumerate(METHODS)}
+    before = {m: f.read_bytes() if f.is_file() else b"" for m, f in files.items()}
     assert before[METHODS[-1]].count(b"\n") == killed >= 1
 
     proc = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     cells = {}
     for i, m in enumerate(METHODS):
-        job = sweep / str(i)
-        after = (job / "episodes.jsonl").read_bytes()
-        assert after.startswith(before[m]), f"{job}: a record written before the kill changed"
-        if i < len(METHODS) - 1:
-            assert after == before[m], f"{job}: the rerun added to a finished job"
-        cells[m] = check_cell(job, m, MODEL_LABEL)
-    assert len(records(sweep / str(len(METHODS) - 1) / "episodes.jsonl")) == COUNT
+        assert files[m].read_bytes().startswith(before[m]), f"{files[m]}: a record written before the kill changed"
+        cells[m] = check_cell(sweep / str(i), m, MODEL_LABEL)
+    return cells, before
+
+
+@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None,
+                    reason='needs the Submitit launcher: pip install -e ".[submitit]"')
+def test_submitit_local_sweep_one_process_per_job_resumes_a_killed_job(tmp_path):
+    sweep = tmp_path / "sweep"
+    # the last job is killed: Submitit's launcher waits for the jobs in order, so the others have ended
+    cells, before = sweep_killed_and_rerun(sweep, ["hydra/launcher=submitit_workstation"])
+    for i, m in enumerate(METHODS[:-1]):
+        assert (sweep / str(i) / "episodes.jsonl").read_bytes() == before[m], f"job {i}: the rerun added to a finished job"
 
     # Slurm's layout: every job ran in a process of its own, with its logs under .submitit/<job id>
     ids = [str(yaml.safe_load((sweep / str(i) / ".hydra" / "hydra.yaml").read_text())["hydra"]["job"]["id"])
            for i in range(len(METHODS))]
     assert len(set(ids)) == len(METHODS) and all(i.isdigit() for i in ids), ids
     assert all(list((sweep / ".submitit" / i).glob(f"{i}_0_log.err")) for i in ids), sorted((sweep / ".submitit").iterdir())
+    check_report(sweep, cells)
+
+
+def test_joblib_sweep_resumes_a_killed_job(tmp_path):
+    """The installed local launcher: a killed worker ends the jobs running beside it too (joblib gives up
+    the whole pool), and the same command completes them all."""
+    sweep = tmp_path / "sweep"
+    cells, _ = sweep_killed_and_rerun(sweep, ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={len(METHODS)}"])
     check_report(sweep, cells)
 
 

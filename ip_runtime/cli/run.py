@@ -169,12 +169,17 @@ def in_sweep() -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
+# A launcher's word that a sweep job's process ended without a result: Submitit's (killed, out of memory,
+# timed out, preempted past its requeues) and joblib's (a worker killed; joblib then ends the other running
+# jobs too). Matched by name: Submitit is an optional extra, and joblib's name is its vendored loky's.
+_DIED = {("submitit.core.utils", "UncompletedJobError"),
+         ("joblib.externals.loky.process_executor", "TerminatedWorkerError")}
+
+
 def died_in_launcher(exc: BaseException) -> bool:
-    """Whether `exc` is Submitit's word that a sweep job's process ended without a result (killed, out of
-    memory, timed out, preempted past its requeues): infrastructure, like an endpoint that is down, so one
-    line and exit 3, and the same command resumes it. Matched by name: Submitit is an optional extra."""
-    kind = type(exc)
-    return kind.__module__.startswith("submitit.") and kind.__name__ == "UncompletedJobError"
+    """Whether `exc` says a sweep job's process died: infrastructure, like an endpoint that is down, so one
+    line and exit 3, and the same command resumes what did not finish."""
+    return (type(exc).__module__, type(exc).__name__) in _DIED
 
 
 def main() -> None:
