@@ -93,8 +93,8 @@ def kill_mid_run(run_dir: Path, planned: int, proc: subprocess.Popen | None = No
         time.sleep(0.005)
     pid = int(lock.read_text())
     episodes = run_dir / "episodes.jsonl"
-    os.kill(pid, signal.SIGSTOP)
     try:
+        os.kill(pid, signal.SIGSTOP)
         while complete_lines(episodes) == 0:
             assert time.monotonic() < deadline, f"{run_dir}: no record in {timeout_s:.0f} s"
             os.kill(pid, signal.SIGCONT)
@@ -102,8 +102,14 @@ def kill_mid_run(run_dir: Path, planned: int, proc: subprocess.Popen | None = No
             os.kill(pid, signal.SIGSTOP)
         written = complete_lines(episodes)
         assert written < planned, f"{run_dir}: all {planned} records were written within one slice: raise COUNT"
-    finally:
         os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pytest.fail(f"{run_dir}: its process {pid} ended before the test could stop it mid-run")
+    finally:
+        try:
+            os.kill(pid, signal.SIGKILL)  # never leave it stopped
+        except ProcessLookupError:
+            pass
     return written
 
 
@@ -126,6 +132,7 @@ def check_report(folder: Path, cells: dict[str, list[dict]]) -> None:
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = [r for r in csv.DictReader((folder / "table1.csv").open()) if r["scenario"] != "Average"]
+    assert rows and all(r["model"].startswith(MODEL_LABEL) for r in rows), rows
     got = {r["method"]: (int(r["M"]), int(r["successes"])) for r in rows}
     want = {m: (len(recs), sum(bool(r["success"]) for r in recs)) for m, recs in cells.items()}
     assert got == want
