@@ -13,6 +13,7 @@ from typing import Iterable, Sequence
 from ip_runtime.report.calibration import render_true_state_confusion
 from ip_runtime.report.compare import DIFFERENCES_CSV, MARK, render_differences, unresolved_cells, \
     write_differences_csv
+from ip_runtime.report.study import render_study, study_points, write_study
 from ip_runtime.report.tables import METHOD_LABELS, Rate, Report, Scenario
 
 __all__ = ["not_run_note", "render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
@@ -141,6 +142,7 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
         out.append("")
     if image:
         out += [f"![planning attempts per scenario and method]({image})", ""]
+    out += render_study(study_points(rep), image="synthetic_study.png" if image else None)  # report.study
     return "\n".join(out)
 
 
@@ -230,6 +232,7 @@ def write_report(rep: Report, out: str | Path) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = {p.name: p for p in write_csvs(rep, out)}
     paths[DIFFERENCES_CSV] = write_differences_csv(rep, out)
+    paths.update(write_study(rep, out))  # synthetic_study.png, for lm=synthetic sweeps (report.study)
     paths["attempts.png"] = plot_attempts(rep, out / "attempts.png")
     md = out / "report.md"
     md.write_text(render_markdown(rep), encoding="utf-8")
