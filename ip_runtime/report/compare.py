@@ -135,8 +135,14 @@ def _later_first(methods: list[str], a: str, b: str) -> bool:
 
 
 def unresolved_cells(rep: Report) -> set[tuple[str, Scenario | None]]:
-    """(model, scenario) of the cells with fewer episodes than a difference they show needs."""
-    return {(d.model, d.scenario) for d in differences(rep) if not d.enough}
+    """(model, scenario) of the cells with fewer episodes than a difference they show needs (a model with one
+    scenario: its average row is that cell, and is marked with it)."""
+    out = {(d.model, d.scenario) for d in differences(rep) if not d.enough}
+    for model in rep.models:
+        only = rep.scenarios_of(model)
+        if len(only) == 1 and (model, only[0]) in out:
+            out.add((model, None))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- output
