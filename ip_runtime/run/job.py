@@ -356,10 +356,10 @@ RUN_HASHED = frozenset({"domain", "method", "schedule", "lm", "runtime", "max_re
 # replay by its recording's content.
 LM_HASHED = frozenset({"backend", "model", "engine", "structured", "repair", "max_tokens", "temperature", "seed",
                        "max_string_length", "max_array_items", "model_path", "n_ctx", "grammar_sampling", "path",
-                       "reasoning_effort"})
+                       "reasoning_effort", "errors"})  # errors: lm=synthetic's rates
 # keys added after HASH_VERSION 2 whose default (null) sends nothing: hashed only when set, so every config
 # that does not set them keeps the hash it had (its run directories resume)
-LM_HASHED_WHEN_SET = frozenset({"reasoning_effort"})
+LM_HASHED_WHEN_SET = frozenset({"reasoning_effort", "errors"})
 # where the model is and how it is reached: a moved server, another key variable, timeouts, retries,
 # threads, caches and the breaker do not change an answer
 LM_NOT_HASHED = frozenset({"name", "api_base", "api_key_env", "api_key_required", "timeout_s", "num_retries",
