@@ -2,6 +2,10 @@
 every rate from the records alone, and prints configured beside measured with its 95 % Wilson interval.
 
     PYTHONPATH=$PWD python benchmarks/bench_synthetic.py [--count 30] [--out /tmp/bench_synthetic]
+    PYTHONPATH=$PWD python benchmarks/bench_synthetic.py --measure SWEEP_DIR...   # any lm=synthetic runs
+
+With ``--measure`` it runs nothing: it recomputes the rates of every synthetic model found in the given run or
+sweep directories (a sweep at several rates gives one block per model) against the rates its name carries.
 
 `measure(run_dirs)` is the independent recomputation (tests/test_synthetic.py uses it too). It shares no code
 with `ip_runtime.lm.synthetic`: it reads `episodes.jsonl` and each run's problem files, replays every
@@ -55,7 +59,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
+    # at 0/n and n/n the bound is exactly 0 (1); computed, it lands a rounding error inside
+    return (0.0 if k == 0 else max(0.0, c - h)), (1.0 if k == n else min(1.0, c + h))
 
 
 class _Truth:
@@ -78,11 +83,24 @@ class _Truth:
 def measure(run_dirs: Iterable[Path]) -> dict[str, list[int]]:
     """kind -> [errors seen, opportunities], from the records of the run directories (module docstring)."""
     counts: dict[str, list[int]] = {k: [0, 0] for k in KINDS}
-    truths: dict[tuple[str, str], _Truth] = {}
+    for per_model in measure_by_model(run_dirs).values():
+        for kind, (k, n) in per_model.items():
+            counts[kind][0] += k
+            counts[kind][1] += n
+    return counts
 
-    def count(kind: str, erred: bool) -> None:
-        counts[kind][0] += int(erred)
-        counts[kind][1] += 1
+
+def configured(model: str) -> dict[str, float] | None:
+    """The rates a synthetic model's name carries (read here, not with the model's own code)."""
+    if not (model.startswith("synthetic(") and model.endswith(")")):
+        return None
+    return {k: float(v) for k, v in (part.split("=", 1) for part in model[len("synthetic("):-1].split(","))}
+
+
+def measure_by_model(run_dirs: Iterable[Path]) -> dict[str, dict[str, list[int]]]:
+    """model -> kind -> [errors seen, opportunities]."""
+    by_model: dict[str, dict[str, list[int]]] = {}
+    truths: dict[tuple[str, str], _Truth] = {}
 
     for run_dir in run_dirs:
         for f in sorted(Path(run_dir).rglob("episodes.jsonl")):
@@ -94,12 +112,18 @@ def measure(run_dirs: Iterable[Path]) -> dict[str, list[int]]:
             for rec in latest.values():
                 if rec.get("error"):
                     continue
+                counts = by_model.setdefault(rec["model"], {k: [0, 0] for k in KINDS})
+
+                def count(kind: str, erred: bool, counts=counts) -> None:
+                    counts[kind][0] += int(erred)
+                    counts[kind][1] += 1
+
                 where = f.parent
                 key = (str(where / rec["domain_file"]), str(where / rec["problem_file"]))
                 if key not in truths:
                     truths[key] = _Truth(Path(key[0]), Path(key[1]))
                 _measure_episode(rec, truths[key], load_domain(rec["domain"]), count)
-    return counts
+    return by_model
 
 
 def _measure_episode(rec: dict[str, Any], truth: _Truth, domain: Any, count) -> None:
@@ -174,27 +198,46 @@ def campaign(out: Path, count: int, rates: dict[str, float], methods: Iterable[s
     return dirs
 
 
+def _table(counts: dict[str, list[int]], rates: dict[str, float]) -> int:
+    """Print configured beside measured; the number of kinds whose rate is outside its interval."""
+    print(f"{'kind':14s} {'configured':>10s} {'measured':>9s} {'95% Wilson':>15s} {'errors/opportunities':>21s}  in?")
+    bad = 0
+    for kind in KINDS:
+        k, m = counts[kind]
+        if not m:
+            print(f"{kind:14s} {rates.get(kind, 0):10.3f}  (no opportunity)")
+            continue
+        lo, hi = wilson(k, m)
+        inside = lo <= rates.get(kind, 0.0) <= hi
+        bad += not inside
+        print(f"{kind:14s} {rates.get(kind, 0):10.3f} {k / m:9.3f} [{lo:6.3f}, {hi:6.3f}] {f'{k}/{m}':>21s}  "
+              f"{'yes' if inside else 'NO'}")
+    return bad
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--count", type=int, default=30, help="episodes per method")
     p.add_argument("--out", type=Path, default=Path("/tmp/bench_synthetic"))
+    p.add_argument("--measure", type=Path, nargs="+", metavar="RUN_DIR", help="only recompute, from these runs")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
+    if args.measure:
+        bad = 0
+        for model, counts in sorted(measure_by_model(args.measure).items()):
+            rates = configured(model)
+            if rates is None:
+                continue
+            print(model)
+            bad += _table(counts, rates)
+        return 1 if bad else 0
     t0 = time.perf_counter()
     dirs = campaign(args.out, args.count, RATES, ("no_validator", "self_correction", "inverse_prompt"))
     ran = time.perf_counter() - t0
     counts = measure(dirs)
     print(f"lm=synthetic, blocksworld n=3, {args.count} episodes x 3 methods: ran in {ran:.1f} s, "
           f"measured in {time.perf_counter() - t0 - ran:.1f} s")
-    print(f"{'kind':14s} {'configured':>10s} {'measured':>9s} {'95% Wilson':>15s} {'errors/opportunities':>21s}  in?")
-    bad = 0
-    for kind in KINDS:
-        k, m = counts[kind]
-        lo, hi = wilson(k, m)
-        inside = lo <= RATES[kind] <= hi
-        bad += not inside
-        print(f"{kind:14s} {RATES[kind]:10.3f} {k / m if m else float('nan'):9.3f} [{lo:6.3f}, {hi:6.3f}] "
-              f"{f'{k}/{m}':>21s}  {'yes' if inside else 'NO'}")
+    bad = _table(counts, RATES)
     from ip_runtime.report.calibration import true_state_confusion
     from ip_runtime.report.tables import load_records
 
