@@ -1,6 +1,7 @@
 """The framework's own CPU per LM call and per episode, through the real litellm path (prints figures).
 
-A loopback OpenAI-compatible endpoint that answers at once (`loopback_llm.py`, delay 0) runs in a child
+A loopback OpenAI-compatible endpoint that answers at once (`LoopbackLLM` of tests/support/loopback.py,
+delay 0) runs in a child
 process, so its CPU is not this process's; this process runs, with one worker and the DSPy cache off:
 
 (1) litellm alone: ``litellm.completion`` with the same kind of request (the floor of the wire path);
@@ -33,15 +34,15 @@ sys.path.insert(0, str(REPO))
 
 
 class ServerProcess:
-    """`loopback_llm.py` in a child process (its CPU is not ours); stopped on leaving the block."""
+    """`LoopbackLLM` in a child process (its CPU is not ours); stopped on leaving the block."""
 
     def __init__(self, delay: float = 0.0, plan_length: int = 10, lifetime_s: float = 900.0) -> None:
         self.args = [sys.executable, "-c",
-                     "import sys, time; sys.path.insert(0, sys.argv[1]); from loopback_llm import LoopbackLLM; "
+                     "import sys, time; sys.path.insert(0, sys.argv[1]); from support.loopback import LoopbackLLM; "
                      "srv = LoopbackLLM(delay_s=float(sys.argv[2]), plan_length=int(sys.argv[3]), "
                      "lifetime_s=float(sys.argv[4]), max_requests=1_000_000).start(); "
                      "print(srv.api_base, flush=True); time.sleep(float(sys.argv[4]))",
-                     str(Path(__file__).resolve().parent), str(delay), str(plan_length), str(lifetime_s)]
+                     str(REPO / "tests"), str(delay), str(plan_length), str(lifetime_s)]
         self.proc: subprocess.Popen | None = None
         self.api_base = ""
 

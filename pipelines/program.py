@@ -23,16 +23,20 @@ import dspy
 from ip_runtime.domains import Domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.runtime.execution import executed_step
-from ip_runtime.lm import transcript_context
+from ip_runtime.lm import UsageMeter, transcript_context
 from ip_runtime.records.episode import ExecutedStep, StepRecord
 from ip_runtime.runtime import Runtime
 from ip_runtime.sim import logic
 from ip_runtime.sim.model import GroundAction, ProblemModel, State, Task, canonical, diff_states
 from pipelines.chain import run_chain
-from pipelines import classical as _classical  # noqa: F401  (registers the classical_plan step)
-from pipelines.config import MethodConfig, Schedule
-from pipelines.contract import STEPS, Context
+from pipelines.config import MethodConfig, Schedule, StepEntry
+from pipelines.contract import Context
 from pipelines.demos import Demos
+from pipelines.memory import Memory
+from pipelines.panel import combine
+from pipelines.proposals import Proposals, candidate_key
+from pipelines.proposers import Attempt, Candidate, Episode, Judged, Proposer, StepView, proposer_class
+from pipelines.search import Node, run_search
 from pipelines.steps import StepFailure, TypedStep
 from signatures import DONE, Vocabulary
 
@@ -66,6 +70,10 @@ class LoopResult:
     execution: list[ExecutedStep] = field(default_factory=list)  # every action sent to the runtime, in order
     error: str | None = None
     planner: dict[str, Any] | None = None  # plan_mode: classical: the planner's status, name, seconds, cost, message
+    goal_checks: list[dict[str, Any]] = field(default_factory=list)  # goal checks with votes, per attempt
+    plan_candidates: list[dict[str, Any]] = field(default_factory=list)  # proposals > 1: sampled plans; done picks
+    search: list[dict[str, Any]] = field(default_factory=list)  # search: the tree of each attempt
+    memory: list[dict[str, Any]] = field(default_factory=list)  # memory: all: what each re-plan was shown
 
 
 @dataclass
@@ -139,13 +147,14 @@ class MethodProgram(dspy.Module):
         mt = settings.max_tokens
         prog = method.programs.get
         self.translator = TypedStep("translate", demos.get("translate"), mt, prog("translate"))
-        if method.plan_mode == "classical":  # LLM+P: the classical planner plans; no model planning step
+        planning = proposer_class(method.plan_mode).steps  # the proposer's model steps (LLM+P's planner has none)
+        if planning is None:
             self.planner = self.replanner = None
         else:
-            plan, replan = ("plan_next", "replan_next") if method.plan_mode == "stepwise" else ("plan_whole", "replan_whole")
+            plan, replan = planning
             self.planner = TypedStep(plan, demos.get(plan), mt, prog(plan))
             self.replanner = TypedStep(replan, demos.get(replan) or demos.get(plan), mt, prog(replan))
-        for e in (*method.entries, *(method.fallback_entries if method.uses_inverse else ())):
+        for e in method.model_entries:
             if e.spec.signature is not None and not hasattr(self, self._attr(e.alias)):
                 setattr(self, self._attr(e.alias),
                         TypedStep(e.step, demos.get(e.step), mt, method.program_for(e.alias, e.step), alias=e.alias))
@@ -159,10 +168,9 @@ class MethodProgram(dspy.Module):
 
     def model_steps(self) -> list[str]:
         """The aliases of the method's model steps, in order, after translate, plan and replan."""
-        fallback = self.method.fallback_entries if self.method.uses_inverse else []
         planning = [] if self.planner is None else [self.planner.step, self.replanner.step]
         return ["translate", *planning] + list(dict.fromkeys(
-            e.alias for e in (*self.method.entries, *fallback) if e.spec.signature is not None))
+            e.alias for e in self.method.model_entries if e.spec.signature is not None))
 
     # ------------------------------------------------------------------------------------ translate
     def _translate(self, text: str, vocab: Vocabulary, problem_id: str, given: Task | None,
@@ -243,24 +251,35 @@ class MethodProgram(dspy.Module):
         goal = belief.goal_list()
         external = external_task if (external_task is not None and self.method.external_state == "truth") else belief
         base_ctx = self.base_context(goal, external)
+        proposer = proposer_class(self.method.plan_mode)(self._episode(belief, vocab, goal))
+        if self.method.proposals > 1:  # k candidates per step, or k whole plans (pipelines.proposals)
+            proposer = Proposals(proposer, self.method.proposals,
+                                 "vote" if self.method.search != "none" else self.method.select,
+                                 self.method.proposal_temperature)
         execute = self.settings.execute and runtime is not None
         max_attempts = 1 if not self.method.has_validator else 1 + self.settings.max_refinements
         executed: list[GroundAction] = []
         observed: State = belief.init
         prefix: list[tuple[GroundAction, State]] = []
         feedback = ""
+        memory = Memory(self.method.memory, self.method.memory_tokens)  # pipelines.memory: what a re-plan is told
         plan: list[GroundAction] = []
         while res.attempts < max_attempts:
             refinement = res.attempts
             res.attempts += 1
             start = prefix[-1][1] if prefix else observed
             base = executed + [a for a, _ in prefix]
+            attempt = Attempt(res.attempts, refinement, start, tuple(base), feedback)
             with transcript_context(attempt=res.attempts):  # every call of the pass names it (the viewer's tie)
-                out = self._attempt(res, belief, vocab, base_ctx, start, base, feedback, refinement, max_steps)
+                out = self._attempt(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
+            if isinstance(proposer, Proposals):
+                res.plan_candidates.extend(proposer.trace)
+                proposer.trace.clear()
             plan = base + out.proposed
             if not out.accepted:
                 res.validator_accepted = False if self.method.has_validator else None
-                feedback = out.feedback
+                memory.add(res.attempts, out.proposed, out.feedback)
+                feedback = self._remember(res, memory)
                 prefix = prefix + out.steps if self.method.replan_from == "prefix" else []
                 continue
             res.validator_accepted = True if self.method.has_validator else None
@@ -287,9 +306,18 @@ class MethodProgram(dspy.Module):
             if not self.method.replan_on_execution or res.attempts >= max_attempts:
                 break
             res.execution[-1].replan = res.attempts + 1
-            feedback = discrepancy
+            memory.add(res.attempts, [a for a, _ in to_run], discrepancy)
+            feedback = self._remember(res, memory)
         res.plan = [str(a) for a in plan]
         return res
+
+    @staticmethod
+    def _remember(res: LoopResult, memory: Memory) -> str:
+        """The next re-plan's feedback; with memory: all, what it shows is recorded (before attempt k+1)."""
+        text, shown = memory.feedback()
+        if shown is not None:
+            res.memory.append({"before_attempt": res.attempts + 1, **shown})
+        return text
 
     @staticmethod
     def _execution_feedback(action: GroundAction, claimed: State, obs: Any) -> str:
@@ -307,100 +335,215 @@ class MethodProgram(dspy.Module):
         return text + (": " + "; ".join(parts) if parts else "") + ". Plan again from the observed state."
 
     # ------------------------------------------------------------------------------------- attempt
-    def _attempt(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], start: State,
-                 base: list[GroundAction], feedback: str, refinement: int, max_steps: int) -> _Outcome:
-        if self.method.plan_mode == "classical":
-            return self._classical(res, belief, start, base, max_steps)
-        temperature = self.schedule.planning.at(refinement)
-        planner = self.replanner if feedback else self.planner
-        extra = {"feedback": feedback} if feedback else {}
-        accepted: list[tuple[GroundAction, State]] = []
-        actions = list(base)
-        state = start
-        whole: list[Any] | None = None
-        if self.method.plan_mode == "whole":
-            try:
-                p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text, goal=base_ctx["goal"],
-                            current_state=sorted(state), previous_actions=[str(a) for a in actions], **extra)
-                whole = list(p.plan)
-            except StepFailure as exc:
-                self._record_failure(res, len(actions), exc.reason, actions)
-                return _Outcome(False, [], [], f"The plan could not be read: {exc.reason}.")
-        for index in range(len(base), max_steps):
-            if whole is not None:
-                if index - len(base) >= len(whole):
-                    break
-                item = whole[index - len(base)]
-                action_text, claimed_atoms = str(item.action), list(item.state)
-            else:
-                try:
-                    with transcript_context(step_index=index):
-                        p = planner(vocab=vocab, temperature=temperature, domain=self.domain_text,
-                                    goal=base_ctx["goal"], current_state=sorted(state),
-                                    previous_actions=[str(a) for a in actions], **extra)
-                except StepFailure as exc:
-                    self._record_failure(res, index, exc.reason, actions)
-                    return _Outcome(False, accepted, [a for a, _ in accepted],
-                                    f"Step {index + 1}: the planner's answer could not be read: {exc.reason}.")
-                action_text, claimed_atoms = str(p.action), list(p.next_state)
-            if action_text.strip().lower() == DONE:
-                break
-            try:
-                ga = belief.parse_action(action_text, where=f"step {index + 1}")
-                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in claimed_atoms)
-            except InputError as exc:
-                self._record_failure(res, index, str(exc), actions, action_text)
-                return _Outcome(False, accepted, [a for a, _ in accepted], f"Step {index + 1} is not valid: {exc}.")
-            with transcript_context(step_index=index):
-                verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, state, ga, claimed,
-                                                                    actions, refinement)
-            res.steps.append(StepRecord(
-                attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
-                feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
-                inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
-                validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
-                reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback")))
-            res.prefixes.append([str(a) for a in actions])
-            if verdict is False:
-                return _Outcome(False, accepted, [a for a, _ in accepted] + [ga], fb)
-            accepted.append((ga, claimed))
-            actions.append(ga)
-            state = claimed
-            if belief.is_goal(state):  # the planner's own claimed state reaches the (translated) goal
-                break
-        gv, gfb = self._check_goal(base_ctx, vocab, state, actions, refinement)
-        res.goal_check = gv
-        if gv is False:
-            return _Outcome(False, accepted, [a for a, _ in accepted], gfb)
-        return _Outcome(True, accepted, [a for a, _ in accepted])
+    def _episode(self, belief: Task, vocab: Vocabulary, goal: list[str]) -> Episode:
+        return Episode(belief=belief, vocab=vocab, goal=goal, domain=self.domain, domain_text=self.domain_text,
+                       planner=self.planner, replanner=self.replanner, temperature=self.schedule.planning.at,
+                       planner_config=self.settings.planner)
 
-    def _classical(self, res: LoopResult, belief: Task, start: State, base: list[GroundAction],
-                   max_steps: int) -> _Outcome:
-        """LLM+P: the classical planner plans on the belief task (from `start`), one pass. Each planned
-        action is recorded with the state the belief reaches (the scorer labels it with the truth). The
-        plan is not cut at max_steps, which bounds a model that loops: a planner's plan is finite."""
-        task = belief
-        if start != belief.init:  # after an executed prefix: plan from the observed state
-            pm = belief.problem
-            task = self.domain.task(ProblemModel(pm.name, pm.domain_name, dict(pm.objects), frozenset(start),
-                                                 pm.goal_pos, pm.goal_neg, source="observed state"))
-        spec = STEPS["classical_plan"]
-        out = spec.fn({"belief_task": task, "domain_spec": self.domain, "planner": self.settings.planner})
-        res.planner = {k: out[k] for k in ("planner_status", "planner", "planner_seconds", "planner_cost",
-                                           "planner_message")}
-        if out["planner_status"] != "solved":
-            res.error = f"planner: {out['planner_status']}: {out['planner_message']}".rstrip(": ")
-            return _Outcome(False, [], [], res.error)
-        steps: list[tuple[GroundAction, State]] = []
-        actions = [task.parse_action(text) for text in out["plan"]]
-        trace = task.simulate(actions, start)  # the planner's plan applies on the task it planned
-        for k, ga in enumerate(actions):
-            index = len(base) + k
-            state = trace.states[k + 1] if k + 1 < len(trace.states) else trace.final
-            steps.append((ga, state))
-            res.steps.append(StepRecord(attempt=res.attempts, index=index, action=str(ga), claimed_state=sorted(state)))
-            res.prefixes.append([str(a) for a in base] + [str(a) for a, _ in steps[:-1]])
-        return _Outcome(True, steps, [a for a, _ in steps])
+    def _attempt(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
+                 base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
+        """One planning pass, the one loop of every proposer: take the proposer's candidates step by step,
+        judge each with the method's chain (`_judge`: a step record each), keep the first accepted one, stop
+        where the plan ends, then check the goal. Where the pass would end rejected, the proposer may hand
+        back another node to go on from (`Proposer.backtrack`: a search); the shipped proposers do not. A
+        search of the method's own (``search: beam | dfs``) is the proposer and a frontier (`_search`)."""
+        if self.method.search != "none":
+            return self._search(res, proposer, belief, vocab, base_ctx, attempt, max_steps)
+        stop = proposer.begin(attempt)
+        if proposer.record is not None:
+            res.planner = proposer.record
+        if stop is not None:
+            if stop.error is not None:
+                res.error = stop.error
+            if stop.unreadable is not None:
+                self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
+            return _Outcome(False, [], [], stop.feedback)
+        view = StepView(attempt)
+        while True:
+            judged = self._step(res, proposer, belief, vocab, base_ctx, view) \
+                if view.index < max_steps or not proposer.cut else None
+            step = judged if judged is not None and not judged.ends_plan else None  # None: the plan ends here
+            if step is not None and step.accepted:
+                view = view.then(step.action, step.state)
+                if not (proposer.cut and belief.is_goal(view.state)):  # on, unless the claim reaches the goal
+                    continue
+                step = None
+            accepted = [a for a, _ in view.steps]
+            if step is not None:  # every candidate of the step rejected
+                feedback, proposed = step.feedback, accepted + ([step.action] if step.action is not None else [])
+            else:  # the plan ends at `view`: the goal chain judges it
+                gv, feedback = self._record_goal(res, base_ctx, vocab, view.state, list(view.actions),
+                                                 attempt.refinement)
+                res.goal_check = gv
+                if gv is not False:
+                    return _Outcome(True, list(view.steps), accepted)
+                proposed = accepted
+            back = proposer.backtrack(view, feedback)
+            if back is None:
+                return _Outcome(False, list(view.steps), proposed, feedback)
+            view = back
+
+    def _search(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary,
+                base_ctx: dict[str, Any], attempt: Attempt, max_steps: int) -> _Outcome:
+        """``search: beam | dfs``: the proposer's candidates are a node's children, each judged by the chain as
+        the loop judges a step (`_judge`: a step record each, ``candidate.node`` naming its tree node); the
+        frontier is `pipelines.search`. The tree goes into ``res.search``; the plan is the branch the goal
+        check accepted."""
+        stop = proposer.begin(attempt)
+        if stop is not None:
+            if stop.unreadable is not None:
+                self._record_failure(res, len(attempt.base), stop.unreadable, list(attempt.base))
+            return _Outcome(False, [], [], stop.feedback)
+        counter = iter(range(1, 1 << 30))
+        root = Node(0, None, len(attempt.base), None, frozenset(attempt.start), status="root",
+                    payload={"view": StepView(attempt)})
+
+        def expand(node: Node) -> list[Node]:
+            view: StepView = node.payload["view"]
+            kids: list[Node] = []
+            with transcript_context(node=node.id):
+                candidates = iter(proposer.propose(view))
+                while True:
+                    with transcript_context(step_index=view.index):
+                        c = next(candidates, None)
+                    if c is None:
+                        return kids
+                    before = len(res.steps)
+                    with UsageMeter() as usage:
+                        j = self._judge(res, belief, vocab, base_ctx, view, c)
+                    proposer.judged(view, j)
+                    kid_id = next(counter)
+                    rec = res.steps[-1] if len(res.steps) > before else None
+                    meta = {**(c.meta or {}), "node": kid_id}
+                    for k, v in (("calls", usage.lm_calls), ("prompt_tokens", usage.prompt_tokens),
+                                 ("completion_tokens", usage.completion_tokens)):
+                        meta[k] = meta.get(k, 0) + v
+                    meta["judge_calls"] = usage.lm_calls
+                    info = {k: meta[k] for k in ("samples", "calls", "prompt_tokens", "completion_tokens") if k in meta}
+                    if rec is not None:
+                        rec.candidate = meta
+                        info.update({k: v for k, v in (("votes", rec.votes), ("critics", rec.critics),
+                                                       ("reason", rec.reason)) if v})
+                    if c.unreadable is not None or (rec is not None and rec.parse_error and rec.verdict is None):
+                        status = "unreadable"
+                    else:
+                        status = "accepted" if j.accepted else "rejected"
+                    child = view.then(j.action, j.state) if j.accepted and not j.ends_plan else view
+                    kids.append(Node(kid_id, node.id, node.depth + (0 if j.ends_plan else 1),
+                                     str(j.action) if j.action is not None else (c.action or None),
+                                     frozenset(child.state), verdict=rec.verdict if rec is not None else None,
+                                     status=status, feedback=j.feedback, count=int(meta.get("count", 1)),
+                                     done=j.ends_plan, info=info, payload={"view": child, "record": rec}))
+
+        def end(node: Node) -> tuple[bool, str]:
+            view: StepView = node.payload["view"]
+            with transcript_context(node=node.id):
+                gv, gfb, votes = self._goal_chain(base_ctx, vocab, view.state, list(view.actions), attempt.refinement)
+            if votes:
+                node.info["goal_votes"] = votes
+            return gv is not False, gfb
+
+        budget = self.method.max_expansions or self.method.width * max_steps
+        found = run_search(self.method.search, root, expand, end, width=self.method.width,
+                           max_expansions=budget, max_depth=max_steps if proposer.cut else 1 << 30,
+                           is_goal=lambda n: proposer.cut and belief.is_goal(n.state))
+        res.search.append({"attempt": attempt.number, **found.tree(self.method.search, self.method.width, budget)})
+        path = found.path()
+        on_path = {n.id for n in path}
+        for n in found.nodes:
+            rec = n.payload.get("record") if isinstance(n.payload, dict) else None
+            if rec is not None and rec.candidate is not None:
+                rec.candidate["chosen"] = n.id in on_path and found.solution is not None
+        last = path[-1].payload["view"] if path else root.payload["view"]
+        steps = list(last.steps)
+        if found.solution is not None:
+            res.goal_check = True if self.method.checks_goal else None
+            return _Outcome(True, steps, [a for a, _ in steps])
+        if any(n.status == "goal_rejected" for n in found.nodes):
+            res.goal_check = False
+        cut = [n for n in found.nodes if n.feedback and n.status in ("rejected", "unreadable", "goal_rejected")]
+        why = "every branch was cut" if found.exhausted else "the search ran out of expansions"
+        feedback = (f"No plan was found ({why}; {found.expansions} node(s) expanded)."
+                    + ("" if not cut else " The validator said: " + " ".join(dict.fromkeys(n.feedback for n in cut[-3:]))))
+        return _Outcome(False, steps, [a for a, _ in steps], feedback)
+
+    def _record_goal(self, res: LoopResult, base_ctx: dict[str, Any], vocab: Vocabulary, state: State,
+                     actions: list[GroundAction], refinement: int) -> tuple[bool | None, str]:
+        """The goal chain; its votes (a goal step with votes > 1) go into ``res.goal_checks``."""
+        gv, gfb, votes = self._goal_chain(base_ctx, vocab, state, actions, refinement)
+        if votes:
+            res.goal_checks.append({"attempt": res.attempts, "verdict": gv, "feedback": gfb, "votes": votes})
+        return gv, gfb
+
+    def _step(self, res: LoopResult, proposer: Proposer, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any],
+              view: StepView) -> Judged | None:
+        """The proposer's candidates for one step, taken lazily and judged in order until one is accepted
+        (or ends the plan); else the last rejection. None: the proposer proposes nothing (the plan ends).
+        A candidate equal to one judged before at this step (`candidate_key`) is not judged again: its sample
+        is added to that one's step record. A candidate with ``meta`` (several proposals) has it, with the
+        calls and tokens its judging took, in its step record (``candidate``)."""
+        candidates = iter(proposer.propose(view))
+        last: Judged | None = None
+        seen: dict[Any, tuple[Judged, int | None]] = {}
+        while True:
+            with transcript_context(step_index=view.index):  # a model proposer's call names its step
+                candidate = next(candidates, None)
+            if candidate is None:
+                return last
+            key = candidate_key(candidate) if candidate.meta is not None else None
+            if key is not None and key in seen:
+                last, rec = seen[key]
+                if rec is not None and res.steps[rec].candidate is not None:
+                    info = res.steps[rec].candidate
+                    info["samples"] = info.get("samples", []) + list(candidate.meta.get("samples", []))
+                    for k in ("calls", "prompt_tokens", "completion_tokens"):
+                        info[k] = info.get(k, 0) + candidate.meta.get(k, 0)
+                proposer.judged(view, last)
+                continue
+            before = len(res.steps)
+            with UsageMeter() as usage:
+                last = self._judge(res, belief, vocab, base_ctx, view, candidate)
+            rec = len(res.steps) - 1 if len(res.steps) > before else None
+            if candidate.meta is not None and rec is not None:
+                meta = dict(candidate.meta)
+                meta.update(judge_calls=usage.lm_calls, judge_tokens=usage.prompt_tokens + usage.completion_tokens)
+                for k, v in (("calls", usage.lm_calls), ("prompt_tokens", usage.prompt_tokens),
+                             ("completion_tokens", usage.completion_tokens)):
+                    meta[k] = meta.get(k, 0) + v
+                meta["chosen"] = last.accepted
+                res.steps[rec].candidate = meta
+            if key is not None:
+                seen[key] = (last, rec)
+            proposer.judged(view, last)
+            if last.accepted:
+                return last
+
+    def _judge(self, res: LoopResult, belief: Task, vocab: Vocabulary, base_ctx: dict[str, Any], view: StepView,
+               candidate: Candidate) -> Judged:
+        """One candidate: read it, run the validator chain on it and write its step record."""
+        index, actions = view.index, list(view.actions)
+        if candidate.unreadable is not None:
+            self._record_failure(res, index, candidate.unreadable, actions)
+            return Judged(candidate, False, feedback=candidate.feedback)
+        if candidate.planned is not None:
+            ga, claimed = candidate.planned
+        else:
+            if candidate.action.strip().lower() == DONE:
+                return Judged(candidate, True, ends_plan=True)
+            try:
+                ga = belief.parse_action(candidate.action, where=f"step {index + 1}")
+                claimed = frozenset(belief.check_atom(a, where=f"step {index + 1} state") for a in candidate.state)
+            except InputError as exc:
+                self._record_failure(res, index, str(exc), actions, candidate.action)
+                return Judged(candidate, False, feedback=f"Step {index + 1} is not valid: {exc}.")
+        with transcript_context(step_index=index):
+            verdict, fb, fields, parse_error = self._check_step(base_ctx, vocab, index, view.state, ga, claimed,
+                                                                actions, view.attempt.refinement)
+        res.steps.append(_step_record(res.attempts, index, ga, claimed, verdict, fb, fields, parse_error))
+        res.prefixes.append([str(a) for a in actions])
+        if verdict is False:
+            return Judged(candidate, False, ga, claimed, fb)
+        return Judged(candidate, True, ga, claimed)
 
     def _record_failure(self, res: LoopResult, index: int, reason: str, actions: list[GroundAction],
                         action: str = "") -> None:
@@ -429,15 +572,43 @@ class MethodProgram(dspy.Module):
     def _check_step(self, base_ctx: dict[str, Any], vocab: Vocabulary, index: int, before: State, ga: GroundAction,
                     claimed: State, actions: list[GroundAction], refinement: int
                     ) -> tuple[bool | None, str, dict[str, Any], str]:
-        entries = self.method.step_entries
+        if not self.method.critics:
+            return self._check_chain(self.method.step_entries, self.method.fallback_entries, self.method.fallback_mode,
+                                     base_ctx, vocab, index, before, ga, claimed, actions, refinement)
+        # a critic panel (pipelines.panel): every critic judges the step, `combine` decides
+        verdicts: list[dict[str, Any]] = []
+        merged: dict[str, Any] = {}
+        errors: list[str] = []
+        for name, entries, fallback, mode in self.method.critic_chains():
+            with transcript_context(critic=name):
+                v, fb, fields, perr = self._check_chain(entries, fallback, mode, base_ctx, vocab, index, before, ga,
+                                                        claimed, actions, refinement)
+            verdicts.append({"critic": name, "verdict": v, "feedback": fb, "reason": fields.get("reason"),
+                             **({"votes": fields["votes"]} if fields.get("votes") else {}),
+                             **({"parse_error": perr} if perr else {})})
+            for k, value in fields.items():
+                if k == "votes":
+                    merged.setdefault("votes", {}).update(value)
+                else:
+                    merged.setdefault(k, value)
+            if perr:
+                errors.append(perr)
+        ok, feedback = combine(verdicts, self.method.combine)
+        merged["critics"] = {"combine": self.method.combine, "verdicts": verdicts}
+        return ok, feedback, merged, "; ".join(errors)
+
+    def _check_chain(self, entries: list[StepEntry], fallback: list[StepEntry], mode: str, base_ctx: dict[str, Any],
+                     vocab: Vocabulary, index: int, before: State, ga: GroundAction, claimed: State,
+                     actions: list[GroundAction], refinement: int) -> tuple[bool | None, str, dict[str, Any], str]:
+        """One validator chain on one step (the method's steps, or one critic of its panel)."""
         if not entries:
             return None, "", {}, ""
         ctx = Context({**base_ctx, "current_state": sorted(before), "action": str(ga), "claimed_state": sorted(claimed),
                        "previous_actions": [str(a) for a in actions]})
-        no_inverse = self.domain.no_inverse(ga.name) if self.method.uses_inverse else None
+        reads_inverse = any("inverses" in e.spec.inputs for e in entries)
+        no_inverse = self.domain.no_inverse(ga.name) if reads_inverse else None
         extra: dict[str, Any] = {}
         if no_inverse is not None:  # nothing undoes this action: the method's no_inverse setting judges it
-            mode = self.method.fallback_mode
             extra = {"no_inverse": no_inverse, "fallback": mode}
             if mode in ("reject", "skip"):
                 why = (f"{ga.name} has no inverse ({no_inverse})" + ("" if self.method.no_inverse == mode else
@@ -446,11 +617,12 @@ class MethodProgram(dspy.Module):
                     return True, "", {**extra, "reason": f"accepted unchecked: {why}"}, ""
                 fb = f"Step {index + 1} {ga} cannot be checked: {why}; this method rejects such steps."
                 return False, fb, {**extra, "feasible": False, "reason": f"rejected unchecked: {why}"}, ""
-            entries = self.method.fallback_entries
+            entries = fallback
         try:
             with transcript_context(**({"no_inverse": extra["fallback"]} if extra else {})):
                 run_chain(entries, ctx, self.step_module, vocab=vocab,
-                          temperature=self.schedule.validation.at(refinement))
+                          temperature=self.schedule.validation.at(refinement),
+                          vote_temperature=self.method.vote_temperature)
         except StepFailure as exc:
             fields = {**_fields(ctx), **extra}
             return (False, f"Step {index + 1} {ga} could not be checked: {exc.reason}.", fields, str(exc))
@@ -462,27 +634,48 @@ class MethodProgram(dspy.Module):
 
     def _check_goal(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
                     refinement: int) -> tuple[bool | None, str]:
+        verdict, feedback, _ = self._goal_chain(base_ctx, vocab, state, actions, refinement)
+        return verdict, feedback
+
+    def _goal_chain(self, base_ctx: dict[str, Any], vocab: Vocabulary, state: State, actions: list[GroundAction],
+                    refinement: int) -> tuple[bool | None, str, dict[str, Any]]:
+        """(verdict, feedback, the votes of goal steps with votes > 1) of the method's goal chain."""
         entries = self.method.goal_entries
         if not entries:
-            return None, ""
+            return None, "", {}
         ctx = Context({**base_ctx, "final_state": sorted(state), "actions": [str(a) for a in actions]})
         try:
-            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement))
+            run_chain(entries, ctx, self.step_module, vocab=vocab, temperature=self.schedule.validation.at(refinement),
+                      vote_temperature=self.method.vote_temperature)
         except StepFailure as exc:
-            return False, f"The goal could not be checked: {exc.reason}."
+            return False, f"The goal could not be checked: {exc.reason}.", ctx.votes
         if bool(ctx.get("goal_reached")):
-            return True, ""
+            return True, "", ctx.votes
         if ctx.get("feedback"):
-            return False, ctx.get("feedback")
+            return False, ctx.get("feedback"), ctx.votes
         reason = str(ctx.get("reason") or "").strip()
-        return False, "The plan does not reach the goal" + (f": {reason.rstrip('.')}." if reason else ".")
+        return False, "The plan does not reach the goal" + (f": {reason.rstrip('.')}." if reason else "."), ctx.votes
+
+
+def _step_record(attempt: int, index: int, ga: GroundAction, claimed: State, verdict: bool | None, fb: str,
+                 fields: dict[str, Any], parse_error: str) -> StepRecord:
+    return StepRecord(
+        attempt=attempt, index=index, action=str(ga), claimed_state=sorted(claimed), verdict=verdict,
+        feedback=fb, parse_error=parse_error, inverse_action=fields.get("inverse_action"),
+        inverted_state=fields.get("inverted_state"), difference=fields.get("difference"),
+        validator_state=fields.get("resulting_state"), validator_state_correct=fields.get("state_correct"),
+        reason=fields.get("reason"), no_inverse=fields.get("no_inverse"), fallback=fields.get("fallback"),
+        votes=fields.get("votes"), critics=fields.get("critics"))
 
 
 _RECORDED = ("resulting_state", "state_correct", "inverse_action", "inverted_state", "difference", "feasible", "reason")
 
 
 def _fields(ctx: Context) -> dict[str, Any]:
-    return {k: ctx.get(k) for k in _RECORDED if k in ctx}
+    out = {k: ctx.get(k) for k in _RECORDED if k in ctx}
+    if ctx.votes:
+        out["votes"] = dict(ctx.votes)
+    return out
 
 
 def _feedback(index: int, action: GroundAction, ctx: dict[str, Any]) -> str:

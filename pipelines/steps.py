@@ -8,8 +8,11 @@ feedback.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Iterator
 
 import dspy
 import pydantic
@@ -20,7 +23,27 @@ from pipelines.contract import STEPS
 from pipelines.programs import load_program
 from signatures import Vocabulary, constrained
 
-__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module"]
+__all__ = ["StepFailure", "TypedStep", "STEP_MODULES", "step_module", "sample_config", "sampling"]
+
+
+@dataclass(frozen=True)
+class _Sampling:
+    sample: int
+    temperature: float
+
+
+_SAMPLING: contextvars.ContextVar[_Sampling | None] = contextvars.ContextVar("ip_sampling", default=None)
+
+
+@contextlib.contextmanager
+def sampling(sample: int, temperature: float) -> Iterator[None]:
+    """Every step called inside asks for sample `sample` (`sample_config`) at no less than `temperature`:
+    how several proposals are drawn from a proposer that calls its model once (pipelines.proposals)."""
+    token = _SAMPLING.set(_Sampling(sample, temperature))
+    try:
+        yield
+    finally:
+        _SAMPLING.reset(token)
 
 
 class StepFailure(Exception):
@@ -63,7 +86,14 @@ class TypedStep(dspy.Module):
         if program:  # a saved, optimised program (ip-optimize): its demos and instruction replace the defaults
             load_program(self, program)
 
-    def forward(self, *, vocab: Vocabulary | None, temperature: float, **inputs: Any) -> dspy.Prediction:
+    def forward(self, *, vocab: Vocabulary | None, temperature: float, sample: int = 0,
+                **inputs: Any) -> dspy.Prediction:
+        """`sample` > 0 asks for another sample of the same request (a vote, a candidate): it is sent with
+        ``rollout_id`` (DSPy's and the transcripts' cache keys tell it apart) and, where the LM sends a
+        seed, that seed plus `sample` (so a seeded model, like the embedded one, draws another answer)."""
+        drawn = _SAMPLING.get()
+        if drawn is not None:  # inside `sampling(...)`: another sample of the same request
+            sample, temperature = drawn.sample, max(temperature, drawn.temperature)
         base = STEPS[self.step].signature
         signature = constrained(base, vocab) if vocab is not None else self.predict.signature
         if vocab is not None and self.predict.signature.instructions != base.instructions:
@@ -71,12 +101,27 @@ class TypedStep(dspy.Module):
         config: dict[str, Any] = {"temperature": temperature}
         if self.max_tokens:
             config["max_tokens"] = self.max_tokens
+        if sample:
+            config.update(sample_config(sample))
         tags = {"step": self.step} if self.alias == self.step else {"step": self.step, "alias": self.alias}
         with transcript_context(**tags):
             try:
                 return self.predict(signature=signature, config=config, **inputs)
             except (AdapterParseError, pydantic.ValidationError, ValueError, TypeError, KeyError) as exc:
                 raise StepFailure(self.alias, f"the answer could not be read ({_reason(exc)})") from exc
+
+
+def sample_config(sample: int) -> dict[str, Any]:
+    """The call config of sample `sample` (> 0) of a request: a ``rollout_id``, and the LM's seed plus
+    `sample` where the LM sends one (no seed is added to an LM configured without)."""
+    config: dict[str, Any] = {"rollout_id": sample}
+    lm = dspy.settings.lm
+    seed = getattr(lm, "kwargs", {}).get("seed") if lm is not None else None
+    if seed is None:  # an engine that seeds every call itself (the embedded model: lm.seed is its own)
+        seed = getattr(getattr(lm, "engine", None), "seed", None)
+    if isinstance(seed, int) and not isinstance(seed, bool):
+        config["seed"] = seed + sample
+    return config
 
 
 def step_module(step: str) -> Any:

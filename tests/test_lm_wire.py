@@ -1,6 +1,6 @@
 """What each conf/lm/*.yaml puts on the wire, checked against the provider's documentation.
 
-A loopback recorder (benchmarks/loopback_llm.py) speaks OpenAI's chat completions, Ollama's /api/chat and
+A loopback recorder (tests/support/loopback.py) speaks OpenAI's chat completions, Ollama's /api/chat and
 Gemini's generateContent; each test builds the configured LM, makes one typed call through the project's
 adapter and reads the request body the server received: where the output schema is (in the provider's
 documented form), which keywords were left out, and the names of the token cap, temperature and seed.
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any, Literal
@@ -35,9 +34,7 @@ from ip_runtime.lm import (  # noqa: E402
 )
 from ip_runtime.lm.structured import plan_for, provider_schema, resolve_mode  # noqa: E402
 from signatures.vocab import bounded_list_type, pattern_type  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from loopback_llm import LoopbackLLM  # noqa: E402
+from support.loopback import LoopbackLLM  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 
@@ -226,17 +223,36 @@ def test_gemini_gets_a_response_json_schema_without_patterns(recorder, tmp_path)
     assert error is not None and "pattern" in str(error)  # the answer is checked against the full type here
 
 
+# --- a served reasoning model ------------------------------------------------------------------------
+# https://docs.vllm.ai/en/latest/features/reasoning_outputs.html: `vllm serve ... --reasoning-parser
+#   deepseek_r1` answers with message.reasoning_content beside message.content; structured outputs constrain
+#   the content only. The request is an ordinary chat completion (max_tokens, temperature, seed).
+
+def test_vllm_reasoning_sends_the_schema_a_large_cap_and_its_effort_only_when_set(recorder, tmp_path):
+    route, body, line, error = call("vllm_reasoning", recorder, tmp_path, api_base=recorder.api_base)
+    assert error is None and route == "/v1/chat/completions"
+    assert body["model"] == "deepseek-ai/DeepSeek-R1-Distill-Qwen-7B" and body["response_format"]["type"] == "json_schema"
+    assert "reasoning_effort" not in body and "reasoning_effort" not in line["lm_defaults"]
+    assert build_lm("vllm_reasoning").kwargs["max_tokens"] == 8192  # thinking counts against the cap
+    with LoopbackLLM(delay_s=0.0, lifetime_s=120) as other:
+        _, body, line, _ = call("vllm_reasoning", other, tmp_path / "effort", api_base=other.api_base,
+                                reasoning_effort="low")
+    assert body["reasoning_effort"] == "low" and line["lm_defaults"]["reasoning_effort"] == "low"
+
+
 # --- every config is covered -------------------------------------------------------------------------
 
 WIRE_CHECKS = {
     "openai": "test_openai_gets_strict_json_schema_without_patterns_and_max_completion_tokens",
     "vllm": "test_vllm_default_sends_the_full_schema_as_json_schema",
+    "vllm_reasoning": "test_vllm_reasoning_sends_the_schema_a_large_cap_and_its_effort_only_when_set",
     "ollama": "test_ollama_gets_the_schema_as_format_and_options",
     "gemini": "test_gemini_gets_a_response_json_schema_without_patterns",
     # in-process: no wire; the embedded engine's grammar is checked in test_lm.py
     # (test_engine_turns_a_json_schema_into_a_grammar), replay answers without sending anything
     "embedded": "test_in_process_configs_hand_dspy_s_schema_through",
     "replay": "test_in_process_configs_hand_dspy_s_schema_through",
+    "synthetic": "test_in_process_configs_hand_dspy_s_schema_through",  # tests/test_synthetic.py: its answers
 }
 
 
@@ -246,7 +262,7 @@ def test_every_lm_config_has_a_wire_check():
 
 
 def test_in_process_configs_hand_dspy_s_schema_through():
-    for name in ("embedded", "replay"):
+    for name in ("embedded", "replay", "synthetic"):
         plan = plan_for(name and "auto", "local/smollm2", name)
         assert plan.passthrough and plan.mode == "json_schema"
         fmt = {"type": "json_schema", "json_schema": {"name": "X", "schema": {"type": "object"}}}
@@ -367,20 +383,14 @@ def test_transcripts_say_what_was_sent(recorder, tmp_path):
     assert line["sent"]["response_format"] == json.loads(json.dumps(body["response_format"]))
 
 
-def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path):
+def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path, composed):
     """Issue 10, item 7: a record said lm_calls=0 although requests had been sent."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from ip_runtime.cli.run import CONF_DIR
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
 
     with LoopbackLLM(delay_s=0.0, faults=["500"] * 100, lifetime_s=120) as srv:
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose("config", overrides=["lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=1",
-                                               "count=1", "cache=false", "progress=false", f"run_dir={tmp_path}"])
+        cfg = composed(["lm=vllm", f"lm.api_base={srv.api_base}", "lm.num_retries=1", "count=1", "cache=false",
+                       "progress=false", f"run_dir={tmp_path}"])
         run(cfg)
         sent = srv.requests
     (record,) = read_jsonl(tmp_path / "episodes.jsonl")

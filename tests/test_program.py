@@ -15,10 +15,7 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import dspy
 import pytest
-from hydra import compose, initialize_config_dir
 
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import REPO_ROOT, load_domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import generate
@@ -31,20 +28,19 @@ from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_whole_program
 from signatures import vocabulary
+from support.configs import METHODS, composed
+from support.scripted import Oracle, scripted_lm
 
 DOMAIN = load_domain("blocksworld")
 PROBLEM = generate(DOMAIN, 3, 1, 0)[0]
 TASK = PROBLEM.task(DOMAIN)
 VOCAB = vocabulary(DOMAIN, 3)
 SETTINGS = ProgramSettings(max_refinements=3, translate=True, translation_attempts=3, execute=False, max_tokens=None)
-METHODS = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
 BIN = Path(sys.executable).parent
 
 
 def composed_method(name: str) -> MethodConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[f"method={name}"])
-    return settings_from(cfg).method
+    return settings_from(composed([f"method={name}"])).method
 
 
 def play(program: MethodProgram, answer=None, transcript: Path | None = None):
@@ -62,8 +58,8 @@ def test_every_model_step_of_a_shipped_method_is_a_predictor(name):
     method = composed_method(name)
     program = MethodProgram(DOMAIN, VOCAB, method, Schedule(), SETTINGS, load_demos(DOMAIN, method.demos))
     names = {n for n, _ in program.named_predictors()}
-    fallback = method.fallback_entries if method.uses_inverse else []  # the no-inverse fallback's steps
-    model_steps = [e.alias for e in (*method.entries, *fallback) if e.spec.kind == "model"]
+    # the steps, the no-inverse fallback's and the critic panel's (pipelines.config.MethodConfig.model_entries)
+    model_steps = [e.alias for e in method.model_entries if e.spec.kind == "model"]
     planning = set() if method.plan_mode == "classical" else {"planner.predict", "replanner.predict"}  # LLM+P
     assert names == {"translator.predict", *planning, *(f"check_{a}.predict" for a in model_steps)}
     # the method's steps as listed in its file, every model one among the predictors
@@ -202,7 +198,7 @@ def test_one_plan_simulation_routine():
         for i, line in enumerate(path.read_text().splitlines(), 1):
             if fold.search(line):
                 found.append(f"{path.relative_to(REPO_ROOT)}:{i}")
-    assert len(found) == 1 and found[0].startswith("ip_runtime/sim/model.py:"), found
-    text = (REPO_ROOT / "ip_runtime/sim/model.py").read_text()
+    assert len(found) == 1 and found[0].startswith("ip_runtime/sim/task.py:"), found
+    text = (REPO_ROOT / "ip_runtime/sim/task.py").read_text()
     line = int(found[0].split(":")[1])
     assert "def simulate(" in "\n".join(text.splitlines()[line - 15:line])

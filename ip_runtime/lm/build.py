@@ -11,16 +11,19 @@ from typing import Any, Literal
 
 import pydantic
 import yaml
+from dspy.utils.exceptions import LMConfigurationError
 
 from ip_runtime.core.paths import CONF_DIR
 from ip_runtime.lm.errors import LMConfigError
 from ip_runtime.lm.recording import TranscribedLM
 from ip_runtime.lm.structured import MODES, dialect_of, plan_for
+from ip_runtime.lm.synthetic import SyntheticErrors, label, parse_label
 from ip_runtime.lm.transcripts import TranscriptWriter
 
 log = logging.getLogger(__name__)
 
 MISSING = "???"  # Hydra's spelling of a mandatory value
+REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high")  # what litellm's reasoning_effort takes
 
 
 def conf_dir() -> Path:
@@ -38,7 +41,7 @@ class LMSettings(pydantic.BaseModel):
     model_config = pydantic.ConfigDict(extra="forbid")
 
     name: str
-    backend: Literal["embedded", "litellm", "replay"]
+    backend: Literal["embedded", "litellm", "replay", "synthetic"]
     model: str
     api_base: str | None = None
     api_key_env: str | None = None
@@ -57,6 +60,9 @@ class LMSettings(pydantic.BaseModel):
     temperature: float | None = 0.0
     temperature_range: tuple[float, float] = (0.0, 2.0)
     seed: int | None = 0  # sampling seed sent with every call (null: none sent)
+    # a reasoning model's thinking budget, as litellm's `reasoning_effort` (OpenAI o-series and gpt-5,
+    # Gemini thinking, Anthropic, DeepSeek ...); null: not sent, the provider's default
+    reasoning_effort: Literal[REASONING_EFFORTS] | None = None  # type: ignore[valid-type]
     cache: bool = True
     # caps added to free strings / arrays of a schema a grammar enforces (embedded, llama.cpp, vLLM, Ollama)
     max_string_length: int | None = pydantic.Field(400, gt=0)
@@ -70,6 +76,8 @@ class LMSettings(pydantic.BaseModel):
     grammar_sampling: Literal["check_first", "full"] = "check_first"
     # replay
     path: str | None = None
+    # synthetic: the rate of each kind of error (ip_runtime.lm.synthetic); None for every other backend
+    errors: SyntheticErrors | None = None
 
     @pydantic.field_validator("temperature_range")
     @classmethod
@@ -132,6 +140,7 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         **overrides: settings replacing those of `cfg` (e.g. `model=...`, `api_base=...`).
     """
     settings = load_settings(cfg, **overrides)
+    check_synthetic(settings)
     writer = _writer(transcript)
     common: dict[str, Any] = {
         "transcript": writer,
@@ -143,10 +152,16 @@ def build_lm(cfg: Any, transcript: TranscriptWriter | str | os.PathLike[str] | N
         "structured": plan_for(settings.structured, settings.model, settings.backend, settings.api_base,
                                settings.max_string_length, settings.max_array_items),
     }
+    if settings.reasoning_effort is not None and settings.backend != "litellm":
+        raise LMConfigError(f"lm.reasoning_effort={settings.reasoning_effort} reaches hosted or served reasoning "
+                            f"models through litellm; lm={settings.name} (backend {settings.backend}) takes none: "
+                            "set lm.reasoning_effort=null")
     if settings.backend == "embedded":
         lm = _embedded(settings, common)
     elif settings.backend == "replay":
         lm = _replay(settings, common)
+    elif settings.backend == "synthetic":
+        lm = _synthetic(settings, common, writer)
     else:
         lm = _hosted(settings, common)
     lm.repair = settings.repair  # read by TypedJSONAdapter
@@ -171,6 +186,8 @@ def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
                               "max_tokens": settings.max_tokens}
     if settings.seed is not None:
         kwargs["seed"] = settings.seed
+    if settings.reasoning_effort is not None:  # litellm maps it per provider (docs/reasoning.md)
+        kwargs["reasoning_effort"] = settings.reasoning_effort
     # OpenAI's own endpoint names the cap max_completion_tokens (max_tokens is deprecated there and refused
     # by its reasoning models); every OpenAI-compatible server, vLLM and llama.cpp's included, honours
     # max_tokens, and litellm renames it for Gemini (maxOutputTokens) and Ollama (options.num_predict).
@@ -190,7 +207,11 @@ def _hosted(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
         kwargs["api_base"] = settings.api_base
     if settings.timeout_s is not None:
         kwargs["timeout"] = settings.timeout_s
-    return TranscribedLM(settings.model, **kwargs, **common)
+    try:
+        return TranscribedLM(settings.model, **kwargs, **common)
+    except LMConfigurationError as exc:  # dspy.LM's own checks (OpenAI's reasoning models: temperature, cap)
+        raise LMConfigError(f"lm={settings.name} ({settings.model}): {' '.join(str(exc).split())} "
+                            "(docs/reasoning.md: lm.temperature=1.0 lm.max_tokens=16000 schedule=reasoning)") from None
 
 
 def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
@@ -207,3 +228,33 @@ def _replay(settings: LMSettings, common: dict[str, Any]) -> TranscribedLM:
     common = {**common, "cache": False, "num_retries": 0, "retry_timeouts": False}
     return TranscribedLM(f"replay/{engine.recording.model}", engine=engine, async_engine=AsyncReplayEngine(engine),
                          temperature=defaults.get("temperature"), max_tokens=defaults.get("max_tokens"), **common)
+
+
+def check_synthetic(settings: LMSettings) -> None:
+    """A synthetic model's name is its label with its rates (`synthetic.label`), so that no record, table or
+    plot can mix it with another model or with other rates; a real model cannot take the name."""
+    if settings.backend != "synthetic":
+        if parse_label(settings.model) is not None:
+            raise LMConfigError(f"lm.model={settings.model!r} names a synthetic model, but lm.backend is "
+                                f"{settings.backend!r}: use lm=synthetic")
+        if settings.errors is not None:
+            raise LMConfigError(f"lm.errors is a setting of lm=synthetic, not of lm={settings.name}")
+        return
+    errors = settings.errors or SyntheticErrors()
+    rates = parse_label(settings.model)
+    if rates != {k: float(v) for k, v in errors.model_dump().items()}:
+        raise LMConfigError(f"lm=synthetic: lm.model must be its label {label(errors)} (conf/lm/synthetic.yaml "
+                            f"builds it from lm.errors), got {settings.model!r}: set the rates with "
+                            "lm.errors.<kind>=..., not lm.model")
+
+
+def _synthetic(settings: LMSettings, common: dict[str, Any], writer: TranscriptWriter | None) -> TranscribedLM:
+    from ip_runtime.lm.synthetic import AsyncSyntheticEngine, SyntheticEngine
+
+    # the run's problem set sits beside its transcripts (ip-run writes problems/ before the first call)
+    problems = writer.path.parent / "problems" if writer is not None else None
+    engine = SyntheticEngine(settings.errors or SyntheticErrors(), settings.seed or 0, problems)
+    # no response cache: each call is its own seeded draw, as each call of a sampled model is
+    common = {**common, "cache": False, "num_retries": 0, "retry_timeouts": False}
+    return TranscribedLM(settings.model, engine=engine, async_engine=AsyncSyntheticEngine(engine),
+                         temperature=settings.temperature, max_tokens=settings.max_tokens, **common)

@@ -10,11 +10,16 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from ip_runtime.report.calibration import render_true_state_confusion
+from ip_runtime.report.compare import DIFFERENCES_CSV, MARK, render_differences, unresolved_cells, \
+    write_differences_csv
+from ip_runtime.report.study import render_study, study_points, write_study
 from ip_runtime.report.tables import METHOD_LABELS, Rate, Report, Scenario
 
 __all__ = ["not_run_note", "render_markdown", "write_csvs", "plot_attempts", "write_report", "OUTPUT_FILES"]
 
-OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png")
+OUTPUT_FILES = ("report.md", "table1.csv", "table2.csv", "steps.csv", "cost.csv", "attempts.csv", "attempts.png",
+                DIFFERENCES_CSV)
 
 DASH = "—"
 
@@ -76,16 +81,19 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
             "(the endpoint timed out, refused, rate-limited or failed) is no result and is counted apart as "
             "not run. Averages pool the counts of the scenarios.", ""]
 
+    unresolved = unresolved_cells(rep)  # ip_runtime.report.compare: too few episodes for a difference shown
     for model in rep.models:
         methods, scenarios = rep.methods_of(model), rep.scenarios_of(model)
         rows_sc: list[Scenario | None] = [*scenarios, None]
 
         out += [f"## Table I: success rate — {model}", ""]
         cell = {(c.scenario, c.method): c for c in rep.success if c.model == model}
+        mark = {sc: f" {MARK}" if (model, sc) in unresolved else "" for sc in rows_sc}
         out += md_table(["scenario", *map(method_label, methods)],
-                      ([_scenario(sc), *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
+                      ([_scenario(sc) + mark[sc], *(_with_not_run(fmt_rate(cell[(sc, m)].success), cell[(sc, m)].not_run)
                                           if (sc, m) in cell else DASH for m in methods)] for sc in rows_sc))
         out.append("")
+        out += render_differences(rep, model, METHOD_LABELS)
 
         out += [f"## Table II: self-correction accuracy (TP+TN)/M — {model}", ""]
         acc = {(c.scenario, c.method): c for c in rep.accuracy if c.model == model}
@@ -114,16 +122,18 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
                     "accepted (the state claim aside, which a precondition-only validator does not judge).", ""]
         else:
             out += ["No step carries a validator verdict.", ""]
+        out += render_true_state_confusion(rep.true_state_steps, model, fmt_rate, method_label)
 
         out += [f"## Cost — {model}", ""]
         out += md_table(
             ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved", "tokens",
-             "tokens / solved", "mean wall s", "mean attempts"],
+             "of which reasoning", "tokens / solved", "mean wall s", "mean attempts"],
             ([method_label(c.method), str(c.episodes), str(c.not_run), str(c.solved), str(c.errors), f"{c.lm_calls:,}",
-              fmt_num(c.calls_per_solved), f"{c.tokens:,}", fmt_num(c.tokens_per_solved, 0), fmt_num(c.mean_wall_s, 2),
-              fmt_num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
+              fmt_num(c.calls_per_solved), f"{c.tokens:,}", f"{c.reasoning_tokens:,}", fmt_num(c.tokens_per_solved, 0),
+              fmt_num(c.mean_wall_s, 2), fmt_num(c.mean_attempts, 2)] for c in rep.cost if c.model == model))
         out += ["", "Per solved task: everything spent (failed episodes and those not run included) over the tasks "
-                "solved. Episodes: every episode once, those not run (infrastructure errors) included.", ""]
+                "solved. Episodes: every episode once, those not run (infrastructure errors) included. Of which "
+                "reasoning: the completion tokens a reasoning model's server reported as thinking.", ""]
 
         out += [f"## Fig. 4: planning attempts — {model}", ""]
         att = {(c.scenario, c.method): c for c in rep.attempts if c.model == model}
@@ -133,6 +143,7 @@ def render_markdown(rep: Report, image: str | None = "attempts.png") -> str:
         out.append("")
     if image:
         out += [f"![planning attempts per scenario and method]({image})", ""]
+    out += render_study(study_points(rep), image="synthetic_study.png" if image else None)  # report.study
     return "\n".join(out)
 
 
@@ -174,11 +185,11 @@ def write_csvs(rep: Report, out: Path) -> list[Path]:
                  *rate_cols(s.inapplicable_accept_rate)] for s in rep.steps))
     write_csv(paths[3], ["model", "method", "episodes", "solved", "errors", "lm_calls", "prompt_tokens",
                           "completion_tokens", "tokens", "calls_per_solved", "tokens_per_solved", "wall_s_total",
-                          "wall_s_mean", "attempts_mean", "not_run"],
+                          "wall_s_mean", "attempts_mean", "not_run", "reasoning_tokens"],
                ([c.model, c.method, c.episodes, c.solved, c.errors, c.lm_calls, c.prompt_tokens,
                  c.completion_tokens, c.tokens, "" if c.calls_per_solved is None else round(c.calls_per_solved, 4),
                  "" if c.tokens_per_solved is None else round(c.tokens_per_solved, 2), round(c.wall_s, 4),
-                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run] for c in rep.cost))
+                 round(c.mean_wall_s, 4), round(c.mean_attempts, 4), c.not_run, c.reasoning_tokens] for c in rep.cost))
     write_csv(paths[4], ["model", "scenario", "domain", "n", "method", "episodes", "mean_attempts", "sd"],
                ([a.model, *_sc_cols(a.scenario), a.method, a.episodes, round(a.mean, 4), round(a.sd, 4)]
                 for a in rep.attempts))
@@ -221,6 +232,8 @@ def write_report(rep: Report, out: str | Path) -> dict[str, Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {p.name: p for p in write_csvs(rep, out)}
+    paths[DIFFERENCES_CSV] = write_differences_csv(rep, out)
+    paths.update(write_study(rep, out))  # synthetic_study.png, for lm=synthetic sweeps (report.study)
     paths["attempts.png"] = plot_attempts(rep, out / "attempts.png")
     md = out / "report.md"
     md.write_text(render_markdown(rep), encoding="utf-8")

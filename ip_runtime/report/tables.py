@@ -63,6 +63,11 @@ METHOD_LABELS: dict[str, str] = {
     "self_correction": "Self-corr. w/o IP",
     "inverse_prompt": "InversePrompt",
     "llm_plus_p": "LLM+P",
+    # the methods of 2025-26 (issue 22)
+    "tree_search": "Tree search",
+    "intrinsic_critique": "Intrinsic self-critique",
+    "llm_modulo": "LLM-Modulo",
+    "self_consistency": "Self-consistency",
 }
 
 Z95 = 1.959963984540054
@@ -258,6 +263,7 @@ class CostRow:
     wall_s: float
     attempts: int
     not_run: int = 0  # of `episodes`, those that ended in an infrastructure error
+    reasoning_tokens: int = 0  # of the completion tokens, a reasoning model's thinking (as its server reports it)
 
     @property
     def tokens(self) -> int:
@@ -311,6 +317,7 @@ class Report:
     superseded: int = 0  # records superseded by a later record of their episode (read, never counted)
     superseded_calls: int = 0  # what those spent: not in the cost table, which is per episode
     superseded_tokens: int = 0
+    true_state_steps: list[StepConfusion] = field(default_factory=list)  # report.calibration (ip-report sets it)
 
     @property
     def ran(self) -> int:
@@ -421,5 +428,6 @@ def build_report(records: Sequence[EpisodeRecord], sources: Sequence[str | Path]
                 wall_s=sum(r.wall_s for r in pooled),
                 attempts=sum(r.attempts for r in pooled),
                 not_run=skipped,
+                reasoning_tokens=sum(r.reasoning_tokens for r in pooled),
             ))
     return rep

@@ -1,6 +1,7 @@
 """Writing the run viewer: one static page plus per-episode data files beside it.
 
-    <out>/view.html          the page: styles, script, the overview tables, the attempts plot and the
+    <out>/view.html          the page: styles, script, the overview tables, the attempts plot, success
+                             against cost per domain (view/frontier.py) and the
                              episode index inline (opens from disk: no server, no network, no CDN)
     <out>/view_files/e/N.js  episode N in detail (loaded by a <script> tag when it is opened: file://
     <out>/view_files/c/N.K.js  pages may not fetch) and its LM calls, requests and answers in full, 100
@@ -23,10 +24,13 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ip_runtime.core.errors import InputError
+from ip_runtime.report.frontier import frontier_points
 from ip_runtime.report.tables import METHOD_LABELS, Report, build_report
 from ip_runtime.report.render import fmt_rate, not_run_note
 from ip_runtime.view.data import ERROR_CHARS, EpisodeData, ViewData, align_calls, attach_calls, by_run, collect
 from ip_runtime.view.episode import run_href
+from ip_runtime.view.frontier import frontier_svg, frontier_tables
+from ip_runtime.view.tree import tree_svg
 
 __all__ = ["PAGE", "FILES_DIR", "write_view", "build_view"]
 
@@ -100,11 +104,11 @@ def overview_tables(rep: Report) -> list[dict[str, Any]]:
                                              "claimed state is right."})
         tables.append({"id": "cost", "title": f"Cost — {model}",
                        "header": ["method", "episodes", "not run", "solved", "errors", "LM calls", "calls / solved",
-                                  "tokens", "tokens / solved", "mean wall s", "mean attempts"],
+                                  "tokens", "of which reasoning", "tokens / solved", "mean wall s", "mean attempts"],
                        "rows": [[_text_cell(_label(c.method)), _num_cell(c.episodes, 0), _num_cell(c.not_run, 0),
                                  _num_cell(c.solved, 0),
                                  _num_cell(c.errors, 0), _num_cell(c.lm_calls, 0), _num_cell(c.calls_per_solved),
-                                 _num_cell(c.tokens, 0), _num_cell(c.tokens_per_solved, 0),
+                                 _num_cell(c.tokens, 0), _num_cell(c.reasoning_tokens, 0), _num_cell(c.tokens_per_solved, 0),
                                  _num_cell(c.mean_wall_s, 2), _num_cell(c.mean_attempts, 2)]
                                 for c in rep.cost if c.model == model],
                        "note": "Per solved task: everything spent (failed episodes and those not run included) over "
@@ -255,12 +259,14 @@ def _call_head(k: int, call: dict[str, Any], where: dict[str, Any]) -> dict[str,
             "latency": call.get("latency_s"), "pt": call.get("prompt_tokens"), "ct": call.get("completion_tokens"),
             "cached": call.get("cached_prompt_tokens"), "hit": call.get("cache_hit"),
             "finish": call.get("finish_reason"), "temperature": call.get("temperature"),
+            "rt": call.get("reasoning_tokens"), "thinks": bool(call.get("reasoning")),
             "error": (f"{err.get('type')}: {err.get('message')}" if isinstance(err, dict) else err) or None,
             "answer": (call.get("response") or "")[:160] if isinstance(call.get("response"), str) else None}
 
 
 def _call_body(call: dict[str, Any]) -> dict[str, Any]:
     return {"messages": call.get("messages"), "response": call.get("response"), "outputs": call.get("outputs"),
+            "reasoning": call.get("reasoning"), "reasoning_source": call.get("reasoning_source"),
             "config": call.get("config"), "model": call.get("model"), "lm": call.get("lm"),
             "request_key": call.get("request_key"), "tags": call.get("tags")}
 
@@ -293,7 +299,8 @@ def episode_detail(ep: EpisodeData, run: int) -> tuple[dict[str, Any], list[dict
         task_text = extra.get("task_text") or task_text
     detail = {"i": ep.index, "run": run, "record": r.model_dump(mode="json"), "task_text": task_text, "truth": truth,
               "truth_error": why, "translation_diff": translation, "final": final, "calls": heads,
-              "verification": extra}
+              "verification": extra,
+              "trees": {str(t.get("attempt")): tree_svg(t) for t in (r.search or [])}}  # search: beam | dfs
     return detail, [_call_body(c) for c in ep.calls]
 
 
@@ -351,6 +358,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
 
     records = [ep.record for ep in data.episodes if ep.kind == "episode"]
     rep = build_report(records, sources=data.sources)
+    points = frontier_points(records)  # success against cost, as ip-report draws it
     verified = [ep.verification for ep in data.episodes if ep.verification is not None]
     payload = {
         "title": title or "InversePrompt runs",
@@ -359,14 +367,14 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
         "run_hrefs": [run_href(d, out) for d in runs],  # frames are relative to their run, the page to `out`
         "sources": data.sources,
         "models": sorted({*rep.models, *(v.model for v in verified)}),
-        "tables": overview_tables(rep) + verification_tables(verified),
+        "tables": overview_tables(rep) + frontier_tables(points) + verification_tables(verified),
         "episodes": [rows[ep.index] for ep in data.episodes],
         "calls_chunk": CALLS_CHUNK,
         "invalid": data.invalid,
         "duplicates": data.duplicates,
         "superseded": data.superseded,
     }
-    html = _page(payload, attempts_svg(rep))
+    html = _page(payload, attempts_svg(rep), frontier_svg(points))
     if files.exists():  # replace the data files whole: a page never points into a half-written folder
         old = out / f".{FILES_DIR}.{os.getpid()}.old"
         files.replace(old)
@@ -379,7 +387,7 @@ def write_view(data: ViewData, out: str | Path, title: str | None = None) -> Pat
     return page
 
 
-def _page(payload: dict[str, Any], svg: str) -> str:
+def _page(payload: dict[str, Any], svg: str, frontier: str = "") -> str:
     css = (ASSETS / "viewer.css").read_text(encoding="utf-8")
     script = (ASSETS / "viewer.js").read_text(encoding="utf-8")
     title = escape(payload["title"])
@@ -393,6 +401,7 @@ def _page(payload: dict[str, Any], svg: str) -> str:
         f"<header><h1>{title}</h1><nav id=\"tabs\"></nav></header>\n<main id=\"app\"><noscript>This page needs "
         "JavaScript (it runs from disk, no network).</noscript></main>\n"
         f"<template id=\"attempts-plot\">{svg}</template>\n"
+        f"<template id=\"frontier-plot\">{frontier}</template>\n"
         f"<script>window.IPV_DATA={_js(payload)};</script>\n<script>{script}</script>\n</body></html>\n"
     )
 

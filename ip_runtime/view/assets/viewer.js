@@ -170,6 +170,13 @@
     var plot = h("div", { cls: "plots" });
     plot.appendChild(document.getElementById("attempts-plot").content.cloneNode(true));
     sec.appendChild(plot);
+    var frontier = document.getElementById("frontier-plot");
+    if (frontier && frontier.content.childNodes.length) {  // success against cost, per domain (ip-report's frontier)
+      sec.appendChild(h("h2", { id: "frontier-head" }, "Success against cost"));
+      var fp = h("div", { cls: "plots" });
+      fp.appendChild(frontier.content.cloneNode(true));
+      sec.appendChild(fp);
+    }
     app.appendChild(sec);
   }
 
@@ -347,6 +354,7 @@
       box.appendChild(h("h4", null, "Attempt " + a, " ", h("a", { href: "#episode/" + i + "/calls?attempt=" + a, cls: "calls-link" }, attemptCalls.length + " calls")));
       if (!steps.length) box.appendChild(h("p", { cls: "note" }, "No step was proposed and validated in this attempt."));
       steps.forEach(function (sj) { box.appendChild(stepCard(i, d, sj[0], sj[1])); });
+      methodTrace(box, d, r, a);
       var goal = callsOf(function (c) { return c.attempt === a && c.phase === "goal"; });
       goal.forEach(function (c) {
         box.appendChild(h("div", { cls: "goal" }, "Goal check: ", h("code", null, c.answer || c.error || "—"), " ", h("a", { href: "#episode/" + i + "/call/" + c.c }, "call " + c.c)));
@@ -415,14 +423,58 @@
     return box;
   }
 
+  /* issue 22's methods: the search tree (an SVG built by ip_runtime/view/tree.py), sampled plans, goal votes */
+  function methodTrace(box, d, r, a) {
+    if (d.trees && d.trees[String(a)]) {
+      var wrap = h("div", { cls: "search-tree-box", "data-attempt": a }, h("h5", null, "Search tree (hover a node for its verdict and feedback)"));
+      var holder = document.createElement("div");
+      holder.innerHTML = d.trees[String(a)];  // built and escaped by the viewer's writer, not taken from a call
+      wrap.appendChild(holder);
+      box.appendChild(wrap);
+    }
+    (r.plan_candidates || []).filter(function (p) { return p.attempt === a; }).forEach(function (p) {
+      box.appendChild(h("div", { cls: "plan-candidates" }, h("strong", null, (p.index !== undefined && p.index !== null ? "Proposals for step " + (p.index + 1) : "Sampled plans") + " (" + p.candidates.length + "): "),
+        h("ol", null, p.candidates.map(function (c) {
+          return h("li", { cls: c.candidate === p.chosen || c.chosen ? "chosen" : null }, c.error ? h("span", { cls: "err" }, c.error) : h("code", null, (c.plan || [c.action]).join(" ")),
+            c.count !== undefined ? " ×" + c.count : "", c.duplicate_of ? " (= " + c.duplicate_of + ")" : "",
+            c.accepted === true ? " accepted" : c.accepted === false ? " rejected" : "", " · " + c.calls + " calls");
+        }))));
+    });
+    (r.goal_checks || []).filter(function (g) { return g.attempt === a; }).forEach(function (g) {
+      box.appendChild(h("div", { cls: "goal-votes" }, "Goal check votes: ", voteLine(g.votes)));
+    });
+  }
+  function voteLine(votes) {
+    return Object.keys(votes || {}).map(function (alias) {
+      var v = votes[alias];
+      return h("span", { cls: "votes" }, alias + ": ", v.votes.map(function (x) { return x.error ? "✗" : String(v.decides === "answer" ? "·" : x.answer[v.decides]); }).join(" "),
+        " → " + (v.tie ? "tie (rejected)" : String(v.result)), " ");
+    });
+  }
+  function stepExtras(s) {
+    var out = [];
+    if (s.votes) out.push(h("div", { cls: "step-votes" }, h("strong", null, "votes: "), voteLine(s.votes)));
+    if (s.critics) out.push(h("div", { cls: "step-critics" }, h("strong", null, "critics (" + s.critics.combine + "): "),
+      s.critics.verdicts.map(function (c) { return h("span", { cls: "critic " + cls(c.verdict), title: c.feedback || c.reason || "" }, c.critic + " " + (c.verdict === true ? "accepts" : c.verdict === false ? "rejects" : "—") + "; "); })));
+    if (s.candidate) {
+      var c = s.candidate;
+      out.push(h("div", { cls: "step-candidate" + (c.chosen ? " chosen" : "") }, h("strong", null, "candidate " + c.candidate + (c.node !== undefined ? " (search node " + c.node + ")" : "") + ": "),
+        "proposed by sample(s) " + (c.samples || []).join(", ") + "; " + c.calls + " calls, " + ((c.prompt_tokens || 0) + (c.completion_tokens || 0)) + " tokens" +
+        (c.judge_calls !== undefined ? " (" + c.judge_calls + " judging)" : "") + (c.chosen ? "; kept" : "")));
+    }
+    return out;
+  }
+
   function stepCard(i, d, s, j) {
     var k = stepClass(s, !!d.verification);
     var n = d.calls.filter(function (c) { return c.rec === j; }).length;
+    var thinking = d.calls.filter(function (c) { return c.rec === j && c.thinks; }).length;  // a reasoning model's
     var hasInverse = s.inverse_action !== null && s.inverse_action !== undefined;
     return h("div", { cls: "step " + k, "data-step": j, title: STEP_LABEL[k] || VERIFIED_LABEL[k] },
       h("div", { cls: "step-head" }, h("span", { cls: "idx" }, "step " + (s.index + 1)), " ", h("code", { cls: "action" }, s.action || "(unreadable)"),
         " ", h("span", { cls: "verdict " + cls(s.verdict) }, s.verdict === true ? "accepted" : s.verdict === false ? "rejected" : "no verdict"),
-        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls")),
+        " ", h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "calls-link" }, n + " calls"),
+        thinking ? h("a", { href: "#episode/" + i + "/calls?step=" + j, cls: "thinks", title: "the model's thinking, kept apart from its answers" }, " · " + thinking + " with thinking") : null),
       s.parse_error ? h("div", { cls: "err" }, s.parse_error) : null,
       h("div", { cls: "cols" },
         h("div", { cls: "col" }, h("h5", null, "planner"), kv([["claimed state", [atoms(s.claimed_state, s.true_state), missing(s.claimed_state, s.true_state)]]])),
@@ -442,6 +494,7 @@
           ["claimed state correct?", yesno(s.claimed_state_correct), cls(s.claimed_state_correct)],
           ["true state", atoms(s.true_state)]
         ].filter(Boolean)))),
+      stepExtras(s),
       s.feedback ? h("div", { cls: "step-feedback" }, h("strong", null, "feedback: "), s.feedback) : null);
   }
 
@@ -495,9 +548,10 @@
         h("summary", null, h("span", { cls: "idx" }, "#" + c.c), " ", h("code", null, c.step || "?"),
           c.attempt ? " · attempt " + c.attempt : "", c.rec !== null && c.rec !== undefined && d.record.steps[c.rec] ? " · step " + (d.record.steps[c.rec].index + 1) + " " + d.record.steps[c.rec].action :
             c.si !== null && c.si !== undefined ? " · at plan step " + (c.si + 1) : "",
-          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out · " +
+          " · " + fmt(c.pt) + " in" + (c.cached ? " (" + fmt(c.cached) + " reused)" : "") + " / " + fmt(c.ct) + " out" + (c.rt ? " (" + fmt(c.rt) + " thinking)" : "") + " · " +
           (c.latency === null || c.latency === undefined ? "—" : c.latency.toFixed(2) + " s") + (c.hit ? " · cache hit" : "") +
           (c.temperature !== null && c.temperature !== undefined ? " · T=" + c.temperature : "") + (c.finish ? " · " + c.finish : ""),
+          c.thinks ? h("span", { cls: "thinks", title: "a reasoning model's thinking, kept apart from the answer" }, " · thinking") : null,
           c.error ? h("span", { cls: "err" }, " " + c.error) : null));
       var filled = null;
       var fill = function () {  // the request and the answer, built when the call is first opened
@@ -518,6 +572,8 @@
     add(det, [(body.messages || []).map(function (m) {
       return h("div", { cls: "msg role-" + (m.role || "?") }, h("div", { cls: "role" }, m.role || "?"), h("pre", null, typeof m.content === "string" ? m.content : JSON.stringify(m.content, null, 1)));
     }),
+    body.reasoning ? h("div", { cls: "msg role-thinking", "data-source": body.reasoning_source || "" },
+      h("div", { cls: "role" }, "thinking (" + (body.reasoning_source || "?") + "; never parsed as the answer)"), h("pre", null, String(body.reasoning))) : null,
     h("div", { cls: "msg role-answer" }, h("div", { cls: "role" }, "answer"), h("pre", null, body.response === null || body.response === undefined ? (c.error || "(none)") : String(body.response))),
     body.config ? h("div", { cls: "msg role-config" }, h("div", { cls: "role" }, "config"), h("pre", null, JSON.stringify(body.config))) : null]);
   }
