@@ -265,10 +265,11 @@ def test_across_run_directories_a_record_that_ran_beats_one_that_did_not(tmp_pat
 # ------------------------------------------------------------------------------------ (c) the breaker
 
 
-def test_the_breaker_stops_a_job_on_an_endpoint_that_refuses_every_connection(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [2, 8])
+def test_the_breaker_stops_a_job_on_an_endpoint_that_refuses_every_connection(tmp_path: Path, workers: int) -> None:
     run_dir = tmp_path / "run"
     breaker, count = 3, 12
-    p = ip_run(overrides(refused_api_base(), run_dir, count, 8, f"lm.breaker={breaker}"))
+    p = ip_run(overrides(refused_api_base(), run_dir, count, workers, f"lm.breaker={breaker}"))
     out, err = p.communicate(timeout=600)
     assert p.returncode == 3, err[-3000:]
     assert "Traceback" not in err
@@ -276,7 +277,8 @@ def test_the_breaker_stops_a_job_on_an_endpoint_that_refuses_every_connection(tm
     assert len(errors) == 1, err[-3000:]
     assert f"stopped: {breaker} consecutive episodes ended in infrastructure errors (lm.breaker={breaker})" in errors[0]
     assert "Connection refused" in errors[0] and f"{count - breaker} episode(s) not started" in errors[0]
-    recs = lines(run_dir)  # workers=8, but the breaker lets at most lm.breaker episodes run while none has
+    recs = lines(run_dir)  # fewer or more workers than lm.breaker: at most lm.breaker episodes run while no call has
+    # been answered
     assert len(recs) == breaker and all(r["error"].startswith(INFRASTRUCTURE) for r in recs)
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["not_started"] == count - breaker and summary["stopped"] in errors[0]
@@ -345,9 +347,10 @@ def test_every_worker_runs_after_the_first_answered_call(tmp_path: Path) -> None
             s=run(composed([*args, f"lm.api_base={srv.api_base}", "lm.timeout_s=300"]))), daemon=True)
         job.start()
         try:
-            assert srv.wait_held(5, arrived=5), "five episodes did not start"
+            assert srv.wait_held(5, arrived=5, timeout=120), "five episodes did not start"
             srv.allow(1)  # one answer; that episode's next request and three new episodes' first ones arrive
-            assert srv.wait_held(8, arrived=9), f"{srv.requests} requests: the other episodes waited for an episode"
+            assert srv.wait_held(8, arrived=9, timeout=60), \
+                f"{srv.requests} requests: the other episodes waited for an episode to end"
         finally:
             srv.release()
             job.join(600)

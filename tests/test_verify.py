@@ -595,21 +595,22 @@ def _loopback(api_base: str) -> list[str]:
             "lm.timeout_s=8", "method=self_correction", "progress=false", "cache=false"]
 
 
-def test_a_dead_endpoint_stops_after_the_breaker(tmp_path):
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from flaky_llm import FlakyLLM, refused_api_base
+@pytest.mark.parametrize("workers", [2, 8])
+def test_a_dead_endpoint_stops_after_the_breaker(tmp_path, workers):
+    from support.loopback import FlakyLLM, refused_api_base
 
     d, problems, manifest, known = blocksworld_corpus(tmp_path, count=3)
     plans, breaker = _first_lines(manifest, 12, tmp_path / "twelve.jsonl"), 5  # lm.breaker's default
     run_dir = tmp_path / "r"
-    p = _cli([f"plans={plans}", *_loopback(refused_api_base()), "workers=8", f"hydra.run.dir={run_dir}"], tmp_path)
+    p = _cli([f"plans={plans}", *_loopback(refused_api_base()), f"workers={workers}", f"hydra.run.dir={run_dir}"],
+             tmp_path)
     assert p.returncode == 3, p.stderr[-2000:]
     assert "Traceback" not in p.stderr
     errors = [x for x in p.stderr.splitlines() if x.startswith("ip-verify: error:")]
     assert len(errors) == 1, p.stderr[-2000:]
     assert f"stopped: {breaker} consecutive plans ended in infrastructure errors (lm.breaker={breaker})" in errors[0]
     assert f"{12 - breaker} plan(s) not started" in errors[0]
-    lines = list(read_jsonl(run_dir / "verifications.jsonl"))  # workers=8, but at most lm.breaker at once
+    lines = list(read_jsonl(run_dir / "verifications.jsonl"))  # whatever workers, at most lm.breaker at once
     assert len(lines) == breaker and all(r["error"].startswith("infrastructure error: ") for r in lines)
     summary = json.loads((run_dir / "summary.json").read_text())
     assert (summary["done"], summary["not_started"], summary["infrastructure_errors"]) == (breaker, 12 - breaker, breaker)
@@ -620,9 +621,38 @@ def test_a_dead_endpoint_stops_after_the_breaker(tmp_path):
     assert {r["retry"] for r in read_jsonl(run_dir / "verifications.jsonl")} == {0, 1}
 
 
+def test_every_worker_judges_after_the_first_answered_call(tmp_path):
+    """8 workers, lm.breaker=5: five plans start; once one request is answered, the other three start before
+    any plan has been judged to its end (the breaker learns the endpoint is alive from that answer)."""
+    import threading
+
+    from support.loopback import FlakyLLM
+
+    d, problems, manifest, known = blocksworld_corpus(tmp_path, count=3)
+    rows = [x for x in manifest.read_text().splitlines(keepends=True) if json.loads(x)["plan_text"].strip()]
+    plans = tmp_path / "eight.jsonl"  # plans of one action or more: each makes two calls or more
+    plans.write_text("".join(rows[:8]))
+    args = [a for a in _loopback("") if not a.startswith(("lm.api_base=", "lm.timeout_s="))]
+    out = {}
+    with FlakyLLM() as srv:
+        srv.hold()  # every request waits in the server until the test lets it through
+        job = threading.Thread(target=lambda: out.update(s=run(composed(
+            [f"plans={plans}", *args, f"lm.api_base={srv.api_base}", "lm.timeout_s=300", "workers=8",
+             f"run_dir={tmp_path / 'r'}"]))), daemon=True)
+        job.start()
+        try:
+            assert srv.wait_held(5, arrived=5, timeout=120), "five plans did not start"
+            srv.allow(1)  # one answer; that plan's next request and three new plans' first ones arrive
+            assert srv.wait_held(8, arrived=9, timeout=60), \
+                f"{srv.requests} requests: the other plans waited for a plan to be judged"
+        finally:
+            srv.release()
+            job.join(600)
+    assert out["s"].done == 8 and out["s"].infrastructure_errors == 0
+
+
 def test_a_flaky_endpoint_then_a_healthy_one_retries_every_infrastructure_error(tmp_path):
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from flaky_llm import FlakyLLM
+    from support.loopback import FlakyLLM
 
     d, problems, manifest, known = blocksworld_corpus(tmp_path, count=3)
     plans = _first_lines(manifest, 8, tmp_path / "eight.jsonl")

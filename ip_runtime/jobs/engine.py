@@ -78,25 +78,29 @@ class Breaker:
         self.healthy = False  # the endpoint answered since the last infrastructure error
         self.tripped = False
         self._on_change: Callable[[], None] | None = None
+        self._lock = threading.Lock()  # `answered` comes from any worker thread
 
     def record(self, rec: Any) -> None:
         """Count one finished item (called in completion order, under the engine's record lock)."""
-        if not_run(getattr(rec, "error", None)):
-            self.streak += 1
-            self.last_error = rec.error
-            self.healthy = False
-            self.tripped = self.tripped or (self.limit > 0 and self.streak >= self.limit)
-        else:
-            self.streak = 0
-            self.healthy = True
+        with self._lock:
+            if not_run(getattr(rec, "error", None)):
+                self.streak += 1
+                self.last_error = rec.error
+                self.healthy = False
+                self.tripped = self.tripped or (self.limit > 0 and self.streak >= self.limit)
+            else:
+                self.streak = 0
+                self.healthy = True
 
     def answered(self) -> None:
         """An LM call got an answer (from any thread): the endpoint is alive, every worker may run."""
-        if not self.healthy:
-            self.healthy = True
-            wake = self._on_change
-            if wake is not None:
-                wake()
+        if self.healthy:  # the common case, without the lock: every answered call of a healthy job
+            return
+        with self._lock:
+            woke, self.healthy = not self.healthy, True
+        wake = self._on_change
+        if woke and wake is not None:
+            wake()
 
     def room(self, workers: int) -> int:
         """How many items may run at once now."""
