@@ -4,10 +4,9 @@
 :conditional-effects``; ``:quantified-preconditions`` is ``:existential-preconditions
 :universal-preconditions``; ``:fluents`` is ``:numeric-fluents :object-fluents`` (PDDL 3.1). `pddl` 0.5.1
 refused a type hierarchy under ``:adl`` alone ("typing requirement is not specified, but types are used"),
-so every plan of two published IPC domains was refused: IPC-2000 Miconic-10 full ADL and IPC-2018 CALDERA
-(split), shipped unedited in ``tests/data/ipc`` (their SOURCE.md files). Fast Downward and unified-planning
-read both; so does the simulator now, and the verdicts agree.
-"""
+so every plan of three published IPC domains was refused: IPC-2000 Miconic-10 full ADL, IPC-2018 CALDERA
+(split) and IPC-2023 Labyrinth, shipped unedited in ``tests/data/ipc`` (their SOURCE.md files). Fast Downward
+and unified-planning read all three; so does the simulator now, and the verdicts agree."""
 
 from __future__ import annotations
 
@@ -24,7 +23,7 @@ from ip_runtime.sim.model import DomainModel, Task
 from ip_runtime.sim.parse import implied
 
 IP_VALIDATE = [sys.executable, "-m", "ip_runtime.cli.validate"]
-PUBLISHED = ["miconic-full-adl", "caldera-split"]
+PUBLISHED = ["miconic-full-adl", "caldera-split", "labyrinth"]
 
 
 def test_implied_requirements_are_the_pddl_definition():
