@@ -11,8 +11,6 @@ import os
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 
 from ip_runtime.cli.run import CONF_DIR
@@ -78,17 +76,13 @@ def test_jobs_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 @pytest.fixture
-def hydra_job():
+def hydra_job(composed):
     """Make this process look like a job of a sweep launched with the given overrides."""
     def set_(overrides: list[str]) -> None:
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose("config", overrides=overrides, return_hydra_config=True)
-        HydraConfig.instance().set_config(cfg)
+        HydraConfig.instance().set_config(composed(overrides, hydra=True))
 
     yield set_
     HydraConfig.instance().cfg = None
-    GlobalHydra.instance().clear()
 
 
 def test_jobs_from_the_joblib_launcher(hydra_job, monkeypatch: pytest.MonkeyPatch) -> None:

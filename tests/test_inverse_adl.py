@@ -237,17 +237,13 @@ def test_maintenance_has_no_inverse_for_its_universal_effect():
 
 
 # ------------------------------------------------------------------------------------------ episode
-def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_back(tmp_path):
-    """The scripted model (the oracle of tests/fakes.py) plays inverse_prompt on the workshop: heat is
-    checked with its conditional virtual inverse, clean-all (no inverse) by the state check alone."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from fakes import Oracle, scripted_lm
-    from ip_runtime.cli.run import CONF_DIR
+def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_back(tmp_path, composed, oracle_for):
+    """The scripted model (the oracle of tests/support/scripted.py) plays inverse_prompt on the workshop: heat
+    is checked with its conditional virtual inverse, clean-all (no inverse) by the state check alone."""
     from ip_runtime.planning.generators import read_problem_set
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
+    from support.scripted import scripted_lm
 
     problem = WORKSHOP_P.replace("(:goal (and (hot c1) (not (on l1))))",
                                  "(:goal (and (hot c2) (not (dirty c1)) (not (on l1))))")
@@ -255,11 +251,9 @@ def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_
     d, _ = domain(tmp_path, "workshop", WORKSHOP, problem)
     folder = tmp_path / "workshop"
     problems = read_problem_set(d, folder)
-    oracle = Oracle(d, {p.text: p.task(d) for p in problems})
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[f"domain.path={folder}", f"problems={folder}", "method=inverse_prompt",
-                                           "progress=false", f"run_dir={tmp_path / 'run'}", "cache=false"])
+    oracle = oracle_for(d, problems)
+    cfg = composed([f"domain.path={folder}", f"problems={folder}", "method=inverse_prompt", "progress=false",
+                    f"run_dir={tmp_path / 'run'}", "cache=false"])
     run(cfg, lm_factory=lambda writer: scripted_lm(oracle, writer)[0])
     (rec,) = list(read_jsonl(tmp_path / "run" / "episodes.jsonl"))
     assert rec["error"] is None and rec["success"] is True, rec["error"]

@@ -12,26 +12,21 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
-from ip_runtime.cli.run import CONF_DIR  # noqa: E402
 from ip_runtime.domains import load_domain  # noqa: E402
 from ip_runtime.lm import TypedJSONAdapter, read_transcript  # noqa: E402
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
 from signatures import SIGNATURES, constrained, vocabulary  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from loopback_llm import LlamaCppServer  # noqa: E402
+from support.configs import composed  # noqa: E402
+from support.loopback import LlamaCppServer  # noqa: E402
 
 
 def _installed(*modules: str) -> bool:
@@ -60,10 +55,7 @@ def server():
 
 
 def episode(run_dir: Path, overrides: list[str]) -> tuple[dict, list[dict]]:
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[*EPISODE, *overrides, f"run_dir={run_dir}"])
-    run(cfg)
+    run(composed([*EPISODE, *overrides, f"run_dir={run_dir}"]))
     (record,) = read_jsonl(run_dir / "episodes.jsonl")
     return record, read_transcript(run_dir / "transcripts.jsonl")
 
