@@ -56,6 +56,7 @@ class VerificationRecord(BaseModel):
     lm_failed_requests: int = 0
     prompt_tokens: int = 0
     completion_tokens: int = 0
+    reasoning_tokens: int = 0  # of the completion tokens, a reasoning model's thinking (0: none reported, or older)
     wall_s: float = 0.0
     error: str | None = None
     domain_file: str = ""  # absolute paths of the true problem (the viewer reads them)

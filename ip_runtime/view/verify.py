@@ -25,7 +25,8 @@ def as_episode_record(r: VerificationRecord) -> EpisodeRecord:
         domain=r.domain, n=r.n, problem_id=r.id, seed=0, method=r.method, model=r.model, success=bool(r.valid),
         validator_accepted=r.accepted, attempts=1, plan=r.plan, steps=r.steps, goal_check=r.goal_check,
         lm_calls=r.lm_calls, lm_requests=r.lm_requests, lm_failed_requests=r.lm_failed_requests,
-        prompt_tokens=r.prompt_tokens, completion_tokens=r.completion_tokens, wall_s=r.wall_s, error=r.error,
+        prompt_tokens=r.prompt_tokens, completion_tokens=r.completion_tokens, reasoning_tokens=r.reasoning_tokens,
+        wall_s=r.wall_s, error=r.error,
         domain_file=r.domain_file, problem_file=r.problem_file, config_hash=r.config_hash, key=r.key)
 
 
