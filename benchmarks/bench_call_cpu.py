@@ -14,6 +14,7 @@ calls it made, after a warm-up (imports, the first connection). With an endpoint
 wall time per call is about the CPU per call on a quiet machine: what a latency-bound job adds to each call.
 
     .venv/bin/python benchmarks/bench_call_cpu.py [--episodes 8] [--calls 40] [--method no_validator]
+    .venv/bin/python benchmarks/bench_call_cpu.py --no-format-cache     # the A/B of adapter.py's cache
 """
 
 from __future__ import annotations
@@ -136,8 +137,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calls", type=int, default=40, help="calls of (1) and (2) (default 40)")
     ap.add_argument("--method", default="no_validator", help="method of (3) (default no_validator)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON too")
+    ap.add_argument("--no-format-cache", action="store_true",
+                    help="build the response format on every call, as dspy.JSONAdapter does (the A/B of the "
+                         "cache in ip_runtime/lm/adapter.py)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
+    if args.no_format_cache:
+        import dspy
+
+        from ip_runtime.lm import TypedJSONAdapter
+
+        TypedJSONAdapter._prepare_response_format = dspy.JSONAdapter._prepare_response_format  # type: ignore[method-assign]
     with ServerProcess() as srv, tempfile.TemporaryDirectory(prefix="bench-call-cpu-") as d:
         lite = bench_litellm(srv.api_base, args.calls)
         lite.pop("result")
@@ -145,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         pred.pop("result")
         eps = bench_episodes(srv.api_base, args.episodes, args.method, Path(d))
     print(f"CPU of this process per LM call, zero-latency loopback endpoint in another process (load "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; response-format cache "
+          f"{'off' if args.no_format_cache else 'on'})")
     print(f"    {'path':<44} {'calls':>6} {'CPU ms/call':>12} {'wall ms/call':>13}")
     for name, r in (("(1) litellm.completion", lite), ("(2) dspy.Predict via build_lm('vllm')", pred),
                     (f"(3) ip-run {args.method}, {eps['episodes']} episodes", eps)):

@@ -43,16 +43,17 @@ def repair_message(signature: type[dspy.Signature], error: AdapterParseError) ->
 
 _MISSING = object()
 # the response format of each signature class, built once: DSPy builds a pydantic model and its JSON schema
-# for every call (a few ms of CPU per call, on the critical path of a latency-bound job)
+# on every call (1-4 ms of CPU per call, on the critical path of a latency-bound job); the requests sent are
+# byte for byte the same (tests/test_harness.py)
 _FORMATS: "weakref.WeakKeyDictionary[type, dict[tuple, Any]]" = weakref.WeakKeyDictionary()
 _FORMATS_LOCK = threading.Lock()
 
 
 def _frozen(fmt: Any) -> Any:
-    """A response format that hands out a fresh copy of its schema each time (a provider's form may be
-    made from it in place)."""
+    """A response format that hands out a fresh copy of its schema each time (DSPy's model returns one
+    precomputed dict, which a caller may change in place: shared between calls, it must not be)."""
     if isinstance(fmt, type) and hasattr(fmt, "model_json_schema"):
-        schema = fmt.model_json_schema()
+        schema = fmt.model_json_schema()  # DSPy's precomputed schema: its override ignores the arguments
         fmt.model_json_schema = lambda *args, **kwargs: copy.deepcopy(schema)  # type: ignore[method-assign]
     return fmt
 
@@ -62,8 +63,9 @@ class TypedJSONAdapter(dspy.JSONAdapter):
     format built once."""
 
     def _prepare_response_format(self, lm: Any, lm_kwargs: dict[str, Any], signature: type[dspy.Signature]) -> None:
-        key = (self.use_native_function_calling, bool(getattr(lm, "supports_response_schema", False)),
-               frozenset(getattr(lm, "supported_params", ()) or ()))
+        # what DSPy's choice reads besides the signature: the LM's two capabilities and the adapter's flag
+        key = (self.use_native_function_calling, "response_format" in (getattr(lm, "supported_params", ()) or ()),
+               bool(getattr(lm, "supports_response_schema", False)))
         with _FORMATS_LOCK:
             fmt = _FORMATS.get(signature, {}).get(key, _MISSING)
         if fmt is _MISSING:

@@ -7,7 +7,8 @@ where a request's fault comes from and how a test holds requests:
 
 - `LoopbackLLM`: answers after ``delay_s`` (a latency-bound endpoint); ``faults`` scripts failures in
   order; ``hold(body)``, a predicate, holds the requests it selects until ``release()``. It keeps every
-  request body in ``requests_seen`` and counts the requests in flight (``concurrent``, ``max_concurrent``).
+  request body in ``requests_seen`` (its bytes in ``raw_seen``) and counts the requests in flight
+  (``concurrent``, ``max_concurrent``).
 - `FlakyLLM`: fails like a real endpoint under load: a seeded draw of faults at given ``rates`` (after a
   ``script``); ``hold()`` / ``allow(n)`` / ``release()`` / ``wait_held(k)`` hold requests by events.
 
@@ -344,6 +345,8 @@ class _Handler(BaseHTTPRequestHandler):
             except json.JSONDecodeError:
                 self._send(400, {"error": {"message": "bad JSON"}})
                 return
+            with ep._lock:
+                ep.raw_seen.append(raw)
             ep._received(path, body)
             if fault == "429":
                 self._send(429, {"error": {"message": f"{ep.name}: rate limited", "type": "rate_limit"}},
@@ -398,6 +401,7 @@ class _Endpoint:
         self.concurrent = 0
         self.max_concurrent = 0
         self.requests_seen: list[tuple[str, dict]] = []
+        self.raw_seen: list[bytes] = []  # the bytes of each request body that parsed, in arrival order
         self._port = port
         self._lock = threading.Lock()
         self._stop = threading.Event()
