@@ -1,0 +1,3 @@
+- runtime=pybullet
+- execute=true
+- cache=false

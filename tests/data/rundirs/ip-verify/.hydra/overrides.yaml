@@ -1,0 +1,3 @@
+- plans=/tmp/held/run
+- method=inverse_prompt
+- cache=false

@@ -1,0 +1,31 @@
+; Blocksworld with one arm (ISR-LLM / InversePrompt action names and argument orders).
+; Inverses: pickup <-> putdown, stack <-> unstack (same arguments).
+(define (domain blocksworld)
+  (:requirements :strips :typing)
+  (:types block)
+  (:predicates
+    (clear ?x - block)
+    (on ?x - block ?y - block)
+    (on-table ?x - block)
+    (arm-empty)
+    (holding ?x - block))
+
+  (:action pickup
+    :parameters (?ob - block)
+    :precondition (and (clear ?ob) (on-table ?ob) (arm-empty))
+    :effect (and (holding ?ob) (not (clear ?ob)) (not (on-table ?ob)) (not (arm-empty))))
+
+  (:action putdown
+    :parameters (?ob - block)
+    :precondition (holding ?ob)
+    :effect (and (clear ?ob) (arm-empty) (on-table ?ob) (not (holding ?ob))))
+
+  (:action stack
+    :parameters (?ob - block ?underob - block)
+    :precondition (and (clear ?underob) (holding ?ob))
+    :effect (and (arm-empty) (clear ?ob) (on ?ob ?underob) (not (clear ?underob)) (not (holding ?ob))))
+
+  (:action unstack
+    :parameters (?ob - block ?underob - block)
+    :precondition (and (on ?ob ?underob) (clear ?ob) (arm-empty))
+    :effect (and (holding ?ob) (clear ?underob) (not (on ?ob ?underob)) (not (clear ?ob)) (not (arm-empty)))))
