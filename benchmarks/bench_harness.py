@@ -113,6 +113,11 @@ def bench_throughput(tmp: Path, episodes: int, delay: float, workers: int, metho
     out["speedup_wall"] = out["wall_1"] / out[f"wall_{workers}"]
     out["speedup_off"] = out["window_1"] / out["window_off"]
     out["ideal_wall_1"] = out["calls_1"] * delay
+    # the best any scheduler can do: no faster than the longest episode, nor than the calls spread evenly
+    per_episode = [json.loads(line)["lm_calls"] for line in
+                   (tmp / "throughput" / "w1" / "episodes.jsonl").read_text(encoding="utf-8").splitlines()]
+    out["calls_per_episode"] = per_episode
+    out["ideal_speedup"] = sum(per_episode) / max(max(per_episode), sum(per_episode) / workers)
     return out
 
 
@@ -123,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--delay", type=float, default=0.25, help="loopback answer delay, seconds (default 0.25)")
     ap.add_argument("--plan-length", type=int, default=10, help="actions the loopback plans before (done) (default 10)")
     ap.add_argument("--throughput-only", action="store_true", help="only (b)")
-    ap.add_argument("--target", type=float, default=7.0, help="the speed-up (b) is to reach (default 7)")
+    ap.add_argument("--target", type=float, default=0.9,
+                    help="the share of the best reachable speed-up (b) is to reach (default 0.9)")
     ap.add_argument("--workers", type=int, default=8, help="workers to compare with 1 (default 8)")
     ap.add_argument("--method", default="no_validator", choices=METHODS, help="method of (b) (default no_validator)")
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke check")
@@ -153,10 +159,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{tp[f'calls_{k}']} calls (up to {tp['max_concurrent_requests']} requests in flight), lm.breaker=5")
         print(f"    workers={k}: {tp['window_off']:7.2f} s first request to last reply ({tp['wall_off']:.2f} s run), "
               "lm.breaker=0")
-        verdict = "meets" if tp["speedup"] >= args.target else "misses"
-        print(f"    speed-up {tp['speedup']:.2f}x with {k} workers and the default breaker ({verdict} the target of "
-              f"{args.target:g}x; {tp['speedup_wall']:.2f}x over the whole run; {tp['speedup_off']:.2f}x with "
-              "lm.breaker=0)")
+        print(f"    speed-up {tp['speedup']:.2f}x with {k} workers and the default breaker ({tp['speedup_wall']:.2f}x "
+              f"over the whole run; {tp['speedup_off']:.2f}x with lm.breaker=0)")
+        cpe, share = tp["calls_per_episode"], tp["speedup"] / tp["ideal_speedup"]
+        verdict = "meets" if share >= args.target else "misses"
+        print(f"    the best a scheduler can reach here is {tp['ideal_speedup']:.2f}x (episodes of {min(cpe)} to "
+              f"{max(cpe)} calls, {sum(cpe)} in all): {share:.0%} of it with the default breaker ({verdict} the "
+              f"target of {args.target:.0%}), {tp['speedup_off'] / tp['ideal_speedup']:.0%} with lm.breaker=0")
         if args.json:
             print(json.dumps({"overhead": overhead, "throughput": tp}, indent=2))
     return 0

@@ -146,8 +146,8 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
 
     Nothing here is timed, so a busy machine cannot fail it: the server holds the first requests until 8
     are in flight at once (then answers everything at once); if the workers did not overlap, 8 would
-    never be in flight and the test fails when the wait gives up. The speed-up itself (about 7x against a
-    0.2 s endpoint) is measured by benchmarks/bench_harness.py.
+    never be in flight and the test fails when the wait gives up. The speed-up itself (6.3-6.5x against a
+    0.25 s endpoint, where the episodes' lengths allow 7.2x) is measured by benchmarks/bench_harness.py.
     """
     import threading
     import time
@@ -155,7 +155,8 @@ def test_workers_run_episodes_at_once(tmp_path: Path) -> None:
     from ip_runtime.run.job import run
 
     run_dir = tmp_path / "w8"
-    # the breaker is off: until an episode has run it lets at most lm.breaker (5) start (tests/test_campaign.py)
+    # the breaker is off: until a call is answered it lets at most lm.breaker (5) start (tests/test_campaign.py),
+    # and here no call is answered before 8 are in flight
     with LoopbackLLM(delay_s=0.0, max_requests=1000, lifetime_s=900, hold=lambda body: True) as srv:
 
         def release_when_8_wait() -> None:
