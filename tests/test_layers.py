@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import json
 import re
 import shutil
 import subprocess
@@ -143,6 +144,15 @@ def test_every_moved_path_is_the_module_it_became():
     from ip_runtime.report import load_record_set  # noqa: F401
 
     assert EpisodeRecord is importlib.import_module("ip_runtime.records.episode").EpisodeRecord
+
+
+def test_every_public_name_an_old_module_defined_is_still_there():
+    """The functions, classes and constants each module defined at 1991b99 (before the re-layout; listed
+    by its source's top level in tests/data/public_names_1991b99.json) import from the same path today."""
+    names = json.loads((ROOT / "tests" / "data" / "public_names_1991b99.json").read_text())
+    assert len(names) >= 30 and sum(map(len, names.values())) >= 250
+    missing = {mod: [n for n in want if not hasattr(importlib.import_module(mod), n)] for mod, want in names.items()}
+    assert {m: v for m, v in missing.items() if v} == {}
 
 
 def test_an_old_path_in_a_new_process_and_a_hydra_target():

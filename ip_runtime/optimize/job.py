@@ -26,8 +26,8 @@ from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import Problem
 from ip_runtime.lm import TranscriptWriter, UsageMeter, transcript_context
 from ip_runtime.lm.build import load_settings
-from ip_runtime.optimize.config import (OptimizeConfig, OptimizeResult, compile_program, draw_problems,
-                                        reflection_lm, settings_from, split_problems)
+from ip_runtime.optimize.config import (OPTIMIZERS, OptimizeConfig, OptimizeResult,  # noqa: F401 (OPTIMIZERS: its old home)
+                                        compile_program, draw_problems, reflection_lm, settings_from, split_problems)
 from ip_runtime.optimize.evaluation import Evaluation, evaluate_examples
 from ip_runtime.optimize.metrics import VERDICT_FIELDS, StepMetric
 from ip_runtime.optimize.trainset import build_examples, input_key

@@ -6,3 +6,5 @@
 
 from ip_runtime.validation.validator import *  # noqa: F401,F403
 from ip_runtime.validation.validator import __all__  # noqa: F401
+# a public function of the old module that its __all__ did not list
+from ip_runtime.validation.validator import resolve_path  # noqa: F401,E402
