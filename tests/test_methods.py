@@ -10,9 +10,9 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import dspy
 import pytest
-from hydra import compose, initialize_config_dir
+from support.configs import composed
+from support.scripted import Oracle, scripted_lm
 
-from fakes import Oracle, scripted_lm
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.core.errors import InputError
 from ip_runtime.domains import load_domain
@@ -360,8 +360,7 @@ def test_new_fields_at_their_defaults_leave_the_config_hash_alone():
     assert {k: fields[k].default for k in NEW_DEFAULTS} == NEW_DEFAULTS
 
     def h(*over: str) -> str:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            return config_hash(settings_from(compose("config", overrides=list(over))))
+        return config_hash(settings_from(composed(over)))
 
     base = h("method=inverse_prompt")
     assert base == h("method=inverse_prompt", "+method.memory=last", "+method.proposals=1")
@@ -374,8 +373,7 @@ def test_shipped_methods_load_and_name_their_source(name):
     path = CONF_DIR / "method" / f"{name}.yaml"
     head = path.read_text().splitlines()[0]
     assert head.startswith("# ") and ("et al." in head or "beam" in head)
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        method = settings_from(compose("config", overrides=[f"method={name}"])).method
+    method = settings_from(composed([f"method={name}"])).method
     assert method.name == name
 
 
@@ -397,13 +395,13 @@ def _records(run_dir):
 
 
 def _run_shipped(tmp_path, name: str, domain: str = "blocksworld", count: int = 1):
-    from test_run import composed, oracle_factory
+    from support.scripted import oracle_factory
 
     from ip_runtime.run.job import run
 
     run_dir = tmp_path / f"{name}-{domain}"
     run(composed([f"method={name}", f"domain={domain}", f"count={count}", f"run_dir={run_dir}", "progress=false",
-                  "max_refinements=1"]), lm_factory=oracle_factory(domain, 3, count))
+                  "max_refinements=1"]), lm_factory=oracle_factory(domain, n=3, count=count))
     return run_dir
 
 

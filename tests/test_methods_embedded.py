@@ -12,11 +12,11 @@ import os
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import pytest
+from support.configs import composed
+from test_methods import SHIPPED
 
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
-from test_methods import SHIPPED
-from test_run import composed
 
 DOMAINS = ("blocksworld", "ballmoving", "cooking", "gripper")
 ORDER = ["llm_modulo", "self_consistency", "tree_search", "intrinsic_critique"]  # the quickest first

@@ -11,11 +11,9 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 import dspy
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
+from support.configs import composed
+from support.scripted import Oracle, scripted_lm
 
-from fakes import Oracle, scripted_lm
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.core.errors import InputError
 from ip_runtime.domains import load_domain
 from ip_runtime.lm import TranscriptWriter, read_transcript
@@ -149,10 +147,8 @@ def test_a_new_proposer_runs_through_ip_run(registered, tmp_path):
     conf = tmp_path / "conf" / "method"
     conf.mkdir(parents=True)
     (conf / "replayed.yaml").write_text(f"name: replayed\nplan_mode: replay\nsteps: {INVERSE_STEPS}\ndemos: none\n")
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "method=replayed",
-                                           "count=1", f"run_dir={tmp_path / 'run'}", "progress=false", "cache=false"])
+    cfg = composed([f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "method=replayed", "count=1",
+                    f"run_dir={tmp_path / 'run'}", "progress=false", "cache=false"])
     run(cfg, lm_factory=lambda w: scripted_lm(Oracle(DOMAIN, {PROBLEM.text: TASK}), w)[0])
     (rec,) = list(read_jsonl(tmp_path / "run" / "episodes.jsonl"))
     assert rec["method"] == "replayed" and rec["success"] and rec["attempts"] == 2 and rec["error"] is None

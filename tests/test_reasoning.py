@@ -13,23 +13,28 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import dspy
 import pytest
 from dspy.lm15 import Message, Response, ThinkingPart, Usage
-from fakes import ScriptedEngine
 from netutil import NO_LOOPBACK, loopback_ok
+from support.loopback import LoopbackLLM
+from support.scripted import ScriptedEngine
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
-from ip_runtime.lm import LMConfigError, TranscriptWriter, TypedJSONAdapter, UsageMeter, build_lm, read_transcript  # noqa: E402
-from ip_runtime.lm.thinking import reasoning_tokens, separate, split_think_tags  # noqa: E402
 from reasoning_proxy import REASONING_TOKENS, ReasoningProxy, thought_for  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from loopback_llm import LoopbackLLM  # noqa: E402
+from ip_runtime.lm import (  # noqa: E402
+    LMConfigError,
+    TranscriptWriter,
+    TypedJSONAdapter,
+    UsageMeter,
+    build_lm,
+    read_transcript,
+)
+from ip_runtime.lm.thinking import reasoning_tokens, separate, split_think_tags  # noqa: E402
 
 # ------------------------------------------------------------------------------------------ splitting
 
@@ -169,21 +174,17 @@ def test_reasoning_effort_is_refused_where_no_provider_takes_it():
 
 
 def test_the_new_key_leaves_every_old_hash_alone_and_counts_when_set():
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+    from support.configs import composed
 
-    from ip_runtime.core.paths import CONF_DIR
     from ip_runtime.run.job import _config_hash_v1, config_hash, settings_from
 
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        for lm in ("vllm", "openai", "gemini", "ollama", "embedded"):
-            s = settings_from(compose("config", overrides=[f"lm={lm}"]))
-            without = s.model_copy(update={"lm": {k: v for k, v in s.lm.items() if k != "reasoning_effort"}})
-            assert config_hash(s) == config_hash(without) and _config_hash_v1(s) == _config_hash_v1(without), lm
-        base = settings_from(compose("config", overrides=["lm=vllm"]))
-        high = settings_from(compose("config", overrides=["lm=vllm", "lm.reasoning_effort=high"]))
-        low = settings_from(compose("config", overrides=["lm=vllm", "lm.reasoning_effort=low"]))
+    for lm in ("vllm", "openai", "gemini", "ollama", "embedded"):
+        s = settings_from(composed([f"lm={lm}"]))
+        without = s.model_copy(update={"lm": {k: v for k, v in s.lm.items() if k != "reasoning_effort"}})
+        assert config_hash(s) == config_hash(without) and _config_hash_v1(s) == _config_hash_v1(without), lm
+    base = settings_from(composed(["lm=vllm"]))
+    high = settings_from(composed(["lm=vllm", "lm.reasoning_effort=high"]))
+    low = settings_from(composed(["lm=vllm", "lm.reasoning_effort=low"]))
     assert len({config_hash(base), config_hash(high), config_hash(low)}) == 3
 
 
@@ -212,8 +213,8 @@ class ThinkingEngine(ScriptedEngine):
 
 
 def episode_with(form: str | None, run_dir: Path) -> tuple[dict, list[dict]]:
-    from fakes import AsyncScripted, Oracle
-    from synthetic_runs import composed
+    from support.configs import composed
+    from support.scripted import Oracle
 
     from ip_runtime.domains import load_domain
     from ip_runtime.lm import TranscribedLM
@@ -226,7 +227,7 @@ def episode_with(form: str | None, run_dir: Path) -> tuple[dict, list[dict]]:
 
     def factory(writer):
         eng = ThinkingEngine(oracle, form) if form else ScriptedEngine(oracle)
-        return TranscribedLM("local/scripted", engine=eng, async_engine=AsyncScripted(eng), transcript=writer,
+        return TranscribedLM("local/scripted", engine=eng, async_engine=eng.asynchronous(), transcript=writer,
                              lm_name="scripted", cache=False, num_retries=0)
 
     run(composed(["domain=blocksworld", "n=3", "count=1", "method=inverse_prompt", f"run_dir={run_dir}",

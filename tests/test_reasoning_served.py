@@ -22,24 +22,20 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
-from ip_runtime.cli.run import CONF_DIR  # noqa: E402
+from reasoning_proxy import REASONING_TOKENS, ReasoningProxy  # noqa: E402
+from support.configs import composed  # noqa: E402
+from support.loopback import LlamaCppServer  # noqa: E402
+
 from ip_runtime.lm import read_transcript  # noqa: E402
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
-from reasoning_proxy import REASONING_TOKENS, ReasoningProxy  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from loopback_llm import LlamaCppServer  # noqa: E402
 
 pytestmark = [
     pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK),
@@ -58,10 +54,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def episode(run_dir: Path, api_base: str) -> tuple[dict, list[dict]]:
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfg = compose("config", overrides=[*EPISODE, f"lm.api_base={api_base}", "lm.model=hosted_vllm/smollm2",
-                                           f"run_dir={run_dir}"])
+    cfg = composed([*EPISODE, f"lm.api_base={api_base}", "lm.model=hosted_vllm/smollm2", f"run_dir={run_dir}"])
     run(cfg)
     (record,) = read_jsonl(run_dir / "episodes.jsonl")
     return record, read_transcript(run_dir / "transcripts.jsonl")

@@ -13,26 +13,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
+from support.configs import PAPER_METHODS, composed
 
-from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.lm import LMConfigError, build_lm, read_transcript
 from ip_runtime.lm.synthetic import ERROR_KINDS, label, parse_label
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import config_hash, run, settings_from
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER_METHODS = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
-
-
-def composed(overrides: list[str]):
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            return compose("config", overrides=overrides)
-    finally:
-        GlobalHydra.instance().clear()
 
 
 def records(run_dir: Path) -> list[dict]:
@@ -108,7 +96,6 @@ def test_a_sweep_over_a_rate_is_one_job_per_rate(tmp_path):
 
 
 # ----------------------------------------------------------------------------- the measurement, checked
-sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_synthetic import KINDS, campaign, measure, wilson  # noqa: E402
 
 from ip_runtime.report.calibration import true_state_confusion  # noqa: E402
