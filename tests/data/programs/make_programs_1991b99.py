@@ -1,0 +1,17 @@
+import sys, shutil
+from pathlib import Path
+sys.path.insert(0, "/work/wt/old/tests"); sys.path.insert(0, "/work/wt/old")
+import test_optimize as t
+from ip_runtime.optimize.job import _problems
+from ip_runtime.optimize.job import settings_from as optimize_settings
+out = Path(sys.argv[1]); out.mkdir(parents=True, exist_ok=True)
+# one step (the state check), as test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop
+cfg = t.compose_config(["step=verify", "count=4", "per_problem=2", "max_bootstrapped_demos=2",
+                        "max_labeled_demos=3", f"out={out / 'verify.json'}", "progress=false", "cache=false"])
+print(t.optimize(cfg, lm_factory=t._oracle_factory(t.PROBLEMS)))
+# the whole program of inverse_prompt, as test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends
+cfg = t.compose_config(["target=program", "method=inverse_prompt", "count=3", "max_bootstrapped_demos=1",
+                        "max_labeled_demos=1", f"out={out / 'ip.json'}", "progress=false", "cache=false",
+                        "max_refinements=1"])
+problems, _ = _problems(t.DOMAIN, optimize_settings(cfg))
+print(t.optimize(cfg, lm_factory=t._oracle_factory(problems)))
