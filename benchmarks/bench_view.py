@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_view.py [--sweep DIR] [--count 20] [--repeats 5] [--out DIR]
 
 1. Makes (or reuses, when DIR already holds it) a synthetic sweep of the paper's size with the scripted
-   engine of the tests (tests/fakes.py, simulator-backed): 3 domains x N in {3, 4} x `count` problems x 4
+   engine of the tests (tests/support/scripted.py, simulator-backed): 3 domains x N in {3, 4} x `count` problems x 4
    methods = 480 episodes at count=20, every one a real `ip_runtime.run.job.run`, so records and transcripts
    are what `ip-run` writes. The paper's ~50k LM calls come from a weak model's mistakes
    (`synthetic_runs.PAPER_RATES`, `PAPER_PASSES`): 90 % of the episodes plan a wrong step (a wrong claimed

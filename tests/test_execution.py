@@ -1,6 +1,6 @@
 """What execution did (`execute=true`), in the episode record, the transcripts' tags and the viewer.
 
-Runs go through `ip_runtime.run.job.run` with the scripted oracle of the tests (tests/fakes.py) and a
+Runs go through `ip_runtime.run.job.run` with the scripted oracle of the tests (tests/support/scripted.py) and a
 runtime that injects faults: the symbolic runtime (grasps slip and leave the state unchanged) and, kept to
 one small problem, the PyBullet arm (a slipped grasp drops the block; frames saved into the run).
 Every expectation is recomputed independently from the problem files, not read back from the code under test.

@@ -4,7 +4,7 @@ of the planned episodes with none twice, nothing written before is lost or rewri
 middle of a write leaves a torn line that readers skip, a Ctrl-C there takes the half-written record back
 and exits 130 without a traceback, and the final rerun leaves exactly the planned episodes, each once.
 
-The model is the scripted oracle of tests/fakes.py behind the real entry point (tests/run_driver.py).
+The model is the scripted oracle of tests/support/scripted.py behind the real entry point (tests/run_driver.py).
 The points are drawn at random (seeded: ``IP_KILL_SEED``) from the run's own events, not from the clock:
 the process holds at its k-th model call, or in the middle of its j-th record write (half of the line on
 disk), until the test kills it. So every kill lands where it was aimed, on a quiet or a busy machine.

@@ -1,6 +1,6 @@
 """Methods of 2025-26 as config (issue 22): several proposals per step, search over them with the validator as
 critic, votes on a validator step, critic panels and a memory of rejected attempts. Offline, with the scripted
-oracle (tests/fakes.py) wrapped to make the mistakes each check needs; the exact call counts are asserted."""
+oracle (tests/support/scripted.py) wrapped to make the mistakes each check needs; the exact call counts are asserted."""
 
 from __future__ import annotations
 

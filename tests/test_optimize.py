@@ -1,5 +1,5 @@
 """ip-optimize: simulator-labelled training sets, the metric, a BootstrapFewShot run whose saved program the
-loop loads and sends, and one-line errors. Offline, with the scripted oracle (tests/fakes.py)."""
+loop loads and sends, and one-line errors. Offline, with the scripted oracle (tests/support/scripted.py)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Control flow of the self-correction loop, offline, with scripted models (tests/fakes.py)."""
+"""Control flow of the self-correction loop, offline, with scripted models (tests/support/scripted.py)."""
 
 from __future__ import annotations
 
