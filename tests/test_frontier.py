@@ -132,3 +132,20 @@ def test_the_viewer_draws_the_frontier_on_the_overview(run_dir, tmp_path):
     assert 'id="frontier-head"' in rendered
     assert rendered.count('class="fpoint"') == 2 * sum(len(ms) for ms in PLAN.values())
     assert rendered.count(' t-frontier"') == len(PLAN)
+
+
+def test_ip_report_draws_a_method_that_solved_all_or_none(tmp_path):
+    """10/10 and 0/3: Wilson's bounds are exactly 1 and 0 there (a rounding of them once gave the error bar
+    a negative length, and ip-report a matplotlib traceback, on the README's first look)."""
+    assert wilson(10, 10)[1] == 1.0 and wilson(0, 3)[0] == 0.0 and wilson(13, 13)[1] == 1.0
+    rows = [EpisodeRecord(domain="blocksworld", n=3, problem_id=f"p{k:02d}", seed=0, method=method, model=MODEL,
+                          success=solved, validator_accepted=None, attempts=1, plan=[], lm_calls=3,
+                          prompt_tokens=100, completion_tokens=10)
+            for method, count, solved in (("external_validator", 10, True), ("no_validator", 3, False))
+            for k in range(count)]
+    (tmp_path / "episodes.jsonl").write_text("".join(r.model_dump_json() + "\n" for r in rows), encoding="utf-8")
+    out = tmp_path / "report"
+    assert report_main([str(tmp_path), "--out", str(out), "-q"]) == 0
+    assert (out / "frontier.png").read_bytes()[:8] == PNG
+    got = {r["method"]: (r["ci_low"], r["ci_high"]) for r in csv.DictReader((out / "frontier.csv").open())}
+    assert got["external_validator"][1] == "1.0" and got["no_validator"][0] == "0.0"

@@ -63,3 +63,14 @@ def test_a_shipped_method_runs_an_embedded_episode_on_every_domain(tmp_path, nam
         assert rec["error"] is None, (name, domain, rec["error"])
         assert rec["method"] == name and rec["lm_calls"] >= 1 and rec["prompt_tokens"] > 0
         check(name, rec)
+    # ip-report over these records: a point per domain on the success-against-cost picture
+    import csv
+
+    from ip_runtime.cli.report import report_main
+
+    out = tmp_path / "report"
+    assert report_main([*(str(tmp_path / d) for d in DOMAINS), "--out", str(out), "-q"]) == 0
+    rows = list(csv.DictReader((out / "frontier.csv").open(encoding="utf-8")))
+    assert sorted(r["domain"] for r in rows) == sorted(DOMAINS), rows
+    assert all(r["episodes"] == "1" and float(r["mean_tokens"]) > 0 and r["frontier_tokens"] == "1" for r in rows)
+    assert (out / "frontier.png").stat().st_size > 0

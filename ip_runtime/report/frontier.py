@@ -160,7 +160,7 @@ def plot_frontier(points: Sequence[FrontierPoint], path: Path) -> Path:
             for p in mine:
                 lo, hi = p.success.interval  # type: ignore[misc]
                 colour = colours.setdefault(p.label, f"C{len(colours) % 10}")
-                ax.errorbar([p.cost(kind)], [p.success.value], yerr=[[p.success.value - lo], [hi - p.success.value]],
+                ax.errorbar([p.cost(kind)], [p.success.value], yerr=[[max(0.0, p.success.value - lo)], [max(0.0, hi - p.success.value)]],
                             fmt="o" if p.on_frontier(kind) else "s", mfc=colour if p.on_frontier(kind) else "white",
                             color=colour, capsize=3, label=p.label)
             line = _frontier_line(mine, kind)
