@@ -137,12 +137,15 @@ class ReplayEngine:
         return cls(state["path"])
 
 
-class AsyncReplayEngine:
-    def __init__(self, sync: ReplayEngine) -> None:
+class OnLoopAsync:
+    """The asynchronous side of an engine that does no I/O (replay, the synthetic model): the synchronous
+    engine answers on the event loop, where the call context lives. Shared, never copied."""
+
+    def __init__(self, sync: Any) -> None:
         self.sync = sync
 
     async def complete(self, request: Request) -> Response:
-        return self.sync.complete(request)  # no I/O: answer on the loop, where the call context lives
+        return self.sync.complete(request)
 
     async def stream(self, request: Request):
         for event in response_to_events(self.sync.complete(request)):
@@ -151,8 +154,12 @@ class AsyncReplayEngine:
     async def aclose(self) -> None:
         pass
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> AsyncReplayEngine:
+    def __deepcopy__(self, memo: dict[int, Any]) -> OnLoopAsync:
         return self
+
+
+class AsyncReplayEngine(OnLoopAsync):
+    sync: ReplayEngine
 
     def dump_state(self) -> dict[str, Any]:
         return self.sync.dump_state()

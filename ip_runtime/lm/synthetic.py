@@ -49,6 +49,7 @@ from dspy.lm15 import Message, Request, Response, Usage, response_to_events
 
 from ip_runtime.core.errors import InputError
 from ip_runtime.lm.errors import LMConfigError
+from ip_runtime.lm.replay import OnLoopAsync
 from ip_runtime.lm.transcripts import current_tags
 from ip_runtime.sim.model import Atom, DomainModel, GroundAction, ProblemModel, State, Task, atom, canonical
 
@@ -514,19 +515,5 @@ class SyntheticEngine:
                                                                     else "a goal condition fails")}
 
 
-class AsyncSyntheticEngine:
-    def __init__(self, sync: SyntheticEngine) -> None:
-        self.sync = sync
-
-    async def complete(self, request: Request) -> Response:
-        return self.sync.complete(request)  # no I/O: answer on the loop, where the call context lives
-
-    async def stream(self, request: Request):
-        for event in response_to_events(self.sync.complete(request)):
-            yield event
-
-    async def aclose(self) -> None:
-        pass
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> AsyncSyntheticEngine:
-        return self
+class AsyncSyntheticEngine(OnLoopAsync):
+    sync: SyntheticEngine
