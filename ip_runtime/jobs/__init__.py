@@ -1,7 +1,7 @@
 """The one job engine every task type runs through (episodes, verifications, optimisation episodes)."""
 
-from ip_runtime.jobs.engine import (ERROR_CHARS, Breaker, Engine, ItemType, JobStopped, Outcome, Pending, error_text,
+from ip_runtime.jobs.engine import (ERROR_CHARS, Breaker, Engine, ItemType, JobCounts, JobStopped, Outcome, Pending, error_text,
                                     pending, refuse_other_config, superseded, write_view)
 
-__all__ = ["Breaker", "Engine", "ItemType", "Outcome", "Pending", "JobStopped", "error_text", "pending",
+__all__ = ["Breaker", "Engine", "ItemType", "JobCounts", "Outcome", "Pending", "JobStopped", "error_text", "pending",
            "refuse_other_config", "superseded", "write_view", "ERROR_CHARS"]

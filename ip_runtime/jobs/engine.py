@@ -29,13 +29,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, ContextManager, Generic, Hashable, Iterable, Protocol, TypeVar
 
+from pydantic import BaseModel
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.lm import UsageMeter
 from ip_runtime.lm.errors import is_infrastructure
 from ip_runtime.records.episode import INFRASTRUCTURE, not_run
 from ip_runtime.view import write_run_view
 
-__all__ = ["Breaker", "Engine", "ItemType", "Outcome", "Pending", "JobStopped", "error_text", "pending",
+__all__ = ["Breaker", "Engine", "ItemType", "JobCounts", "Outcome", "Pending", "JobStopped", "error_text", "pending",
            "refuse_other_config", "superseded", "write_view", "ERROR_CHARS"]
 
 log = logging.getLogger(__name__)
@@ -212,6 +214,25 @@ class Outcome(Generic[Rec]):
     @property
     def infrastructure_errors(self) -> int:
         return sum(1 for r in self.written if not_run(getattr(r, "error", None)))
+
+    def counts(self, planned: int, skipped: int, superseded: int) -> dict[str, Any]:
+        """The `JobCounts` of a job that planned ``planned`` items and skipped ``skipped`` (a summary's)."""
+        return {"planned": planned, "done": len(self.written), "skipped": skipped, "retried": self.retried,
+                "infrastructure_errors": self.infrastructure_errors, "not_started": self.not_started,
+                "stopped": self.stopped, "superseded": superseded}
+
+
+class JobCounts(BaseModel):
+    """What the summary of every job counts (ip-run's `Summary`, ip-verify's `VerifySummary`)."""
+
+    planned: int
+    done: int
+    skipped: int  # already in the records file when the job started (and not to be retried)
+    retried: int = 0  # of the `done` items, those run again because their record was an infrastructure error
+    infrastructure_errors: int = 0  # of the `done` items, those that ended in an infrastructure error
+    not_started: int = 0  # planned but not started: the breaker stopped the job (a rerun runs them)
+    stopped: str | None = None  # the breaker's one line, when it stopped the job
+    superseded: int = 0  # records in the records file superseded by a later record of their item
 
 
 class _Answers(UsageMeter):

@@ -42,7 +42,7 @@ from ip_runtime.lm.build import LMSettings, load_settings
 from ip_runtime.lm.structured import dialect_of
 from ip_runtime.planning.planner import PlannerConfig
 from ip_runtime.core.progress import Progress
-from ip_runtime.jobs import Breaker, Engine, pending, refuse_other_config, write_view
+from ip_runtime.jobs import Breaker, Engine, JobCounts, pending, refuse_other_config, write_view
 from ip_runtime.records.episode import EpisodeRecord, append_jsonl, episode_key, read_episode_records, read_jsonl
 from ip_runtime.core.runlock import hold_run_dir
 from ip_runtime.runtime import build_runtime
@@ -135,18 +135,12 @@ class MethodRow(BaseModel):
     wall_s: float
 
 
-class Summary(BaseModel):
+class Summary(JobCounts):
+    """An ip-run job's summary (summary.json): the job's counts, per episode, and the table per method."""
+
     run_dir: str
     domain: str
     n: int
-    planned: int
-    done: int
-    skipped: int  # already in episodes.jsonl when the run started (and not to be retried)
-    retried: int = 0  # of the `done` episodes, those run again because their record was an infrastructure error
-    infrastructure_errors: int = 0  # of the `done` episodes, those that ended in an infrastructure error
-    not_started: int = 0  # planned but not started: the breaker stopped the job (a rerun runs them)
-    stopped: str | None = None  # the breaker's one line, when it stopped the job
-    superseded: int = 0  # records in episodes.jsonl superseded by a later record of their episode
     rows: list[MethodRow]
     files: dict[str, str]
     wall_s: float
@@ -241,12 +235,10 @@ def _run(cfg: DictConfig | dict, lm_factory: Callable[[TranscriptWriter], dspy.L
         writer.close()
     found = read_episode_records([episodes_path])  # the latest record of each episode
     page = write_view(run_dir)  # the run viewer (view.html); never fails the run
-    written = outcome.written
     summary = Summary(
-        run_dir=str(run_dir), domain=domain.name, n=n, planned=len(problems), done=len(written), skipped=todo.skipped,
-        retried=outcome.retried, infrastructure_errors=outcome.infrastructure_errors,
-        not_started=outcome.not_started, stopped=outcome.stopped,  # ip-run prints `stopped` as its error line
-        superseded=found.superseded, rows=summarize(found.records),
+        run_dir=str(run_dir), domain=domain.name, n=n, rows=summarize(found.records),
+        # ip-run prints `stopped` as its error line
+        **outcome.counts(planned=len(problems), skipped=todo.skipped, superseded=found.superseded),
         files={"episodes": EPISODES, "transcripts": TRANSCRIPTS, "summary": SUMMARY, "problems": PROBLEMS_DIR,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3),

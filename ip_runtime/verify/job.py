@@ -36,7 +36,7 @@ from ip_runtime.domains import Domain
 from ip_runtime.core.errors import InputError
 from ip_runtime.lm import TranscriptWriter
 from ip_runtime.core.progress import Progress
-from ip_runtime.jobs import Breaker, Engine, pending, refuse_other_config, superseded, write_view
+from ip_runtime.jobs import Breaker, Engine, JobCounts, pending, refuse_other_config, superseded, write_view
 from ip_runtime.lm.build import load_settings
 from ip_runtime.records.episode import append_jsonl_many, read_jsonl
 from ip_runtime.core.runlock import hold_run_dir
@@ -81,19 +81,13 @@ class VerifyRow(BaseModel):
     wall_s: float
 
 
-class VerifySummary(BaseModel):
+class VerifySummary(JobCounts):
+    """An ip-verify job's summary (summary.json): the job's counts, per plan, and the table of verdicts."""
+
     run_dir: str
     plans_source: str
     method: str
     claims: str
-    planned: int
-    done: int
-    skipped: int  # already in verifications.jsonl when the run started (and not to be retried)
-    retried: int = 0  # of the `done` plans, those judged again because their record was an infrastructure error
-    infrastructure_errors: int = 0  # of the `done` plans, those that ended in an infrastructure error
-    not_started: int = 0  # planned but not started: the breaker stopped the job (a rerun judges them)
-    stopped: str | None = None  # the breaker's one line, when it stopped the job
-    superseded: int = 0  # records in verifications.jsonl superseded by a later record of their plan
     rows: list[VerifyRow]
     files: dict[str, str]
     wall_s: float
@@ -213,9 +207,7 @@ def _run(s: VerifyConfig, lm_factory: Callable[[TranscriptWriter], dspy.LM] | No
     done = len(outcome.written)
     summary = VerifySummary(
         run_dir=str(run_dir), plans_source=str(s.plans), method=s.method.name, claims=opts.claims,
-        planned=len(items), done=done, skipped=todo.skipped, infrastructure_errors=outcome.infrastructure_errors,
-        retried=outcome.retried, not_started=outcome.not_started, stopped=outcome.stopped,
-        superseded=superseded(lines), rows=summarize(records),
+        rows=summarize(records), **outcome.counts(planned=len(items), skipped=todo.skipped, superseded=superseded(lines)),
         files={"verifications": VERIFICATIONS, "transcripts": TRANSCRIPTS, "summary": SUMMARY,
                "config": ".hydra/config.yaml", **({"view": page.name} if page else {})},
         wall_s=round(time.perf_counter() - started, 3), judge_s=round(judge_s, 4), judge_cpu_s=round(judge_cpu_s, 4),
