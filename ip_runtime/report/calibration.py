@@ -18,7 +18,7 @@ from collections import defaultdict
 from typing import Iterable, Sequence
 
 from ip_runtime.records.episode import EpisodeRecord, StepRecord
-from ip_runtime.report.tables import StepConfusion, order_methods
+from ip_runtime.report.tables import StepConfusion, order_methods, step_confusion_of
 
 __all__ = ["true_state_steps", "true_state_confusion", "render_true_state_confusion"]
 
@@ -54,19 +54,7 @@ def true_state_confusion(records: Sequence[EpisodeRecord]) -> list[StepConfusion
 
 
 def _confusion(model: str, method: str, steps: Iterable[StepRecord]) -> StepConfusion:
-    ta = fa = tr = fr = bad = bad_accepted = 0
-    for s in steps:
-        if s.verdict is None:
-            continue
-        ok = s.applicable is True and s.claimed_state_correct is True
-        if s.verdict:
-            ta, fa = ta + ok, fa + (not ok)
-        else:
-            fr, tr = fr + ok, tr + (not ok)
-        if s.applicable is not True:
-            bad += 1
-            bad_accepted += bool(s.verdict)
-    return StepConfusion(model, method, None, ta, fa, tr, fr, bad, bad_accepted)
+    return step_confusion_of(model, method, None, steps)
 
 
 def render_true_state_confusion(rows: Sequence[StepConfusion], model: str, fmt, label) -> list[str]:

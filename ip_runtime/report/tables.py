@@ -27,7 +27,7 @@ import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 from ip_runtime.core.errors import InputError
 from ip_runtime.records.episode import EpisodeRecord, RecordSet, read_episode_records
@@ -335,21 +335,26 @@ def _step_truly_ok(applicable: bool | None, claimed_state_correct: bool | None) 
     return applicable is True and claimed_state_correct is True
 
 
-def _confusion(model: str, method: str, domain: str | None, recs: Iterable[EpisodeRecord]) -> StepConfusion:
+def step_confusion_of(model: str, method: str, domain: str | None, steps: Iterable[Any]) -> StepConfusion:
+    """The validator's verdicts on ``steps`` (anything with `verdict`, `applicable`, `claimed_state_correct`:
+    an episode's or a verification's step records) against the simulator; unjudged steps are not counted."""
     ta = fa = tr = fr = bad_action = accepted_bad_action = 0
-    for r in recs:
-        for s in r.steps:
-            if s.verdict is None:
-                continue
-            ok = _step_truly_ok(s.applicable, s.claimed_state_correct)
-            if s.verdict:
-                ta, fa = ta + ok, fa + (not ok)
-            else:
-                fr, tr = fr + ok, tr + (not ok)
-            if s.applicable is not True:
-                bad_action += 1
-                accepted_bad_action += bool(s.verdict)
+    for s in steps:
+        if s.verdict is None:
+            continue
+        ok = _step_truly_ok(s.applicable, s.claimed_state_correct)
+        if s.verdict:
+            ta, fa = ta + ok, fa + (not ok)
+        else:
+            fr, tr = fr + ok, tr + (not ok)
+        if s.applicable is not True:
+            bad_action += 1
+            accepted_bad_action += bool(s.verdict)
     return StepConfusion(model, method, domain, ta, fa, tr, fr, bad_action, accepted_bad_action)
+
+
+def _confusion(model: str, method: str, domain: str | None, recs: Iterable[EpisodeRecord]) -> StepConfusion:
+    return step_confusion_of(model, method, domain, (s for r in recs for s in r.steps))
 
 
 def _accuracy(model: str, scenario: Scenario | None, method: str, recs: list[EpisodeRecord],

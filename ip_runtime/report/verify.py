@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ip_runtime.report.tables import Rate, StepConfusion, order_methods
+from ip_runtime.report.tables import Rate, StepConfusion, order_methods, step_confusion_of
 from ip_runtime.report.render import method_label, fmt_num, rate_cols, md_table, write_csv, fmt_rate
 from ip_runtime.records.verification import VERIFICATIONS, VerificationRecord, is_infrastructure, read_verifications
 
@@ -120,22 +120,9 @@ def load_verifications(run_dirs: Sequence[str | Path]) -> list[VerificationRecor
 
 
 def step_confusion(model: str, method: str, domain: str | None, recs: Iterable[VerificationRecord]) -> StepConfusion:
-    ta = fa = tr = fr = bad = bad_accepted = 0
-    for r in recs:
-        if r.error:
-            continue
-        for s in r.steps:
-            if s.verdict is None or s.applicable is None:
-                continue
-            ok = s.applicable is True and s.claimed_state_correct is True
-            if s.verdict:
-                ta, fa = ta + ok, fa + (not ok)
-            else:
-                fr, tr = fr + ok, tr + (not ok)
-            if s.applicable is not True:
-                bad += 1
-                bad_accepted += bool(s.verdict)
-    return StepConfusion(model, method, domain, ta, fa, tr, fr, bad, bad_accepted)
+    # a step the simulator could not label (its action did not parse) is not counted
+    return step_confusion_of(model, method, domain, (s for r in recs if not r.error for s in r.steps
+                                                     if s.applicable is not None))
 
 
 def plan_cell(model: str, method: str, domain: str | None, recs: Sequence[VerificationRecord],
