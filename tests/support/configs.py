@@ -7,6 +7,7 @@ next one.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Sequence
 
 from hydra import compose, initialize_config_dir
@@ -15,12 +16,18 @@ from omegaconf import DictConfig
 
 from ip_runtime.core.paths import CONF_DIR, REPO_ROOT
 
-__all__ = ["CONF_DIR", "METHODS", "PAPER_METHODS", "REPO_ROOT", "composed"]
+__all__ = ["CONF_DIR", "DATA_DIR", "METHODS", "PAPER_METHODS", "REPO_ROOT", "SHIPPED", "TESTS_DIR", "composed"]
+
+#: tests/, and the data the tests read (public files unedited, with their sources: tests/data/*/SOURCE.md).
+TESTS_DIR: Path = Path(__file__).resolve().parents[1]
+DATA_DIR: Path = TESTS_DIR / "data"
 
 #: Every method config that ships in conf/method/, sorted by name.
 METHODS: list[str] = sorted(p.stem for p in (CONF_DIR / "method").glob("*.yaml"))
 #: The paper's four methods (Table I), in the paper's order.
 PAPER_METHODS: tuple[str, ...] = ("no_validator", "external_validator", "self_correction", "inverse_prompt")
+#: The methods of 2025-26 shipped beside them (search, critique, critic panels, several plans).
+SHIPPED: tuple[str, ...] = ("tree_search", "intrinsic_critique", "llm_modulo", "self_consistency")
 
 
 def composed(overrides: Sequence[str] = (), name: str = "config", *, hydra: bool = False) -> DictConfig:

@@ -245,3 +245,36 @@ class Oracle:
             g = self._state_task(x["final_state"], x["goal"])
             return {"goal_reached": g.is_goal(g.init), "reason": "ok" if g.is_goal(g.init) else "goal not reached"}
         raise AssertionError(f"unscripted step {step}")
+
+
+# --------------------------------------------------------------------- LLM+P's six published domains
+class PlanOracle(Oracle):
+    """The oracle, with each planning step answered from a plan of the true problem (the planning steps
+    of `Oracle` search optimally from every state, which takes minutes on barman): the plan's next action
+    when the state is on the plan, else "(done)"."""
+
+    def __init__(self, domain, problems):
+        super().__init__(domain, {p.text: p.task(domain) for p in problems})
+        self.next: dict[tuple[frozenset, frozenset], tuple[str, list[str]]] = {}  # (goal, state) -> step
+        for p in problems:  # termes' p01 and p02 start in the same state: the goal tells them apart
+            task = p.task(domain)
+            goal = frozenset(task.goal_list())
+            actions = [task.parse_action(a) for a in p.plan or ()]
+            states = task.simulate(actions).states
+            for a, before, after in zip(actions, states, states[1:]):
+                self.next[(goal, before)] = (str(a), sorted(after))
+
+    def __call__(self, step, x):
+        goal = frozenset(x.get("goal") or ())
+        if step in ("plan_next", "replan_next"):
+            state = frozenset(x["current_state"])
+            action, after = self.next.get((goal, state), ("(done)", sorted(state)))
+            return {"action": action, "next_state": after}
+        if step in ("plan_whole", "replan_whole"):
+            state, out = frozenset(x["current_state"]), []
+            while (goal, state) in self.next and len(out) < 500:
+                action, after = self.next[(goal, state)]
+                out.append({"action": action, "state": after})
+                state = frozenset(after)
+            return {"plan": out}
+        return super().__call__(step, x)

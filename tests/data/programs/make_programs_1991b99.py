@@ -1,4 +1,4 @@
-import sys, shutil
+import sys
 from pathlib import Path
 sys.path.insert(0, "/work/wt/old/tests"); sys.path.insert(0, "/work/wt/old")
 import test_optimize as t

@@ -1,0 +1,68 @@
+"""The replay engine: a recorded run answers again from its transcripts, thinking replayed as thinking, and an unrecorded request is named in the error."""
+
+from __future__ import annotations
+
+from support.lm_wire import upstream  # noqa: F401  (a fixture)
+
+import asyncio
+import os
+import dspy
+import pytest
+from dspy.lm15 import Config, Message, Request
+from ip_runtime.lm import (
+    ReplayMissError,
+    TranscriptWriter,
+    UsageMeter,
+    build_lm,
+    read_transcript,
+)
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.fake_llama import fake_lm
+from support.fake_llama import FakeLlama
+from support.fake_llama import Echo
+from support.reasoning_proxy import REASONING_TOKENS, ReasoningProxy, thought_for  # noqa: E402
+from ip_runtime.lm import (  # noqa: E402
+    TypedJSONAdapter,
+)
+from support.lm_wire import ask
+from support.lm_wire import Step
+
+
+def request(**config) -> Request:
+    return Request(model="local/fake", messages=(Message.user("hi"),), system="be brief", config=Config(**config))
+
+def test_replay_reproduces_a_recorded_run_and_names_an_unrecorded_request(tmp_path):
+    recorded = tmp_path / "run1" / "transcripts.jsonl"
+    lm = fake_lm(FakeLlama(), TranscriptWriter(recorded))
+    questions = ["stack b1 on b2", "stack b1 on b2", "unstack b3"]
+    with dspy.context(lm=lm, adapter=dspy.JSONAdapter()):
+        first = [dspy.Predict(Echo)(question=q, config={"temperature": 0.1 * i}).answer
+                 for i, q in enumerate(questions)]
+    replayed_path = tmp_path / "run2" / "transcripts.jsonl"
+    replay = build_lm("replay", transcript=TranscriptWriter(replayed_path), path=str(recorded.parent))
+    with dspy.context(lm=replay, adapter=dspy.JSONAdapter()), UsageMeter() as usage:
+        again = [dspy.Predict(Echo)(question=q, config={"temperature": 0.1 * i}).answer
+                 for i, q in enumerate(questions)]
+        assert asyncio.run(dspy.Predict(Echo).acall(question="unstack b3", config={"temperature": 0.2})).answer \
+            == first[2]
+        with pytest.raises(ReplayMissError, match=r"request [0-9a-f]{20} .*'never asked'"):
+            dspy.Predict(Echo)(question="never asked")
+        with pytest.raises(ReplayMissError):  # same question, different temperature: a different request
+            dspy.Predict(Echo)(question="unstack b3", config={"temperature": 0.9})
+    assert again == first
+    assert usage.prompt_tokens == 3 * 11 + 11  # the recorded counts, so episode records match
+    lines = read_transcript(replayed_path)
+    assert [line["response"] for line in lines if "error" not in line][:3] == \
+        [line["response"] for line in read_transcript(recorded)]
+    assert lines[0]["model"].startswith("replay/") and lines[-1]["error"]["type"] == "ReplayMissError"
+
+
+def test_a_recorded_thinking_replays_as_thinking(upstream, tmp_path):
+    with ReasoningProxy(upstream.api_base, form="reasoning_content") as proxy:
+        served, _, _ = ask(proxy.api_base, tmp_path / "served.jsonl")
+    lm = build_lm("replay", path=str(tmp_path / "served.jsonl"), transcript=TranscriptWriter(tmp_path / "replay.jsonl"))
+    with dspy.context(lm=lm, adapter=TypedJSONAdapter()), UsageMeter() as usage:
+        replayed = dspy.Predict(Step)(state="b1 on b2")
+    (line,) = read_transcript(tmp_path / "replay.jsonl")
+    assert dict(replayed) == dict(served)
+    assert line["reasoning"] == thought_for(1) and line["reasoning_tokens"] == usage.reasoning_tokens == REASONING_TOKENS

@@ -1,0 +1,46 @@
+"""Thinking told apart from the answer: think tags, reasoning_content and thinking blocks, and reasoning token counts where servers report them."""
+
+from __future__ import annotations
+
+import os
+import pytest
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from ip_runtime.lm.thinking import reasoning_tokens, separate, split_think_tags  # noqa: E402
+
+
+@pytest.mark.parametrize("text, answer, thinking", [
+    ('<think>\nA, then B.\n</think>\n\n{"a": 1}', '{"a": 1}', "A, then B."),
+    ('<think>one</think><think>two</think>{"a": 1}', '{"a": 1}', "one\n\ntwo"),
+    ('  <THINKING>x</THINKING> {"a": 1}', '{"a": 1}', "x"),
+    ("R1's template opened the block in the prompt.\n</think>\n\n{\"a\": 1}", '{"a": 1}',
+     "R1's template opened the block in the prompt."),
+    ('<think>cut off at the cap, no answer', "", "cut off at the cap, no answer"),
+    ('{"a": "a model quoting </think> in its answer"}', '{"a": "a model quoting </think> in its answer"}', None),
+    ('{"a": "<think>inside</think>"}', '{"a": "<think>inside</think>"}', None),
+    ('{"a": 1}', '{"a": 1}', None),
+])
+def test_think_tags_are_split_off_the_answer(text, answer, thinking):
+    assert split_think_tags(text) == (answer, thinking)
+
+def test_separate_takes_every_form_and_leaves_plain_answers_alone():
+    plain, none = separate(['{"a": 1}'])
+    assert plain == ['{"a": 1}'] and none == [None]
+    tagged, (t,) = separate(['<think>why</think>{"a": 1}'])
+    assert tagged == [{"text": '{"a": 1}', "reasoning_content": "why"}] and (t.text, t.source) == ("why", "think_tags")
+    given, (g,) = separate([{"text": '{"a": 1}', "reasoning_content": "vLLM's parser"}])
+    assert given == [{"text": '{"a": 1}', "reasoning_content": "vLLM's parser"}] and g.source == "reasoning_content"
+    raw = {"choices": [{"message": {"content": '{"a": 1}', "thinking_blocks": [
+        {"type": "thinking", "thinking": "block one"}, {"type": "thinking", "thinking": "block two"}]}}]}
+    blocks, (b,) = separate(['{"a": 1}'], raw)
+    assert blocks == ['{"a": 1}'] and (b.text, b.source) == ("block one\n\nblock two", "thinking_blocks")
+    import litellm  # the raw response as DSPy's litellm engine holds it: objects, not dicts
+
+    response = litellm.ModelResponse(choices=[{"index": 0, "finish_reason": "stop", "message": {
+        "role": "assistant", "content": '{"a": 1}', "thinking_blocks": [{"type": "thinking", "thinking": "obj"}]}}])
+    assert [t.text for t in separate(['{"a": 1}'], response)[1]] == ["obj"]
+
+def test_reasoning_tokens_are_read_where_servers_report_them():
+    assert reasoning_tokens({"completion_tokens": 50, "completion_tokens_details": {"reasoning_tokens": 30}}) == 30
+    assert reasoning_tokens({"completion_tokens": 5, "reasoning_tokens": 3}) == 3
+    assert reasoning_tokens({"completion_tokens": 5, "completion_tokens_details": None}) is None
+    assert reasoning_tokens({}) is None and reasoning_tokens(None) is None

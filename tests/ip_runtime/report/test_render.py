@@ -1,0 +1,18 @@
+"""The report's Markdown: rate cells with their intervals, the mark of a cell too small for its difference, pooled averages and the step confusion rates."""
+
+from __future__ import annotations
+
+from support.episode_records import run_dir  # noqa: F401  (a fixture)
+
+from pathlib import Path
+from ip_runtime.report.tables import build_report, load_records
+from ip_runtime.report.render import render_markdown
+
+
+def test_markdown_cells(run_dir: Path) -> None:
+    md = render_markdown(build_report(load_records([run_dir])))
+    assert "| blocksworld N=3 † | 50% [30–70] (20) | 0% [0–79] (1) | 75% [53–89] (20) | — |" in md  # †: 50 vs 75 % needs 58 a cell
+    assert "| Average † | 50% [33–67] (30) |" in md
+    assert "| blocksworld N=3 | — | 0% [0–79] (1) | 70% [48–85] (20) | — |" in md  # Table II
+    assert "3/5 = 60.0% [23.1–88.2]" in md  # false accepts of self_correction
+    assert "## Table I: success rate — m2" in md

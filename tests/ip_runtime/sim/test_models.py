@@ -1,0 +1,80 @@
+"""DomainModel and ProblemModel: an unstratifiable derived-predicate program is refused; problems read action-cost values, the metric and the goal formula. Fuzzed input to the PDDL domain and problem readers (random bytes, text, mutations of real files): a model or a one-line InputError, never another exception. The PDDL domain model: negative preconditions are read without their requirement declared, as unified-planning reads them."""
+
+from __future__ import annotations
+
+import pytest
+from ip_runtime.core.errors import InputError
+from ip_runtime.sim.model import DomainModel, ProblemModel, Task
+from support.adl_data import TOLL
+from support.adl_data import REACH
+from support.adl_data import ROOMS
+import os
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from hypothesis import HealthCheck, Phase, given, settings
+from ip_runtime.domains import load_domain
+# ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
+                          phases=[Phase.explicit, Phase.generate],
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+settings.register_profile("long", max_examples=2000, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
+from support.fuzzing import _file
+from support.fuzzing import _domain
+from support.fuzzing import _one_line
+from support.fuzzing import inputs
+from support.sim_helpers import up_verdict
+from ip_runtime.validation.validator import validate_plan
+from support.validation import BW
+
+
+def test_an_unstratifiable_program_is_refused(tmp_path):
+    dom = tmp_path / "d.pddl"
+    dom.write_text(REACH[0].read_text().replace("(not (reach ?a))", "(not (cut ?a))"))
+    with pytest.raises(InputError, match="derived predicate 'cut' depends negatively on itself.*not stratifiable"):
+        DomainModel.load(dom)
+
+def test_problem_model_reads_costs_metric_and_goal_formula():
+    p = ProblemModel.load(TOLL[1])
+    assert p.numeric == {"(toll a b)": 2, "(toll b c)": 3, "(toll a c)": 7, "(total-cost)": 0}
+    assert p.metric is not None and "total-cost" in p.metric
+    q = ProblemModel.load(ROOMS[1])
+    assert q.goal_pos == ("(in b1 kitchen)",) and q.goal_rest is not None
+    task = Task.load(*ROOMS)
+    assert task.goal_list()[0] == "(in b1 kitchen)" and any(g.startswith("(forall") for g in task.goal_list())
+
+
+# ---------------------------------------------------------------------------------------- PDDL readers
+@given(inputs("domain"))
+def test_domain_reader(data: bytes) -> None:
+    try:
+        model = DomainModel.load(_file("domain.pddl", data))
+    except InputError as exc:
+        _one_line(exc)
+    else:
+        assert model.name
+
+@given(inputs("problem"))
+def test_problem_reader(data: bytes) -> None:
+    try:
+        task = _domain.task(ProblemModel.load(_file("p01.pddl", data)))
+    except InputError as exc:
+        _one_line(exc)
+    else:
+        assert task.init is not None
+
+
+def test_negative_preconditions_without_the_requirement_are_accepted_like_unified_planning(tmp_path):
+    text = BW.replace(":precondition (holding ?ob)", ":precondition (and (holding ?ob) (not (arm-empty)))")
+    dom = tmp_path / "d.pddl"
+    dom.write_text(text)
+    model = DomainModel.load(dom)
+    assert model.schemas["putdown"].pre_neg == (("arm-empty", ()),)
+    from unified_planning.io import PDDLReader
+
+    prob = load_domain("blocksworld").problem_pddl("p", 1, ["(holding b1)"], ["(on-table b1)"])
+    up = PDDLReader().parse_problem_string(text, prob)
+    assert up_verdict(up, ["(putdown b1)"]) == (True, None)
+    pf = tmp_path / "p.pddl"
+    pf.write_text(prob)
+    assert validate_plan(dom, pf, "(putdown b1)").valid

@@ -1,0 +1,48 @@
+"""The memory of rejected attempts: memory: all shows every rejected attempt to the re-planner, and keeps the latest ones within its token budget."""
+
+from __future__ import annotations
+
+import os
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.scripted import Oracle
+from pipelines.config import MethodConfig
+from pipelines.memory import Memory
+from support.branching_problem import IP
+from support.branching_problem import wrong_state
+from support.branching_problem import TASK
+from support.branching_problem import DOMAIN
+from support.branching_problem import play
+from support.branching_problem import PROBLEM
+
+
+# ------------------------------------------------------------------------------------------- memory: all
+def test_memory_all_shows_every_rejected_attempt_within_its_budget():
+    oracle = Oracle(DOMAIN, {PROBLEM.text: TASK})
+    feedbacks: list[str] = []
+
+    def answer(step, x):
+        out = oracle(step, x)
+        if step == "replan_next":
+            feedbacks.append(x["feedback"])
+        if step in ("plan_next", "replan_next") and not x["previous_actions"] and len(feedbacks) < 3:
+            return {**out, "next_state": wrong_state(x)}  # attempts 1-3 are rejected at their first step
+        return out
+
+    method = MethodConfig(name="m", demos="none", steps=IP, memory="all")
+    res, eng, score, _ = play(method, answer, refinements=3)
+    assert score.success and res.attempts == 4
+    assert [m["shown"] for m in res.memory] == [[1], [1, 2], [1, 2, 3]]
+    last = feedbacks[-1]
+    assert all(f"Attempt {k}:" in last for k in (1, 2, 3)) and "Do not repeat them" in last
+    last_only = MethodConfig(name="m", demos="none", steps=IP)
+    feedbacks.clear()
+    res, _, _, _ = play(last_only, answer, refinements=3)
+    assert not res.memory and "Attempt" not in feedbacks[-1]
+
+def test_memory_keeps_the_latest_attempts_within_the_token_budget():
+    mem = Memory("all", budget_tokens=60)
+    for k in range(1, 6):
+        mem.add(k, ["(pick-up b1)", "(stack b1 b2)"], f"Step 1 (pick-up b1) is wrong, attempt {k}.")
+    text, shown = mem.feedback()
+    assert shown["shown"] == [4, 5] and shown["left_out"] == 3 and "the 3 oldest are not repeated" in text
+    assert shown["tokens"] <= 60 + 20  # the head line rides over the paragraphs' budget

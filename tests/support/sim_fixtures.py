@@ -1,0 +1,28 @@
+"""Helpers shared by several test modules."""
+
+from __future__ import annotations
+
+import pytest
+from support.sim_helpers import make_task
+from ip_runtime.sim.model import Task
+
+
+def step(task: Task, text: str, state) -> frozenset[str]:
+    ga = task.parse_action(text)
+    assert ga.applicable(state), (text, ga.unsatisfied(state))
+    return ga.apply(state)
+
+# ------------------------------------------------------------------------------------------- blocksworld
+BW_INIT = ["(arm-empty)", "(on-table b1)", "(on b2 b1)", "(clear b2)", "(on-table b3)", "(clear b3)"]
+
+@pytest.fixture(scope="module")
+def bw() -> Task:
+    return make_task("blocksworld", 3, BW_INIT, ["(on b1 b2)", "(on b2 b3)", "(on-table b3)"])
+
+# ----------------------------------------------------------------------------------------------- cooking
+@pytest.fixture(scope="module")
+def ck() -> Task:
+    goal = ["(contain pot1 ingredient1)", "(contain pot2 ingredient1)", "(contain pot2 ingredient2)"]
+    neg = [f"(contain pot{p} ingredient{i})" for p in (1, 2) for i in range(1, 7)]
+    neg = [a for a in neg if a not in goal]
+    return make_task("cooking", 2, ["(arm-empty)"], goal, neg)

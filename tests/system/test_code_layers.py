@@ -1,0 +1,158 @@
+"""The shape of the code base: no import cycles between modules (function-level imports included), no private name imported across modules, one module computing the repository root, and import-linter's layers contract kept. The code base's shape: plans are simulated in one routine, Task.simulate, and no other code folds a plan's actions over a state. The code base's shape: the third-party pddl parser is imported by ip_runtime/sim/parse.py only."""
+
+from __future__ import annotations
+
+import ast
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+import pytest
+from support.configs import REPO_ROOT as ROOT
+import os
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from ip_runtime.domains import REPO_ROOT
+
+
+PACKAGES = ("ip_runtime", "pipelines", "signatures")
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            out[name.removesuffix(".__init__")] = path
+    return out
+
+def _imports(mods: dict[str, Path]) -> tuple[dict[str, set[str]], list[tuple[str, str, str]]]:
+    """Module -> the project modules it imports (every statement), and (importer, module, name) of
+    private names imported from another module."""
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    private = []
+
+    def owner(name: str) -> str:
+        while name not in mods and "." in name:
+            name = name.rsplit(".", 1)[0]
+        return name
+
+    for m, path in mods.items():
+        pkg = m if path.name == "__init__.py" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.split(".")[0] in PACKAGES:
+                        edges[m].add(owner(a.name))
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
+                    name = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    name = node.module or ""
+                if name.split(".")[0] not in PACKAGES:
+                    continue
+                for a in node.names:
+                    full = f"{name}.{a.name}"
+                    target = full if full in mods else owner(name)
+                    edges[m].add(target)
+                    if a.name.startswith("_") and not a.name.startswith("__") and target != m:
+                        private.append((m, target, a.name))
+        edges[m].discard(m)
+    return edges, private
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+    counter = [0]
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10_000))
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            scc = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                scc.append(w)
+                if w == v:
+                    break
+            if len(scc) > 1:
+                found.append(sorted(scc))
+
+    for v in edges:
+        if v not in index:
+            visit(v)
+    return found
+
+def test_no_import_cycles_and_no_private_names_across_modules():
+    mods = _modules()
+    edges, private = _imports(mods)
+    assert len(mods) > 80 and sum(map(len, edges.values())) > 250  # the walk saw the code base
+    assert _cycles(edges) == []
+    assert private == []
+
+def test_the_cycle_check_can_fail():
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert _cycles(edges) == [["a", "b", "c"]]
+
+def test_one_place_computes_the_repository_root():
+    hits = []
+    for m, path in _modules().items():
+        text = path.read_text(encoding="utf-8")
+        if re.search(r"__file__\)\.resolve\(\)\.(parents\[|parent\.parent)", text):
+            hits.append(m)
+    assert hits == ["ip_runtime.core.paths"]
+
+@pytest.mark.subprocess
+@pytest.mark.skipif(shutil.which("lint-imports", path=str(Path(sys.executable).parent)) is None,
+                    reason="import-linter is not installed (pip install -e '.[test]')")
+def test_layers_contract_is_kept():
+    exe = str(Path(sys.executable).parent / "lint-imports")
+    out = subprocess.run([exe], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stdout[-3000:]
+    assert "3 kept, 0 broken" in out.stdout
+
+
+def test_one_plan_simulation_routine():
+    """Plans are simulated in one place, Task.simulate: no other code folds a plan's actions over a state
+    (`state = action.apply(state)`, or states appended from applications)."""
+    import re
+
+    fold = re.compile(r"\b(\w+) = \w+\.apply\(\1\)|\.append\(\w+\.apply\(\w+\[-1\]\)\)")
+    found = []
+    for path in [*REPO_ROOT.glob("ip_runtime/**/*.py"), *REPO_ROOT.glob("pipelines/*.py")]:
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            if fold.search(line):
+                found.append(f"{path.relative_to(REPO_ROOT)}:{i}")
+    assert len(found) == 1 and found[0].startswith("ip_runtime/sim/task.py:"), found
+    text = (REPO_ROOT / "ip_runtime/sim/task.py").read_text()
+    line = int(found[0].split(":")[1])
+    assert "def simulate(" in "\n".join(text.splitlines()[line - 15:line])
+
+
+def _imports_pddl(path: Path) -> bool:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):  # function-level imports included
+        if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "pddl" for a in node.names):
+            return True
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "pddl":
+            return True
+    return False
+
+def test_only_the_parse_module_imports_pddl():
+    files = [p for d in ("ip_runtime", "pipelines", "signatures") for p in sorted((ROOT / d).rglob("*.py"))]
+    assert files
+    importers = sorted(str(p.relative_to(ROOT)) for p in files if _imports_pddl(p))
+    assert importers == ["ip_runtime/sim/parse.py"]
