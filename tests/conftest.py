@@ -10,8 +10,8 @@ Tiers, by what a test needs (markers registered in pyproject.toml):
 - ``fast``: every other test (in-process, scripted engines), marked here at collection:
   ``pytest -m fast`` is the tier for development.
 
-``--no-unexpected-skips`` (set by .ci/run, where everything is installed) fails the session when a test
-was skipped, listing each with its reason.
+``--no-unexpected-skips`` (or ``IP_TESTS_NO_SKIPS=1``, which .ci/run sets: there everything is installed)
+fails the session when a test was skipped, listing each with its reason.
 
 Fixtures:
 
@@ -20,7 +20,10 @@ Fixtures:
 - ``methods``: every method shipped in conf/method/ (`support.configs.METHODS`);
 - ``oracle_for``: `support.scripted.oracle_for`, the simulator's answers to every step for given problems;
 - ``up_env``: unified-planning's environment, set up once (no credits banner, PDDL's naming rules);
-- ``chromium``: the path of a headless Chromium, or the test is skipped saying it is missing.
+- ``chromium``: the path of a headless Chromium, or the test is skipped saying it is missing;
+- ``llama_server``: one real llama-cpp-python server (the shipped SmolLM2 GGUF, 1 thread, 127.0.0.1) for the
+  session, stopped however it ends; its tests carry ``xdist_group("llama_server")`` so that parallel
+  workers share it rather than start one each.
 
 A fixture is named as the support function it hands out, so a test body reads the same either way.
 
@@ -63,15 +66,19 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
         _SKIPPED.append((report.nodeid, reason))
 
 
+def _no_skips(config: pytest.Config) -> bool:
+    return bool(config.getoption("--no-unexpected-skips")) or os.environ.get("IP_TESTS_NO_SKIPS") == "1"
+
+
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if hasattr(session.config, "workerinput") or not session.config.getoption("--no-unexpected-skips"):
+    if hasattr(session.config, "workerinput") or not _no_skips(session.config):
         return
     if _SKIPPED and exitstatus == 0:
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
-    if config.getoption("--no-unexpected-skips") and _SKIPPED:
+    if _no_skips(config) and _SKIPPED:
         terminalreporter.section("unexpected skips (--no-unexpected-skips)")
         for nodeid, reason in _SKIPPED:
             terminalreporter.write_line(f"{nodeid}: {reason}")
@@ -115,3 +122,15 @@ def chromium() -> str:
     if CHROMIUM is None:
         pytest.skip(NO_CHROMIUM)
     return CHROMIUM
+
+
+@pytest.fixture(scope="session")
+def llama_server() -> Any:
+    from support.loopback import LlamaCppServer
+
+    srv = LlamaCppServer(n_threads=1, ready_s=900)  # the wait ends when it answers; 900 s bounds a hang
+    srv.start()  # raises with the server's output if it does not come up (and stops it)
+    try:
+        yield srv
+    finally:
+        srv.stop()

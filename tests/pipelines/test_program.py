@@ -12,7 +12,6 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from ip_runtime.domains import load_domain
-from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import INFRASTRUCTURE, read_jsonl, read_records
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,

@@ -45,7 +45,7 @@ timer), so a forgotten server cannot linger.
 
     with LoopbackLLM(delay_s=0.2) as srv:
         ... lm=vllm lm.api_base={srv.api_base} ...
-    with FlakyLLM(rates=ISSUE_18_RATES, seed=0) as srv:
+    with FlakyLLM(rates=CAMPAIGN_RATES, seed=0) as srv:
         ... lm=vllm lm.api_base={srv.api_base} lm.timeout_s=2 ...
     python tests/support/loopback.py [delay] [seconds]      # serve a LoopbackLLM by hand
 """
@@ -65,12 +65,12 @@ from collections import Counter
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any, Callable, Self
 
-__all__ = ["FAULTS", "ISSUE_18_RATES", "FlakyLLM", "LlamaCppServer", "LoopbackLLM", "answer_for", "free_port",
+__all__ = ["FAULTS", "CAMPAIGN_RATES", "FlakyLLM", "LlamaCppServer", "LoopbackLLM", "answer_for", "free_port",
            "refused_api_base"]
 
 FAULTS = ("429", "500", "stall", "reset", "truncate", "garbage")
-# the endpoint of issue 18: 25 % rate limits, 10 % server errors, 8 % stalls, 5 % resets, 5 % truncated bodies
-ISSUE_18_RATES = {"429": 0.25, "500": 0.10, "stall": 0.08, "reset": 0.05, "truncate": 0.05}
+# a flaky campaign's endpoint: 25 % rate limits, 10 % server errors, 8 % stalls, 5 % resets, 5 % truncated bodies
+CAMPAIGN_RATES = {"429": 0.25, "500": 0.10, "stall": 0.08, "reset": 0.05, "truncate": 0.05}
 GARBAGE = "no JSON here, sorry"
 
 _FIELD = re.compile(r"^\d+\. `(\w+)` \((.+?)\):(?: |$)", re.M)

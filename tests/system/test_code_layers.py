@@ -156,3 +156,18 @@ def test_only_the_parse_module_imports_pddl():
     assert files
     importers = sorted(str(p.relative_to(ROOT)) for p in files if _imports_pddl(p))
     assert importers == ["ip_runtime/sim/parse.py"]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_every_module_imports(package):
+    """Every module of the packages imports on its own (in this process: the fast tier covers them all)."""
+    import importlib
+
+    failed = {}
+    for name in _modules():
+        if name == package or name.startswith(package + "."):
+            try:
+                importlib.import_module(name)
+            except Exception as exc:  # noqa: BLE001 - every failure is listed
+                failed[name] = f"{type(exc).__name__}: {exc}"[:300]
+    assert not failed, failed

@@ -18,7 +18,7 @@ from support.endpoint_runs import lines
 from support.endpoint_runs import overrides
 
 
-# one of each fault the issue names, two rate limits and server errors, and one answer that is no JSON
+# one of each fault of `CAMPAIGN_RATES`, two rate limits and server errors, and one answer that is no JSON
 INFRA_FAULTS = ["429", "500", "stall", "reset", "truncate", "429", "500"]
 
 SCRIPT = [*INFRA_FAULTS, "garbage"]

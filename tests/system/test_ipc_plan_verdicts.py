@@ -72,6 +72,6 @@ COSTED = [c for c in CASES if plan_cost(c[2]) is not None and ":action-costs" in
 @pytest.mark.subprocess
 @pytest.mark.parametrize("folder,prob,plan", COSTED, ids=[f"{f.name}/{p.name}" for f, p, _ in COSTED])
 def test_batch_reports_the_total_cost_fast_downward_found(folder, prob, plan, batch_results):
-    """Action costs are read and reported (issue 17, item 2): ``total_cost`` of Fast Downward's plan."""
+    """Action costs are read and reported: ``total_cost`` of Fast Downward's plan."""
     got = batch_results[f"{folder.name}/{prob.name}/fd"]
     assert got.get("total_cost") == plan_cost(plan), got

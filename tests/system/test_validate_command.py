@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from support.validation import files  # noqa: F401  (a fixture)
+from support.validation import files  # noqa: F401, F811  (a fixture)
 
 from support.configs import REPO_ROOT
 import json

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from support.execution_runs import arm_run  # noqa: F401  (a fixture)
-from support.frontier import run_dir  # noqa: F401  (a fixture)
-from support.viewer import sweep  # noqa: F401  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401  (a fixture)
+from support.execution_runs import arm_run  # noqa: F401, F811  (a fixture)
+from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
+from support.viewer import sweep  # noqa: F401, F811  (a fixture)
+from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
 
 import os
 import subprocess
@@ -18,21 +18,15 @@ from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
 from support.records import _rec
 import re
 from support.browser import dump
-from ip_runtime.lm import read_transcript
 from ip_runtime.view import align_calls, build_view, collect
 from support.execution_runs import _record
-import shutil
 from support.frontier import PLAN
-from support.frontier import ON_TOKENS
-from support.frontier import ON_CALLS
 from ip_runtime.domains import load_domain
 from support.lamps import lamps
 from support.lamps import _episode
 from support.synthetic_runs import _records
 from support.synthetic_runs import _run_shipped
-from dspy.lm15 import Message, Response, ThinkingPart, Usage
-from support.scripted import ScriptedEngine
-from support.reasoning_proxy import REASONING_TOKENS, thought_for  # noqa: E402
+from support.thinking import episode_with
 from support.viewer import records
 
 
@@ -150,23 +144,10 @@ def test_sweep_page_elsewhere_still_finds_the_frames(arm_run: Path, tmp_path: Pa
 
 
 @pytest.mark.browser
-def test_the_viewer_draws_the_frontier_on_the_overview(run_dir, tmp_path):
+def test_the_viewer_draws_the_frontier_on_the_overview_in_chromium(run_dir, tmp_path, chromium):
     from ip_runtime.view import build_view
 
     page = build_view([run_dir], tmp_path / "view")
-    html = page.read_text(encoding="utf-8")
-    template = html.split('<template id="frontier-plot">', 1)[1].split("</template>", 1)[0]
-    panels = re.findall(r'<svg class="plot frontier-plot"[^>]*data-domain="(\w+)" data-kind="(\w+)"', template)
-    assert sorted(panels) == sorted((d, k) for d in PLAN for k in ("tokens", "calls"))
-    for domain, kind, expected in [(d, k, on) for d in PLAN for k, on in (("tokens", ON_TOKENS), ("calls", ON_CALLS))]:
-        svg = re.search(rf'data-domain="{domain}" data-kind="{kind}".*?</svg>', template, re.S).group(0)
-        shown = dict(re.findall(r'<g class="fpoint" data-method="(\w+)"[^>]*data-frontier="(\d)"', svg))
-        assert set(shown) == set(PLAN[domain])
-        assert {m for m, on in shown.items() if on == "1"} == {m for d, m in expected if d == domain}
-    assert html.count('"id":"frontier"') == len(PLAN)  # one table per domain in the overview's data
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        return
     proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                            "--no-first-run", "--user-data-dir=" + str(tmp_path / ".chromium-profile"),
                            "--virtual-time-budget=4000", "--dump-dom", page.resolve().as_uri()],
@@ -223,64 +204,10 @@ def test_browser_the_attempt_view_draws_the_search_tree(tmp_path):
     assert len(dom.by_class("step-candidate", "div")) == len(rec["steps"])  # each judged node, its card
 
 
-class ThinkingEngine(ScriptedEngine):
-    """The scripted engine answering as a reasoning model: its thinking (with a decoy answer) in `<think>`
-    tags before the answer, or as a thinking part with its token count (`reasoning_content` downstream)."""
-
-    def __init__(self, answer, form: str) -> None:
-        super().__init__(answer)
-        self.form = form
-
-    def complete(self, request):
-        plain = super().complete(request)
-        thought = thought_for(len(self.calls))
-        if self.form == "think_tags":
-            message = Message.assistant(f"<think>\n{thought}\n</think>\n\n{plain.message.parts[0].text}")
-            usage = plain.usage
-        else:
-            message = Message(role="assistant", parts=(ThinkingPart(thought), plain.message.parts[0]))
-            usage = Usage(input_tokens=plain.usage.input_tokens,
-                          output_tokens=plain.usage.output_tokens + REASONING_TOKENS, reasoning_tokens=REASONING_TOKENS)
-        return Response(id=None, model="scripted", message=message, finish_reason="stop", usage=usage)
-
-def episode_with(form: str | None, run_dir: Path) -> tuple[dict, list[dict]]:
-    from support.configs import composed
-    from support.scripted import Oracle
-
-    from ip_runtime.domains import load_domain
-    from ip_runtime.lm import TranscribedLM
-    from ip_runtime.planning.generators import generate
-    from ip_runtime.records.episode import read_jsonl
-    from ip_runtime.run.job import run
-
-    dom = load_domain("blocksworld")
-    oracle = Oracle(dom, {p.text: p.task(dom) for p in generate(dom, 3, 1, 0)})
-
-    def factory(writer):
-        eng = ThinkingEngine(oracle, form) if form else ScriptedEngine(oracle)
-        return TranscribedLM("local/scripted", engine=eng, async_engine=eng.asynchronous(), transcript=writer,
-                             lm_name="scripted", cache=False, num_retries=0)
-
-    run(composed(["domain=blocksworld", "n=3", "count=1", "method=inverse_prompt", f"run_dir={run_dir}",
-                  "progress=false"]), lm_factory=factory)
-    (record,) = read_jsonl(run_dir / "episodes.jsonl")
-    return record, read_transcript(run_dir / "transcripts.jsonl")
-
 @pytest.mark.browser
 @pytest.mark.parametrize("form", ["think_tags", "reasoning_content"])
-def test_a_whole_episode_with_thinking_records_as_without_it_and_shows_it(form, tmp_path):
-    plain, plain_lines = episode_with(None, tmp_path / "plain")
-    record, lines = episode_with(form, tmp_path / form)
-    assert plain["success"] and plain["steps"]
-    same = ("plan", "steps", "success", "validator_accepted", "attempts", "goal_check", "translation", "lm_calls",
-            "prompt_tokens")
-    assert {k: record[k] for k in same} == {k: plain[k] for k in same}
-    assert [line["response"] for line in lines] == [line["response"] for line in plain_lines]
-    assert [line["reasoning"] for line in lines] == [thought_for(k + 1) for k in range(len(lines))]
-    assert record["reasoning_tokens"] == (REASONING_TOKENS * len(lines) if form == "reasoning_content" else 0)
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        return
+def test_a_whole_episode_with_thinking_shows_it_on_every_step_card(form, tmp_path, chromium):
+    record, _ = episode_with(form, tmp_path / form)
     from ip_runtime.view import build_view
 
     page = build_view([tmp_path / form])
@@ -294,7 +221,6 @@ def test_a_whole_episode_with_thinking_records_as_without_it_and_shows_it(form, 
     links = re.findall(r'class="thinks"[^>]*>\s*· (\d+) with thinking<', proc.stdout)
     assert len(cards) == len(record["steps"]) and len(links) == len(record["steps"])
     assert all(int(n) >= 1 for n in links)
-
 
 @pytest.fixture(scope="module")
 def page(sweep: Path) -> Path:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from support.commands import binary_file  # noqa: F401  (a fixture)
+from support.commands import binary_file  # noqa: F401, F811  (a fixture)
 
 import os
 from pathlib import Path

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from support.commands import binary_file  # noqa: F401  (a fixture)
-from support.episode_records import run_dir  # noqa: F401  (a fixture)
+from support.commands import binary_file  # noqa: F401, F811  (a fixture)
+from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
 
 import json
 import os

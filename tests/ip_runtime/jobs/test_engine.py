@@ -1,27 +1,48 @@
-"""The job engine: pending items and reruns of infrastructure errors (retry_errors), a parse failure counted as a result, and the circuit breaker (completion order, resets, room for workers once an answer arrived). The job engine: a run directory of another config is refused, workers run episodes at the same time, and Ctrl-C lets the running episodes write their records while the queued ones never start."""
+"""The job engine (`ip_runtime.jobs.engine`) on its own, with a trivial item type and no model.
+
+What is checked: which items are still pending given the records already written (skipped, rerun after an
+infrastructure error with ``retry: k``, superseded records); the config-hash guard; `error_text`, which
+tells an infrastructure error (an outage) from a result; the circuit breaker (`Breaker`): it opens after N
+consecutive infrastructure errors, a result heals it, the first answered call (`Breaker.answered`) tells
+it the endpoint is alive; and the engine itself: records in completion order, one program per thread and
+program key, several worker threads, an InputError ending the job, the figures of `Outcome`.
+
+The item type (`Squares`) squares integers; a test scripts what playing an item does (an outage is a
+ConnectionError, as the scripted engine's `refuse` raises; a bug is any other exception). The few calls
+that go "to a model" use `support.scripted.scripted_lm`, an in-process engine.
+
+Beside them, through whole runs: The job engine: pending items and reruns of infrastructure errors (retry_errors), a parse failure counted as a result, and the circuit breaker (completion order, resets, room for workers once an answer arrived). The job engine: a run directory of another config is refused, workers run episodes at the same time, and Ctrl-C lets the running episodes write their records while the queued ones never start."""
 
 from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+import pytest
+from ip_runtime.core.errors import InputError
+from ip_runtime.jobs import (ERROR_CHARS, Breaker, Engine, Outcome, error_text, pending, refuse_other_config,
+                             superseded)
+from ip_runtime.lm import UsageMeter
+from ip_runtime.records.episode import INFRASTRUCTURE
+from support.scripted import refuse, scripted_lm
 
 import os
 import sys
 from pathlib import Path
-import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE  # noqa: E402
-from ip_runtime.run.job import (Breaker, run)
+from ip_runtime.run.job import run
 from support.configs import composed  # noqa: E402
 from support.loopback import FlakyLLM  # noqa: E402
-from support.scripted import scripted_lm  # noqa: E402
 from support.records import _rec
 from support.endpoint_runs import lines
 from support.endpoint_runs import overrides
 from ip_runtime.records.episode import read_jsonl
 from support.loopback import LoopbackLLM
-import threading
-import time
 from ip_runtime.domains import load_domain
-from ip_runtime.core.errors import InputError
 from ip_runtime.planning.generators import generate
 from support.scripted import oracle_factory, oracle_for
 from support.records import keys
@@ -218,7 +239,7 @@ def test_ctrl_c_with_workers_cancels_the_queued_episodes(tmp_path: Path) -> None
 
     # Python's own Ctrl-C handler for the test: a suite started in the background by a shell without job
     # control inherits SIGINT ignored, and then no Ctrl-C reaches the run (the earlier version's
-    # `_thread.interrupt_main()` silently did nothing: "DID NOT RAISE KeyboardInterrupt", issue 18)
+    # `_thread.interrupt_main()` silently did nothing: "DID NOT RAISE KeyboardInterrupt")
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     interrupter = threading.Thread(target=interrupt_then_open_the_gate, daemon=True)
     try:
@@ -249,3 +270,530 @@ def test_resume_refuses_a_run_dir_of_another_config(tmp_path):
     with pytest.raises(InputError, match="another config"):
         run(composed(["count=2", "max_refinements=3", f"run_dir={tmp_path}", "method=external_validator"]),
             lm_factory=factory)
+
+
+OUTAGE = "infrastructure error: ConnectionError: connection refused by 127.0.0.1:9"
+RESULT = "item error: "
+
+
+# ------------------------------------------------------------------------------------------ the item type
+@dataclass
+class Rec:
+    key: str
+    retry: int
+    value: Any
+    error: str | None
+    usage: dict[str, Any]
+    thread: str
+
+
+@dataclass
+class Squares:
+    """An `ItemType` of the engine: an item is an int, its result its square (unless `play` says otherwise)."""
+
+    play_fn: Callable[[int], Any] | None = None
+    uses_model: bool = True
+    result_error: str = RESULT
+    metered: bool = False  # context(): a null context (the engine then meters usage) instead of None
+    program_key_fn: Callable[[int], Any] = lambda item: None
+    written: list[Rec] = field(default_factory=list)
+    done_keys: list[str] = field(default_factory=list)
+    contexts: list[tuple[str, int]] = field(default_factory=list)
+    built: list[tuple[str, Any]] = field(default_factory=list)  # (thread, program key) of each program built
+    programs_used: list[tuple[int, int]] = field(default_factory=list)  # (item, id of the program it got)
+    writing: int = 0
+    overlapping_writes: int = 0
+
+    def key(self, item: int) -> str:
+        return f"sq/{item}"
+
+    def context(self, item: int, key: str, retry: int) -> Any:
+        self.contexts.append((key, retry))
+        return contextlib.nullcontext() if self.metered else None
+
+    def program_key(self, item: int) -> Any:
+        return self.program_key_fn(item)
+
+    def build_program(self, item: int) -> Any:
+        self.built.append((threading.current_thread().name, self.program_key(item)))
+        return object()
+
+    def play(self, item: int, program: Any) -> Any:
+        self.programs_used.append((item, id(program)))
+        return self.play_fn(item) if self.play_fn is not None else item * item
+
+    def record(self, item: int, key: str, retry: int, played: Any, error: str | None, usage: dict[str, Any],
+               wall_s: float) -> Rec:
+        return Rec(key, retry, played, error, usage, threading.current_thread().name)
+
+    def write(self, rec: Rec) -> None:
+        self.writing += 1
+        self.overlapping_writes += self.writing > 1
+        time.sleep(0.001)  # a write that takes a moment: two at once would overlap here
+        self.written.append(rec)
+        self.writing -= 1
+
+    def done(self, rec: Rec, usage: Any) -> None:
+        self.done_keys.append(rec.key)
+
+
+def down(item: int) -> Any:
+    """An item whose model is unreachable (the scripted engine's `refuse`)."""
+    return refuse("plan_next", {"item": item})
+
+
+def todo(*items: int) -> list[tuple[int, int]]:
+    return [(i, 0) for i in items]
+
+
+# --------------------------------------------------------------------------------------- pending items
+def key_of(item: int) -> str:
+    return f"sq/{item}"
+
+
+def test_pending_runs_items_without_a_record_and_skips_items_with_one() -> None:
+    p = pending([1, 2, 3], key_of, [{"key": "sq/2", "error": None}], retry_errors=True)
+    assert p.todo == [(1, 0), (3, 0)]
+    assert p.skipped == 1
+
+
+def test_pending_reruns_an_infrastructure_error_with_retry_one_more_than_its_record() -> None:
+    existing = [{"key": "sq/1", "error": OUTAGE}, {"key": "sq/2", "error": OUTAGE, "retry": 2}]
+    p = pending([1, 2], key_of, existing, retry_errors=True)
+    assert p.todo == [(1, 1), (2, 3)]
+    assert p.skipped == 0
+
+
+def test_pending_skips_infrastructure_errors_when_retry_errors_is_false() -> None:
+    p = pending([1, 2], key_of, [{"key": "sq/1", "error": OUTAGE}], retry_errors=False)
+    assert p.todo == [(2, 0)]
+    assert p.skipped == 1
+
+
+def test_pending_never_reruns_an_item_whose_error_is_a_result() -> None:
+    existing = [{"key": "sq/1", "error": "item error: ValueError: bad answer"}]
+    p = pending([1], key_of, existing, retry_errors=True)
+    assert p.todo == []
+    assert p.skipped == 1
+
+
+def test_pending_counts_only_the_latest_record_of_a_key() -> None:
+    healed = [{"key": "sq/1", "error": OUTAGE}, {"key": "sq/1", "error": None, "retry": 1}]
+    assert pending([1], key_of, healed, retry_errors=True).todo == []
+    broke_again = [{"key": "sq/1", "error": None}, {"key": "sq/1", "error": OUTAGE, "retry": 1}]
+    assert pending([1], key_of, broke_again, retry_errors=True).todo == [(1, 2)]
+
+
+@pytest.mark.parametrize("bad", [True, -1, "2", 1.5, None])
+def test_pending_reads_a_retry_that_is_no_count_as_zero(bad: Any) -> None:
+    p = pending([1], key_of, [{"key": "sq/1", "error": OUTAGE, "retry": bad}], retry_errors=True)
+    assert p.todo == [(1, 1)]
+
+
+def test_pending_keys_a_line_without_key_with_legacy_key() -> None:
+    existing = [{"item": 1, "error": None}, {"item": 2, "error": OUTAGE}]
+    p = pending([1, 2, 3], key_of, existing, retry_errors=True, legacy_key=lambda r: f"sq/{r['item']}")
+    assert p.todo == [(2, 1), (3, 0)]
+    assert p.skipped == 1
+    # without legacy_key such lines key nothing: every item is still to run
+    assert pending([1, 2], key_of, existing, retry_errors=True).todo == [(1, 0), (2, 0)]
+
+
+def test_superseded_counts_records_followed_by_an_earlier_one_of_the_same_key_and_config() -> None:
+    lines = [
+        {"key": "sq/1", "config_hash": "h1", "error": OUTAGE},
+        {"key": "sq/2", "config_hash": "h1"},
+        {"key": "sq/1", "config_hash": "h1", "retry": 1, "error": OUTAGE},
+        {"key": "sq/1", "config_hash": "h1", "retry": 2},
+        {"key": "sq/1", "config_hash": "h2"},  # another config: not the same item's record
+    ]
+    assert superseded(lines) == 2
+    assert superseded(lines[:2]) == 0
+    assert superseded([]) == 0
+
+
+def test_a_rerun_after_an_outage_supersedes_the_record_it_retries() -> None:
+    """pending -> Engine -> records, twice: the first pass's outage is retried, then nothing is left."""
+    lines: list[dict[str, Any]] = []
+    outage = {1}
+
+    def play(item: int) -> Any:
+        return down(item) if item in outage else item * item
+
+    for _ in range(2):
+        kind = Squares(play)
+        p = pending([0, 1, 2], kind.key, lines, retry_errors=True)
+        Engine(kind).run(p.todo)
+        lines += [{"key": r.key, "config_hash": "h", "retry": r.retry, "error": r.error} for r in kind.written]
+        outage.clear()  # the endpoint is back for the rerun
+    assert [(line["key"], line["retry"], line["error"]) for line in lines] == [
+        ("sq/0", 0, None), ("sq/1", 0, OUTAGE), ("sq/2", 0, None), ("sq/1", 1, None)]
+    assert superseded(lines) == 1
+    assert pending([0, 1, 2], key_of, lines, retry_errors=True).todo == []
+
+
+# ------------------------------------------------------------------------------------ config-hash guard
+def test_refuse_other_config_raises_input_error_naming_the_other_hash(tmp_path: Any) -> None:
+    path = tmp_path / "items.jsonl"
+    existing = [{"config_hash": "abc"}, {"config_hash": "zzz"}, {"config_hash": "def"}]
+    with pytest.raises(InputError) as err:
+        refuse_other_config(path, existing, {"abc", "", None}, "abc", "squares")
+    message = str(err.value)
+    assert message.startswith(f"{path}: holds squares run with another config (hash def, now abc)")
+    assert "use a new hydra.run.dir" in message
+
+
+def test_refuse_other_config_accepts_records_of_an_accepted_hash_or_without_one(tmp_path: Any) -> None:
+    existing = [{"config_hash": "abc"}, {}, {"config_hash": ""}, {"config_hash": None}]
+    assert refuse_other_config(tmp_path / "items.jsonl", existing, {"abc", "", None}, "abc", "squares") is None
+    # a hash accepted for an older version (the guard takes a set) passes too
+    assert refuse_other_config(tmp_path / "x", [{"config_hash": "old"}], {"abc", "old"}, "abc", "squares") is None
+    with pytest.raises(InputError, match=r"hash None"):
+        refuse_other_config(tmp_path / "x", [{}], {"abc"}, "abc", "squares")  # no hash, and none accepted
+
+
+# --------------------------------------------------------------------------------------------- error_text
+def test_error_text_calls_an_outage_an_infrastructure_error() -> None:
+    assert error_text(ConnectionError("refused"), RESULT) == "infrastructure error: ConnectionError: refused"
+    assert error_text(TimeoutError("read timed out"), RESULT) == "infrastructure error: TimeoutError: read timed out"
+
+
+def test_error_text_calls_any_other_exception_a_result() -> None:
+    assert error_text(ValueError("bad answer"), RESULT) == "item error: ValueError: bad answer"
+    assert error_text(KeyError("x"), "internal error: ") == "internal error: KeyError: 'x'"
+
+
+def test_error_text_finds_an_outage_in_the_exception_chain() -> None:
+    try:
+        try:
+            raise ConnectionResetError("reset by peer")
+        except ConnectionResetError as exc:
+            raise RuntimeError("the step failed") from exc
+    except RuntimeError as exc:
+        chained = exc
+    assert error_text(chained, RESULT) == "infrastructure error: RuntimeError: the step failed"
+
+
+def test_error_text_of_an_item_without_model_is_never_infrastructure() -> None:
+    assert error_text(ConnectionError("refused"), RESULT, model=False) == "item error: ConnectionError: refused"
+
+
+def test_error_text_collapses_whitespace_and_keeps_error_chars_of_the_message() -> None:
+    text = error_text(ValueError("a\n\n  b\t" + "x" * 2000), RESULT)
+    assert text == "item error: ValueError: a b " + "x" * (ERROR_CHARS - 4)
+    assert len(text) == len("item error: ValueError: ") + ERROR_CHARS
+
+
+# ---------------------------------------------------------------------------------------------- breaker
+def rec(error: str | None) -> Rec:
+    return Rec("sq/0", 0, None, error, {}, "main")
+
+
+def test_breaker_opens_after_n_consecutive_infrastructure_errors() -> None:
+    b = Breaker(3)
+    b.record(rec(OUTAGE))
+    b.record(rec(OUTAGE))
+    assert (b.streak, b.tripped) == (2, False)
+    b.record(rec(OUTAGE))
+    assert (b.streak, b.tripped, b.last_error) == (3, True, OUTAGE)
+
+
+def test_breaker_streak_is_reset_by_a_result_so_it_heals() -> None:
+    b = Breaker(3)
+    for error in (OUTAGE, OUTAGE, None, OUTAGE, OUTAGE):
+        b.record(rec(error))
+    assert (b.streak, b.tripped) == (2, False)
+    b.record(rec("item error: ValueError: bad answer"))  # an error that is a result heals it too
+    assert (b.streak, b.healthy, b.tripped) == (0, True, False)
+
+
+def test_breaker_stays_open_once_tripped() -> None:
+    b = Breaker(2)
+    for error in (OUTAGE, OUTAGE, None, OUTAGE):
+        b.record(rec(error))
+    assert b.tripped is True
+    assert b.streak == 1
+
+
+def test_breaker_with_limit_zero_never_opens_and_never_limits_room() -> None:
+    b = Breaker(0)
+    for _ in range(50):
+        b.record(rec(OUTAGE))
+    assert (b.streak, b.tripped) == (50, False)
+    assert b.room(8) == 8
+
+
+def test_breaker_room_runs_at_most_limit_minus_streak_until_the_endpoint_is_known_alive() -> None:
+    b = Breaker(3)
+    assert b.room(8) == 3
+    b.record(rec(OUTAGE))
+    assert b.room(8) == 2
+    b.record(rec(OUTAGE))
+    assert b.room(8) == 1
+    assert b.room(2) == 1
+    assert Breaker(5).room(2) == 2  # never more than the workers
+    b.record(rec(None))
+    assert b.room(8) == 8
+    b.record(rec(OUTAGE))  # an outage makes the endpoint unknown again
+    assert (b.healthy, b.room(8)) == (False, 2)
+
+
+def test_breaker_learns_the_endpoint_is_alive_from_the_first_answered_call() -> None:
+    b = Breaker(3)
+    woken: list[int] = []
+    b._on_change = lambda: woken.append(1)
+    b.record(rec(OUTAGE))
+    assert b.room(6) == 2
+    b.answered()
+    assert (b.healthy, b.room(6), b.streak, len(woken)) == (True, 6, 1, 1)
+    b.answered()  # already healthy: the scheduler is not woken again
+    assert len(woken) == 1
+
+
+def test_breaker_message_names_the_streak_the_limit_the_last_error_and_what_was_not_started() -> None:
+    b = Breaker(2, noun="square")
+    b.record(rec(OUTAGE))
+    b.record(rec("infrastructure error: TimeoutError: read\n   timed out"))
+    assert b.message(7) == ("stopped: 2 consecutive squares ended in infrastructure errors (lm.breaker=2); "
+                            "last: TimeoutError: read timed out; 7 square(s) not started: fix the endpoint and "
+                            "rerun the same command to continue")
+
+
+# ------------------------------------------------------------------------------------ engine, one worker
+def test_engine_plays_every_item_and_writes_its_record_in_order() -> None:
+    kind = Squares()
+    out = Engine(kind).run([(3, 0), (4, 2), (5, 0)])
+    assert [(r.key, r.retry, r.value, r.error) for r in kind.written] == [
+        ("sq/3", 0, 9, None), ("sq/4", 2, 16, None), ("sq/5", 0, 25, None)]
+    assert out.written == kind.written
+    assert kind.done_keys == ["sq/3", "sq/4", "sq/5"]
+    assert kind.contexts == [("sq/3", 0), ("sq/4", 2), ("sq/5", 0)]  # the retry reaches the item's context
+    assert (out.not_started, out.stopped) == (0, None)
+
+
+def test_engine_records_an_outage_as_infrastructure_error_and_a_bug_as_a_result() -> None:
+    def play(item: int) -> Any:
+        if item == 1:
+            return down(item)
+        if item == 2:
+            raise ValueError("no square today")
+        return item * item
+
+    kind = Squares(play)
+    out = Engine(kind).run(todo(0, 1, 2, 3))
+    assert [(r.key, r.value, r.error) for r in kind.written] == [
+        ("sq/0", 0, None), ("sq/1", None, OUTAGE), ("sq/2", None, "item error: ValueError: no square today"),
+        ("sq/3", 9, None)]
+    assert out.infrastructure_errors == 1
+
+
+def test_engine_tells_an_outage_of_a_scripted_lm_from_a_result() -> None:
+    """The same distinction with real LM calls: a refused connection vs. an answer the item rejects."""
+    lm_down, _ = scripted_lm(refuse)
+    lm_up, eng = scripted_lm(respond=lambda request: "not a number")
+
+    def play(item: int) -> Any:
+        answer = (lm_down if item == 0 else lm_up)("What is the square?")
+        return int(answer[0])  # the model's bad answer: ValueError, a result
+
+    kind = Squares(play)
+    Engine(kind).run(todo(0, 1))
+    assert kind.written[0].error.startswith(INFRASTRUCTURE)
+    assert kind.written[1].error == "item error: ValueError: invalid literal for int() with base 10: 'not a number'"
+    assert len(eng.calls) == 1
+
+
+def test_engine_without_model_records_even_an_outage_as_a_result() -> None:
+    kind = Squares(down, uses_model=False)
+    out = Engine(kind, breaker=Breaker(1)).run(todo(0, 1))
+    assert [r.error for r in kind.written] == ["item error: ConnectionError: connection refused by 127.0.0.1:9"] * 2
+    assert (out.infrastructure_errors, out.stopped) == (0, None)
+
+
+def test_engine_input_error_ends_the_job_without_a_record() -> None:
+    def play(item: int) -> Any:
+        if item == 1:
+            raise InputError("bad input")
+        return item
+
+    kind = Squares(play)
+    with pytest.raises(InputError, match="bad input"):
+        Engine(kind).run(todo(0, 1, 2))
+    assert [r.key for r in kind.written] == ["sq/0"]
+
+
+def test_engine_breaker_stops_a_job_after_n_consecutive_infrastructure_errors() -> None:
+    kind = Squares(down)
+    out = Engine(kind, breaker=Breaker(3, noun="square")).run(todo(*range(10)))
+    assert [r.key for r in kind.written] == ["sq/0", "sq/1", "sq/2"]
+    assert out.not_started == 7
+    assert out.stopped == ("stopped: 3 consecutive squares ended in infrastructure errors (lm.breaker=3); "
+                           "last: ConnectionError: connection refused by 127.0.0.1:9; 7 square(s) not started: "
+                           "fix the endpoint and rerun the same command to continue")
+
+
+def test_engine_breaker_heals_when_an_item_ends_with_a_result_between_outages() -> None:
+    pattern = {0: True, 1: True, 2: False, 3: True, 4: True, 5: False, 6: True, 7: True}  # True: the endpoint is down
+    kind = Squares(lambda i: down(i) if pattern[i] else i * i)
+    out = Engine(kind, breaker=Breaker(3)).run(todo(*range(8)))
+    assert len(out.written) == 8
+    assert (out.infrastructure_errors, out.not_started, out.stopped) == (6, 0, None)
+
+
+def test_engine_builds_one_program_per_program_key_and_reuses_it() -> None:
+    kind = Squares(program_key_fn=lambda item: item % 2)
+    Engine(kind).run(todo(0, 1, 2, 3, 4))
+    assert [k for _, k in kind.built] == [0, 1]
+    by_item = dict(kind.programs_used)
+    assert by_item[0] == by_item[2] == by_item[4] != by_item[1] == by_item[3]
+
+
+def test_engine_meters_usage_only_of_an_item_with_a_context() -> None:
+    lm, _ = scripted_lm(respond=lambda request: "4")
+    watched: list[UsageMeter] = []
+
+    def play(item: int) -> Any:
+        return int(lm("What is the square of 2?")[0])
+
+    metered = Squares(play, metered=True)
+    Engine(metered, watch=watched.append).run(todo(2))
+    usage = metered.written[0].usage
+    assert (usage["lm_calls"], usage["lm_requests"], usage["lm_errors"]) == (1, 1, 0)
+    assert len(watched) == 1 and watched[0].lm_calls == 1
+    unmetered = Squares(play)  # context() None: no model tags, no meter, no watch
+    Engine(unmetered, watch=watched.append).run(todo(2))
+    assert unmetered.written[0].usage == {}
+    assert len(watched) == 1
+
+
+def test_outcome_counts_retries_infrastructure_errors_and_what_was_not_started() -> None:
+    kind = Squares(lambda i: down(i) if i >= 2 else i)
+    out = Engine(kind, breaker=Breaker(2)).run([(0, 0), (1, 3), (2, 1), (3, 0), (4, 0), (5, 0)])
+    assert out.counts(planned=8, skipped=2, superseded=1) == {
+        "planned": 8, "done": 4, "skipped": 2, "retried": 2, "infrastructure_errors": 2, "not_started": 2,
+        "stopped": out.stopped, "superseded": 1}
+    assert out.stopped is not None and out.stopped.startswith("stopped: 2 consecutive episodes")
+    assert Outcome().counts(0, 0, 0)["done"] == 0
+
+
+# ------------------------------------------------------------------------------------ several workers
+def test_engine_runs_items_on_several_worker_threads_at_once() -> None:
+    together = threading.Barrier(3, timeout=5)  # broken (an item error) unless three items run at once
+
+    def play(item: int) -> Any:
+        together.wait()
+        return item * item
+
+    kind = Squares(play)
+    out = Engine(kind, workers=3).run(todo(1, 2, 3))
+    assert sorted((r.key, r.value, r.error) for r in out.written) == [
+        ("sq/1", 1, None), ("sq/2", 4, None), ("sq/3", 9, None)]
+    assert len({r.thread for r in out.written}) == 3
+
+
+def test_engine_with_several_workers_writes_every_record_once_and_never_two_at_once() -> None:
+    kind = Squares(lambda i: (time.sleep(0.002), i * i)[1], program_key_fn=lambda item: item % 3)
+    out = Engine(kind, workers=4).run(todo(*range(24)))
+    assert sorted(r.key for r in kind.written) == sorted(f"sq/{i}" for i in range(24))
+    assert out.written == kind.written  # the outcome lists them in completion order, as written
+    assert sorted(kind.done_keys) == sorted(r.key for r in kind.written)
+    assert kind.overlapping_writes == 0
+    # one program per thread and program key, each built once
+    assert len(kind.built) == len(set(kind.built))
+    assert {k for _, k in kind.built} == {0, 1, 2}
+
+
+def test_engine_breaker_stops_several_workers_after_exactly_n_items_when_the_endpoint_is_down() -> None:
+    running, most = 0, 0
+    lock = threading.Lock()
+
+    def play(item: int) -> Any:
+        nonlocal running, most
+        with lock:
+            running += 1
+            most = max(most, running)
+        time.sleep(0.01)
+        with lock:
+            running -= 1
+        return down(item)
+
+    kind = Squares(play)
+    out = Engine(kind, workers=4, breaker=Breaker(3)).run(todo(*range(10)))
+    assert len(out.written) == 3
+    assert out.not_started == 7
+    assert out.infrastructure_errors == 3
+    assert most <= 3  # never more than the breaker's room while the endpoint is not known alive
+    assert out.stopped is not None
+
+
+def test_engine_does_not_take_a_failed_lm_call_for_an_answer() -> None:
+    """Items whose LM calls are refused (the scripted engine's `refuse`): a failed call proves nothing
+    about the endpoint, so the breaker's room stays bounded and the job stops after exactly 3 items."""
+    lm_down, eng = scripted_lm(refuse)
+    kind = Squares(lambda i: lm_down("What is the square?"))
+    breaker = Breaker(3)
+    out = Engine(kind, workers=4, breaker=breaker).run(todo(*range(10)))
+    assert (len(out.written), out.not_started, out.infrastructure_errors) == (3, 7, 3)
+    assert all(r.error.startswith(INFRASTRUCTURE) for r in out.written)
+    assert (breaker.healthy, len(eng.calls)) == (False, 3)
+
+
+def test_engine_lets_every_worker_run_once_a_call_was_answered() -> None:
+    """Breaker(2) lets two items run while the endpoint is unknown; the first answered LM call (not the
+    first finished item) opens the room to all four workers, so all four items meet at the barrier."""
+    lm, _ = scripted_lm(respond=lambda request: "ok")
+    together = threading.Barrier(4, timeout=5)
+
+    def play(item: int) -> Any:
+        if item == 0:
+            lm("ping")  # an answered call: the breaker hears of it at once
+        together.wait()
+        return item
+
+    kind = Squares(play)
+    breaker = Breaker(2)
+    out = Engine(kind, workers=4, breaker=breaker).run(todo(0, 1, 2, 3))
+    assert sorted((r.key, r.error) for r in out.written) == [("sq/0", None), ("sq/1", None), ("sq/2", None),
+                                                            ("sq/3", None)]
+    assert breaker.healthy is True
+    assert breaker._on_change is None  # the engine unhooked its scheduler when the job ended
+
+
+class CountingBreaker(Breaker):
+    """A breaker that counts the answered calls it is told of."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(limit)
+        self.answers = 0
+
+    def answered(self) -> None:
+        self.answers += 1
+        super().answered()
+
+
+@pytest.mark.parametrize(("uses_model", "limit", "told"), [(True, 2, 2), (False, 2, 0), (True, 0, 0)])
+def test_engine_tells_the_breaker_of_answered_calls_only_for_a_model_item_type_under_a_breaker(
+        uses_model: bool, limit: int, told: int) -> None:
+    lm, _ = scripted_lm(respond=lambda request: "ok")
+    breaker = CountingBreaker(limit)
+    kind = Squares(lambda i: lm("ping")[0], uses_model=uses_model)
+    Engine(kind, breaker=breaker).run(todo(0, 1))
+    assert breaker.answers == told
+    assert [r.error for r in kind.written] == [None, None]
+
+
+def test_engine_with_several_workers_reraises_an_input_error_after_the_running_items_finished() -> None:
+    second_started = threading.Event()
+
+    def play(item: int) -> Any:
+        if item == 0:
+            assert second_started.wait(5)
+            raise InputError("bad input")  # while item 1 runs
+        second_started.set()
+        time.sleep(0.05)
+        return item
+
+    kind = Squares(play)
+    with pytest.raises(InputError, match="bad input"):
+        Engine(kind, workers=2).run(todo(0, 1, 2, 3, 4))
+    assert [(r.key, r.value) for r in kind.written] == [("sq/1", 1)]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from support.lm_wire import upstream  # noqa: F401  (a fixture)
+from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
 
 import os
 import dspy

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from support.lm_wire import recorder  # noqa: F401  (a fixture)
-from support.lm_wire import upstream  # noqa: F401  (a fixture)
+from support.lm_wire import recorder  # noqa: F401, F811  (a fixture)
+from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
 
 import http.server
 import json

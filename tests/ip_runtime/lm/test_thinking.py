@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from support.reasoning_proxy import REASONING_TOKENS, thought_for
+from support.thinking import episode_with
+
 import os
 import pytest
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
@@ -44,3 +47,16 @@ def test_reasoning_tokens_are_read_where_servers_report_them():
     assert reasoning_tokens({"completion_tokens": 5, "reasoning_tokens": 3}) == 3
     assert reasoning_tokens({"completion_tokens": 5, "completion_tokens_details": None}) is None
     assert reasoning_tokens({}) is None and reasoning_tokens(None) is None
+
+
+@pytest.mark.parametrize("form", ["think_tags", "reasoning_content"])
+def test_a_whole_episode_with_thinking_records_as_without_it_and_shows_it(form, tmp_path):
+    plain, plain_lines = episode_with(None, tmp_path / "plain")
+    record, lines = episode_with(form, tmp_path / form)
+    assert plain["success"] and plain["steps"]
+    same = ("plan", "steps", "success", "validator_accepted", "attempts", "goal_check", "translation", "lm_calls",
+            "prompt_tokens")
+    assert {k: record[k] for k in same} == {k: plain[k] for k in same}
+    assert [line["response"] for line in lines] == [line["response"] for line in plain_lines]
+    assert [line["reasoning"] for line in lines] == [thought_for(k + 1) for k in range(len(lines))]
+    assert record["reasoning_tokens"] == (REASONING_TOKENS * len(lines) if form == "reasoning_content" else 0)

@@ -30,3 +30,8 @@ def test_the_report_shows_the_validators_configured_error_rates(tmp_path):
     rep.true_state_steps = true_state_confusion(load_records(dirs))
     md = render_markdown(rep)
     assert "judged from the true state" not in md or "synthetic(" in md
+    # the section is rendered for the model whose steps it holds, and names it
+    rep = build_report(load_records(dirs))
+    rep.true_state_steps = true_state_confusion(load_records(dirs))
+    md = render_markdown(rep)
+    assert md.count("## Validator per step, judged from the true state — synthetic(") == 1, md[-3000:]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from support.frontier import run_dir  # noqa: F401  (a fixture)
+from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
 
 import csv
 import os

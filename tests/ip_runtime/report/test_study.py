@@ -12,7 +12,7 @@ from ip_runtime.report.tables import build_report, load_records  # noqa: E402
 
 @pytest.mark.slow
 def test_a_perfect_validator_with_ten_refinements_is_never_below_no_validator(tmp_path):
-    """The issue's check, and the study's figure: at several planner error rates, InversePrompt with a perfect
+    """The study's check and its figure: at several planner error rates, InversePrompt with a perfect
     validator (and the default 10 refinements) succeeds at least as often as no validator in every cell."""
     from ip_runtime.report.render import write_report
     from ip_runtime.report.study import STUDY_PNG, study_points

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from support.episode_records import run_dir  # noqa: F401  (a fixture)
+from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
 
 from pathlib import Path
 import pytest

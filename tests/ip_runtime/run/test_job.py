@@ -168,7 +168,7 @@ def dummy_api_keys(monkeypatch):
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_an_episode_whose_requests_all_fail_records_every_request(tmp_path, composed):
-    """Issue 10, item 7: a record said lm_calls=0 although requests had been sent."""
+    """When every request fails, the record still counts each one sent (lm_calls is not 0)."""
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
 

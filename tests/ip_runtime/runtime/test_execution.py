@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from support.execution_runs import arm_run  # noqa: F401  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401  (a fixture)
+from support.execution_runs import arm_run  # noqa: F401, F811  (a fixture)
+from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
 
 import os
 from pathlib import Path

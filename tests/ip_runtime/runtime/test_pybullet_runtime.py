@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from support.arm import blocks  # noqa: F401  (a fixture)
-from support.arm import runtime  # noqa: F401  (a fixture)
+from support.arm import blocks  # noqa: F401, F811  (a fixture)
+from support.arm import runtime  # noqa: F401, F811  (a fixture)
 
 import os
 import pytest

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from support.sim_fixtures import bw  # noqa: F401  (a fixture)
-from support.sim_fixtures import ck  # noqa: F401  (a fixture)
+from support.sim_fixtures import bw  # noqa: F401, F811  (a fixture)
+from support.sim_fixtures import ck  # noqa: F401, F811  (a fixture)
 
 import random
 import pytest

@@ -207,7 +207,7 @@ def test_every_shipped_ipc_domain_gets_a_map_that_holds(folder):
         d = load_domain(folder)
         files = problem_files(folder)
         tasks = [d.task(ProblemModel.load(f), derive=False) for f in files[:2]]
-    except InputError as exc:  # a file the reader refuses (issue 17 item 1, other work): one line, no map
+    except InputError as exc:  # a file the reader refuses: one line, no map
         assert "\n" not in str(exc) and str(folder) in str(exc)
         return
     if d.model.derived:  # recomputing derived atoms is slow there: fewer states, no further rounds
