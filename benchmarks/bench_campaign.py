@@ -1,12 +1,12 @@
-"""A campaign on a flaky endpoint, healed by a rerun against a healthy one at another port (issue 18).
+"""A campaign on a flaky endpoint, healed by a rerun against a healthy one at another port.
 
 Runs the real ``ip-run`` (a subprocess, so any checkout can be measured: ``--repo``) in three phases and
 prints what each left in its run directory, read from the files with plain JSON (not with the code under
 test):
 
-1. ``flaky``: ``count`` blocksworld problems with ``workers`` against `support.loopback.FlakyLLM` with the
-   endpoint of issue 18 (25 % HTTP 429 with ``Retry-After: 1``, 10 % HTTP 500, 8 % stalls past
-   ``lm.timeout_s=2``, 5 % connection resets, 5 % truncated bodies; seeded);
+1. ``flaky``: ``count`` blocksworld problems with ``workers`` against `support.loopback.FlakyLLM` at the
+   fault rates `support.loopback.CAMPAIGN_RATES` (25 % HTTP 429 with ``Retry-After: 1``, 10 % HTTP 500,
+   8 % stalls past ``lm.timeout_s=2``, 5 % connection resets, 5 % truncated bodies; seeded);
 2. ``healed``: the same command into the same directory against a healthy server at another port;
 3. ``down``: the same command into a new directory against an address where every connection is refused.
 
@@ -34,7 +34,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from support.loopback import ISSUE_18_RATES, FlakyLLM, refused_api_base  # noqa: E402
+from support.loopback import CAMPAIGN_RATES, FlakyLLM, refused_api_base  # noqa: E402
 
 INFRA = "infrastructure error: "
 IP_RUN = "import sys; from ip_runtime.cli.run import main; main()"
@@ -88,7 +88,7 @@ def main() -> None:
     ap.add_argument("--method", default="inverse_prompt")
     ap.add_argument("--flaky-breaker", type=int, default=None, metavar="N",
                     help="lm.breaker for the flaky and healed phases (default: the config's, 5; 0 lets the flaky phase "
-                         "run every episode, as in the issue; a checkout without the key ignores it)")
+                         "run every episode, no breaker stopping it; a checkout without the key ignores it)")
     ap.add_argument("--timeout", type=float, default=2.0, help="lm.timeout_s")
     args = ap.parse_args()
 
@@ -97,11 +97,11 @@ def main() -> None:
         base = ["lm=vllm", "lm.model=hosted_vllm/loopback", f"lm.timeout_s={args.timeout}", f"method={args.method}",
                 "translate=false", f"count={args.count}", f"workers={args.workers}", "cache=false", "progress=false"]
         print(f"repo {args.repo}; {args.count} blocksworld problems, workers={args.workers}, lm.timeout_s={args.timeout}; "
-              f"faults {ISSUE_18_RATES} (seed {args.seed}); load {os.getloadavg()[0]:.1f}")
+              f"faults {CAMPAIGN_RATES} (seed {args.seed}); load {os.getloadavg()[0]:.1f}")
         has_breaker = "breaker:" in (args.repo / "conf" / "lm" / "vllm.yaml").read_text(encoding="utf-8")
         if args.flaky_breaker is not None and has_breaker:
             base.append(f"lm.breaker={args.flaky_breaker}")
-        with FlakyLLM(ISSUE_18_RATES, seed=args.seed, stall_s=4 * args.timeout) as flaky:
+        with FlakyLLM(CAMPAIGN_RATES, seed=args.seed, stall_s=4 * args.timeout) as flaky:
             code, wall, last = ip_run(args.repo, [*base, f"lm.api_base={flaky.api_base}", f"hydra.run.dir={run_dir}"])
             seen_flaky = flaky.requests
             faults = dict(flaky.by_fault)

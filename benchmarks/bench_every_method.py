@@ -3,14 +3,16 @@
     .venv/bin/python benchmarks/bench_every_method.py [DOMAIN ...]
 
 One `ip-run`-equivalent run per (domain, method) over the domain's whole folder (p01 and p02), through
-`ip_runtime.run.job.run` with the scripted model of tests/test_llm_plus_p.py (the truth for the translation,
-each planning step from a plan of the true problem, the validators from the simulator). Prints, per
-domain, the wall time and per method "solved/episodes": every method must record one episode per problem.
-tests/test_llm_plus_p.py runs the same on p01 (and LLM+P on both); this covers both problems of every method.
+`ip_runtime.run.job.run` with the scripted model `PlanOracle` of tests/support/scripted.py (the truth for
+the translation, each planning step from a plan of the true problem, the validators from the simulator).
+Prints, per domain, the wall time and per method "solved/episodes": every method must record one episode per
+problem. tests/system/test_every_method_on_foreign_domains.py runs the same on p01 (and LLM+P on both); this
+covers both problems of every method.
 """
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import shutil
@@ -25,17 +27,21 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("domains", nargs="*", metavar="DOMAIN",
+                    help="folders of tests/data/llmpddl (default: all six LLM+P domains)")
+    args = ap.parse_args()
     logging.disable(logging.WARNING)
     from support.configs import METHODS, composed
-    from support.scripted import scripted_lm
-    from test_llm_plus_p import DATA, LLMPDDL, PlanOracle
+    from support.llmpddl import DATA, LLMPDDL
+    from support.scripted import PlanOracle, scripted_lm
 
     from ip_runtime.domains import load_domain
     from ip_runtime.planning.generators import read_problem_set
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
 
-    names = sys.argv[1:] or LLMPDDL
+    names = args.domains or LLMPDDL
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     root = Path(tempfile.mkdtemp(prefix="bench-every-method-"))
     total = missing = 0

@@ -6,7 +6,7 @@ Each folder is run as `ip-run domain.path=FOLDER problems=FOLDER method=...` wou
 code path) in a fresh process, with a scripted model that stops the run at its first call; the figure is
 the seconds from the process start (imports included) to that call, and where the time went: reference
 plans, loading the domain and problems, the inverse-map check, demos. `--profile N` prints the N most
-expensive functions (cProfile, cumulative). Default folders: tests/data/llmpddl/*. The goal (issue 17):
+expensive functions (cProfile, cumulative). Default folders: tests/data/llmpddl/*. The goal:
 within 30 s for barman.
 """
 

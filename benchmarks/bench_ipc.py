@@ -12,13 +12,13 @@ checked application: the applicability check and the application. The compiled p
 (``ip_runtime.sim.compiled.CompiledTask``, through its actions' ``applicable``/``apply``) walks the whole
 sequence, unified-planning's ``SequentialSimulator`` (``is_applicable`` + ``apply``) the first
 ``--up-steps`` of it; both must end in the same state (compared atom by atom, case-insensitive).
-Goal (issue 17): compiled >= 100x unified-planning.
+Goal: compiled >= 100x unified-planning.
 
 (b) every shipped folder's Fast Downward plans (``tests/data/ipc/<d>/<p>.plan``) and three mutations of
 each (middle step dropped, two middle steps swapped, last step dropped), repeated ``--repeat`` times:
 plans/s of one ``ip-validate --batch`` process (wall time, start-up included) and of unified-planning's
 ``PlanValidator`` in-process (each problem parsed once, each plan parsed from its text; ``--up-repeat``
-passes), both on the plans unified-planning can read; verdicts compared plan by plan. Goal (issue 17): >= 10x.
+passes), both on the plans unified-planning can read; verdicts compared plan by plan. Goal: >= 10x.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def bench_simulator(args) -> tuple[bool, str]:
     from ip_runtime.sim.compiled import CompiledTask
     from ip_runtime.sim.model import Task, parse_atom
 
-    from ipc_data import problems
+    from support.ipc_data import problems
 
     folder = IPC / args.domain
     prob = problems(folder)[0]
@@ -163,7 +163,7 @@ def _batch(rows: list[dict]) -> tuple[dict, float]:
 
 
 def bench_validation(args) -> tuple[bool, str]:
-    from ipc_data import folders, mutations, plan_lines, plans
+    from support.ipc_data import folders, mutations, plan_lines, plans
 
     rows, meta = [], []
     for f in folders():

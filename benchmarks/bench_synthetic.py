@@ -7,9 +7,9 @@ every rate from the records alone, and prints configured beside measured with it
 With ``--measure`` it runs nothing: it recomputes the rates of every synthetic model found in the given run or
 sweep directories (a sweep at several rates gives one block per model) against the rates its name carries.
 
-`measure(run_dirs)` is the independent recomputation (tests/test_synthetic.py uses it too). It shares no code
-with `ip_runtime.lm.synthetic`: it reads `episodes.jsonl` and each run's problem files, replays every
-recorded step on the true problem with the simulator, takes the true inverse from the domain's inverse map
+`measure(run_dirs)` is the independent recomputation (tests/ip_runtime/lm/test_synthetic.py uses it too). It
+shares no code with `ip_runtime.lm.synthetic`: it reads `episodes.jsonl` and each run's problem files, replays
+every recorded step on the true problem with the simulator, takes the true inverse from the domain's inverse map
 (`ip_runtime.domains`), and optimal plan lengths from the built-in A* (`ip_runtime.planning.planner`). It
 counts, for each kind, the steps where that error could happen and where it happened:
 

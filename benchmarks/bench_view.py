@@ -6,7 +6,7 @@
    engine of the tests (tests/support/scripted.py, simulator-backed): 3 domains x N in {3, 4} x `count` problems x 4
    methods = 480 episodes at count=20, every one a real `ip_runtime.run.job.run`, so records and transcripts
    are what `ip-run` writes. The paper's ~50k LM calls come from a weak model's mistakes
-   (`synthetic_runs.PAPER_RATES`, `PAPER_PASSES`): 90 % of the episodes plan a wrong step (a wrong claimed
+   (`support.synthetic_runs.PAPER_RATES`, `PAPER_PASSES`): 90 % of the episodes plan a wrong step (a wrong claimed
    state, or an action that is not applicable) at a random step of the first 1, 3, 6 or all 11 planning
    passes (5/15/20/60 %), so the methods that validate re-plan most of a plan each time. Measured: 51,867
    calls, 108 per episode over all four methods: No validator 13 (translation and plan steps), External
@@ -92,7 +92,7 @@ def main() -> None:
     logging.disable(logging.WARNING)
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.view import FILES_DIR, build_view
-    from synthetic_runs import PAPER_PASSES, PAPER_RATES, make_sweep
+    from support.synthetic_runs import PAPER_PASSES, PAPER_RATES, make_sweep
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-view-"))
     root = args.sweep or tmp / "sweep"

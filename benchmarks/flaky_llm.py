@@ -8,4 +8,4 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from support.loopback import FAULTS, ISSUE_18_RATES, FlakyLLM, refused_api_base  # noqa: E402, F401
+from support.loopback import FAULTS, CAMPAIGN_RATES, FlakyLLM, refused_api_base  # noqa: E402, F401

@@ -2,7 +2,10 @@
 
     .venv/bin/python benchmarks/fuzz_census.py [--examples 300] [--episodes 60] [--hang-s 20]
 
-For every target of tests/test_fuzz.py it draws inputs from the same strategies and prints, per target,
+For every fuzz target of the suite (the PDDL readers' in tests/ip_runtime/sim/test_models.py and
+tests/ip_runtime/sim/test_plans.py, domain.yaml's in tests/ip_runtime/test_domains.py, the JSONL reader's in
+tests/ip_runtime/records/test_episode.py, the model answers' in tests/pipelines/test_program.py; strategies in
+tests/support/fuzzing.py) it draws inputs from the same strategies and prints, per target,
 the inputs tried, those that passed, those that broke the property (a foreign exception: a crash; a
 multi-line or unbounded error; an episode ended as an "infrastructure" error) and those that ran past
 ``--hang-s`` (a hang). Runs on an older checkout too (names the suite needs but the checkout lacks get
@@ -14,6 +17,7 @@ stand-ins), so before/after figures come from one script:
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import signal
@@ -23,7 +27,8 @@ from pathlib import Path
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+TESTS = HERE.parent / "tests"
+sys.path.insert(0, str(TESTS))
 
 
 class Hang(Exception):
@@ -31,7 +36,7 @@ class Hang(Exception):
 
 
 def _shims() -> None:
-    """Names tests/test_fuzz.py imports that an older checkout may not have."""
+    """Names the fuzz targets import that an older checkout may not have."""
     import ip_runtime.core.errors as errors
     import ip_runtime.records.episode as records
 
@@ -41,6 +46,17 @@ def _shims() -> None:
         records.INFRASTRUCTURE = "\0never"  # before: an error was not labelled; count foreign exceptions only
     if not hasattr(records, "read_records"):
         records.read_records = lambda path: (records.EpisodeRecord.model_validate(r) for r in records.read_jsonl(path))
+
+
+def _test_module(relpath: str):
+    """A test module of tests/, loaded from its file (test modules are not importable by name: importlib mode)."""
+    path = TESTS / relpath
+    name = "fuzz_census_" + relpath.removesuffix(".py").replace("/", "_")
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def main() -> None:
@@ -57,18 +73,24 @@ def main() -> None:
     from hypothesis import HealthCheck, Phase, given, settings
     from hypothesis import strategies as st
 
-    import test_fuzz as tf
+    from support.fuzzing import inputs
+
+    models = _test_module("ip_runtime/sim/test_models.py")
+    plans = _test_module("ip_runtime/sim/test_plans.py")
+    domains = _test_module("ip_runtime/test_domains.py")
+    records = _test_module("ip_runtime/records/test_episode.py")
+    program = _test_module("pipelines/test_program.py")
 
     targets = {
-        "PDDL domain reader": (tf.inputs("domain"), tf.test_domain_reader, args.examples),
-        "PDDL problem reader": (tf.inputs("problem"), tf.test_problem_reader, args.examples),
-        "plan reader": (tf.inputs("plan"), tf.test_plan_reader, args.examples),
-        "domain.yaml loader": (st.one_of(tf.inputs("yaml"), tf.yaml_documents()), tf.test_domain_yaml_loader,
+        "PDDL domain reader": (inputs("domain"), models.test_domain_reader, args.examples),
+        "PDDL problem reader": (inputs("problem"), models.test_problem_reader, args.examples),
+        "plan reader": (inputs("plan"), plans.test_plan_reader, args.examples),
+        "domain.yaml loader": (st.one_of(inputs("yaml"), domains.yaml_documents()), domains.test_domain_yaml_loader,
                                args.examples),
-        "JSONL record reader": (tf.inputs("jsonl"), tf.test_jsonl_reader, args.examples),
-        "model answers (episodes)": (st.tuples(tf.answers(), st.sampled_from(
+        "JSONL record reader": (inputs("jsonl"), records.test_jsonl_reader, args.examples),
+        "model answers (episodes)": (st.tuples(program.answers(), st.sampled_from(
             ["no_validator", "inverse_prompt", "self_correction", "external_validator", "inverse_prompt_whole"]),
-            st.booleans()), tf.test_model_answers_end_as_a_record, args.episodes),
+            st.booleans()), program.test_model_answers_end_as_a_record, args.episodes),
     }
 
     def on_alarm(signum, frame):

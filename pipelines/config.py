@@ -199,7 +199,7 @@ class MethodConfig(Strict):
     # the `inverses` input). The step record says which (`fallback`) and why (`no_inverse`).
     no_inverse: Any = "state_check"
     no_state_check: Literal["reject", "skip"] = "reject"  # no_inverse: state_check, but no step writes state_correct
-    # --- methods of 2025-26 (issue 22; docs/methods.md). Each default keeps a method as it was, and a field at
+    # --- methods of 2025-26 (docs/methods.md). Each default keeps a method as it was, and a field at
     # its default is left out of the config hash (`hash_exclusions`): older run directories resume.
     vote_temperature: float = Field(0.7, ge=0)  # a step with votes: n samples at max(this, the schedule's)
     # critic panels: further validator chains judged on every step beside `steps` (the critic "steps"), their
@@ -315,8 +315,8 @@ class MethodConfig(Strict):
         return out
 
     def hash_exclusions(self) -> set[str]:
-        """The fields of issue 22 at their defaults: left out of the config hash, so that a method which
-        does not use them hashes as it did before they existed."""
+        """The fields of the 2025-26 methods (`NEW_DEFAULTS`) at their defaults: left out of the config hash,
+        so that a method which does not use them hashes as it did before they existed."""
         return {k for k, v in NEW_DEFAULTS.items() if getattr(self, k) == v}
 
     @property

@@ -2,7 +2,7 @@
 # (Yao et al. 2023) and llm-reasoners' BeamSearch (Hao et al. 2023, RAP), where a node's children are the
 # planner's sampled next steps and each is checked by inverse prompting (verify the claimed state, invert the
 # action, compare); a rejected step is cut, the goal check ends a branch, the `width` steps proposed most often
-# are kept per level. Reproduces: "beam over inverse-prompt-checked proposals" (issue 22). docs/methods.md
+# are kept per level. Reproduces: "beam over inverse-prompt-checked proposals". docs/methods.md
 defaults:
   - inverse_prompt
 name: tree_search

@@ -67,7 +67,8 @@ class StepRecord(BaseModel):
     reason: str | None = None  # the validator's one-line reason
     no_inverse: str | None = None  # the action has no inverse: why (inverse-prompt methods; None: it has one)
     fallback: str | None = None  # then how the step was judged: state_check | steps | reject | skip (method no_inverse)
-    # methods of issue 22 (docs/methods.md); None where the method does not use them
+    # the methods of 2025-26 (proposals, search, votes, critic panels, memory; docs/methods.md); None where the
+    # method does not use them
     votes: dict | None = None  # step alias -> {n, temperature, decides, votes: [{vote, answer | error}], result, tie}
     critics: dict | None = None  # a critic panel: {combine, verdicts: [{critic, verdict, feedback, reason, votes}]}
     # proposals: k / search: this record is one candidate of its step (every judged candidate has a record):
@@ -128,7 +129,7 @@ class EpisodeRecord(BaseModel):
     plan: list[str]
     steps: list[StepRecord] = Field(default_factory=list)
     goal_check: bool | None = None  # the validator's goal verdict on the final plan, where it has one
-    goal_checks: list[dict] | None = None  # per attempt: the goal chain's verdict, feedback and votes (issue 22)
+    goal_checks: list[dict] | None = None  # per attempt: the goal chain's verdict, feedback and votes
     plan_candidates: list[dict] | None = None  # plan_mode whole, proposals > 1: per attempt, every sampled plan
     search: list[dict] | None = None  # search: beam | dfs: per attempt, the tree (nodes with parent, verdict, why cut)
     memory: list[dict] | None = None  # memory: all: per re-plan, the rejected attempts the re-planner was shown

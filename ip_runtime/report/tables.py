@@ -63,7 +63,7 @@ METHOD_LABELS: dict[str, str] = {
     "self_correction": "Self-corr. w/o IP",
     "inverse_prompt": "InversePrompt",
     "llm_plus_p": "LLM+P",
-    # the methods of 2025-26 (issue 22)
+    # the methods of 2025-26 (docs/methods.md)
     "tree_search": "Tree search",
     "intrinsic_critique": "Intrinsic self-critique",
     "llm_modulo": "LLM-Modulo",

@@ -379,7 +379,7 @@ def config_hash(s: EpisodeConfig, domain_version: int = 0) -> str:
     """A short hash of every setting that can change an episode's result (the keys not in `RUN_NOT_HASHED`,
     `LM_NOT_HASHED`, `RUNTIME_NOT_HASHED`), the domain's version and the content of saved programs."""
     data = s.model_dump(exclude=set(RUN_NOT_HASHED) | (set() if s.program else {"program"}))
-    for key in s.method.hash_exclusions():  # a method field of issue 22 at its default: hashed as before it existed
+    for key in s.method.hash_exclusions():  # a field of the 2025-26 methods at its default: hashed as before it existed
         data["method"].pop(key, None)
     data["hash_version"] = HASH_VERSION
     data["domain_version"] = domain_version
@@ -410,7 +410,7 @@ def _config_hash_v1(s: EpisodeConfig, domain_version: int = 0) -> str:
 
 
 def method_trace(result: Any) -> dict[str, Any]:
-    """The record fields of issue 22's methods (goal votes, sampled plans, search trees, memory); each None
+    """The record fields of the 2025-26 methods (goal votes, sampled plans, search trees, memory); each None
     when the episode did not use it, so other methods' records stay as they were."""
     names = ("goal_checks", "plan_candidates", "search", "memory")
     return {k: (getattr(result, k, None) or None) if result is not None else None for k in names}

@@ -423,7 +423,7 @@
     return box;
   }
 
-  /* issue 22's methods: the search tree (an SVG built by ip_runtime/view/tree.py), sampled plans, goal votes */
+  /* the 2025-26 methods: the search tree (an SVG built by ip_runtime/view/tree.py), sampled plans, goal votes */
   function methodTrace(box, d, r, a) {
     if (d.trees && d.trees[String(a)]) {
       var wrap = h("div", { cls: "search-tree-box", "data-attempt": a }, h("h5", null, "Search tree (hover a node for its verdict and feedback)"));
