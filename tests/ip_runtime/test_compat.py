@@ -1,4 +1,6 @@
-"""Module paths that moved stay importable as the modules they became (in this process, in a fresh one and as a Hydra _target_), and every public name an old module defined still imports from its old path."""
+"""`ip_runtime.compat`: every old module path in `MOVED` imports as the module it names (in this process, in a fresh one
+and as a Hydra ``_target_``), and every public name the old modules defined (listed in
+tests/data/public_names_1991b99.json) still imports from its old path."""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""A domain folder's domain.yaml and PDDL: the domain name is compared case-insensitively. Loading the shipped domains: their PDDL agrees with two independent parsers (pddl, unified-planning), and a domain.yaml with a mistyped or missing key fails naming the file and the key. Loading a data-only domain folder (domain.pddl, problem files and a few lines of domain.yaml, or none): its name and schemas, the problems' ids and texts (the .nl file, a generic rendering, predicate templates). Fuzzed domain.yaml files (bytes, and the real spec with one value replaced by anything YAML holds): a domain or a one-line InputError. A bad virtual_actions PDDL in domain.yaml is one line naming the file and the key. domain.yaml can declare an action without inverse (none, or none with a reason); a malformed declaration is an error naming the key. A new domain is data: gripper loads with its constants, rules and object names, its PDDL agrees with pddl and unified-planning, and its task text reads like the other domains'."""
+"""`ip_runtime.domains`: loading domain folders. The shipped domains' PDDL agrees with two independent parsers (pddl,
+unified-planning); gripper, a domain that is data only, loads with its constants, rules and object names and a task text
+like the others'. A data-only folder (domain.pddl and problem files, a few lines of domain.yaml or none) gives its name,
+schemas and the problems' ids and texts (the .nl file, a generic rendering, predicate templates); the name is compared
+case-insensitively, and domain.yaml may declare an action without inverse. A mistyped or missing key, a bad
+virtual_actions PDDL or a malformed declaration is one line naming the file and the key; fuzzed domain.yaml files
+(bytes, and the real spec with one value replaced by anything YAML holds) give a domain or a one-line InputError."""
 
 from __future__ import annotations
 

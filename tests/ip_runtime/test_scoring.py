@@ -1,4 +1,7 @@
-"""The episode score: translation_ok reads goal formulas and derived atoms; success and total cost with action costs. The final plan's cost in the episode record: an action-cost domain records the plan's total cost by the simulator, a domain without costs the plan's length as a unit cost."""
+"""`ip_runtime.scoring`: the episode score. `translation_ok` reads goal formulas and derived atoms (a translation
+without the derived atoms is still right); a scripted episode on an action-cost domain (IPC elevators) records the
+plan's total cost by the simulator (Fast Downward's own figure where the plan is its), and on a domain without costs
+(logistics) the plan's length as a unit cost."""
 
 from __future__ import annotations
 

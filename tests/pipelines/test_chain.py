@@ -1,18 +1,18 @@
-"""A method's step chain (`pipelines.chain`) over one context, with scripted step modules.
+"""`pipelines.chain`: a method's step chain over one context, with scripted step modules.
 
-What is checked: `normalise` (lists of atoms as sorted sets, booleans kept); `majority` (the strictly most
-frequent value, a tie for the top is a tie); `run_chain` over a list of `StepEntry`s: the steps run in
-order, each reads the context under its bindings (optional inputs only when present) and writes its outputs
-under their plain and alias names; a step that rejects stops the chain when a later step would write a
-verdict too (a screen), not otherwise; a step failure propagates; and a step with ``votes: n``: asked n
-times as samples at the higher of the two temperatures, its decision the majority, a tie rejecting, an
-unreadable vote abstaining, every vote kept in ``ctx.votes``.
+What is checked: `normalise` (lists of atoms as sorted sets, booleans kept); `majority` (the strictly most frequent
+value, a tie for the top is a tie); `run_chain` over a list of `StepEntry`s: the steps run in order, each reads the
+context under its bindings (optional inputs only when present) and writes its outputs under their plain and alias names;
+a step that rejects stops the chain when a later step would write a verdict too (a screen), not otherwise; a step
+failure propagates; and a step with ``votes: n``: asked n times as samples at the higher of the two temperatures, its
+decision the majority, a tie rejecting, an unreadable vote abstaining, every vote kept in ``ctx.votes``. Through whole
+scripted episodes, a vote pattern on a step of the validator chain gives the exact majority, and the votes are recorded
+in the step record and on the goal check.
 
-The model steps are scripted (`Script`): ``module(alias)`` gives a callable answering from a script and
-recording each call, as `pipelines.steps.TypedStep` is called; one test goes through a real `TypedStep`
-and `support.scripted.scripted_lm`. The computed steps are the registered ones.
-
-Beside them, through whole runs: Votes on a step of the validator chain: a scripted vote pattern gives the exact majority (a tie rejects), and the votes are recorded in the step record and on the goal check."""
+The model steps are scripted (`Script`): ``module(alias)`` gives a callable answering from a script and recording each
+call, as `pipelines.steps.TypedStep` is called; one test goes through a real `TypedStep` and
+`support.scripted.scripted_lm`. The computed steps are the registered ones.
+"""
 
 from __future__ import annotations
 

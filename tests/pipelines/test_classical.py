@@ -1,4 +1,6 @@
-"""LLM+P's classical planning step: the model only translates, the planner plans on the translation and its run is recorded, and a translation error is told from a planning error (a planner timeout)."""
+"""`pipelines.classical`: LLM+P's classical planning step, with a scripted model: the model only translates, the planner
+(the built-in optimal search on a small problem) plans on the translation and its run is recorded, each planned step
+labelled, and a translation error (a missing initial atom) is told from a planning error (a Fast Downward timeout)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""A method's no_inverse fallback (state_check, reject, skip or a list of steps) and no_state_check are checked when the method loads; a misdeclared one is one line naming the file, the step and the field. Method configs: step lists, votes, critics, plan modes and unknown keys are checked when a method is built or its file loads, with one-line errors; the shipped method files load and name their source. Method configs: a mistyped key, an unknown step or a step chain that does not end in a verdict is refused with a message naming the key or the file."""
+"""`pipelines.config`: method configs are checked when a method is built or its file loads, with one-line errors naming
+the key, the step or the file: step lists (unknown, repeated, not ending in a verdict), votes on computed steps,
+critics, plan modes (a classical planner with validator steps, a search outside stepwise planning), mistyped or unknown
+keys, and the no_inverse fallback (state_check, reject, skip or a list of steps) and no_state_check, a misdeclared
+fallback naming the step and the field. The shipped method files load and name their source."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The step contract: a new reasoning step is a signature and a registration, and a method file may use it, its inputs fed by the earlier steps' outputs."""
+"""`pipelines.contract`: the step contract. A new reasoning step is a signature and a registration, and a method file
+may use it, its inputs fed by the earlier steps' outputs, in a scripted episode that succeeds."""
 
 from __future__ import annotations
 

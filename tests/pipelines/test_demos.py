@@ -1,4 +1,5 @@
-"""Few-shot demos: every domain's demos load and agree with the simulator, demos=none gives none, and a demos file missing output fields is refused."""
+"""`pipelines.demos`: every domain's few-shot demos load and agree with the simulator (plans, inverses, differences),
+``demos=none`` gives none, and a demos file missing output fields is refused."""
 
 from __future__ import annotations
 

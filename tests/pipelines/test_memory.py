@@ -1,4 +1,6 @@
-"""The memory of rejected attempts: memory: all shows every rejected attempt to the re-planner, and keeps the latest ones within its token budget."""
+"""`pipelines.memory`: the memory of rejected attempts. In a scripted episode ``memory: all`` shows every rejected
+attempt to the re-planner (the default shows only the last feedback), and `Memory` keeps the latest attempts within its
+token budget, saying how many it left out."""
 
 from __future__ import annotations
 

@@ -1,13 +1,13 @@
-"""A critic panel's verdicts combined (`pipelines.panel.combine`).
+"""`pipelines.panel`: a critic panel's verdicts combined (`combine`).
 
-What is checked: ``any_reject`` (one rejecting critic rejects the step) and ``majority`` (accepted when more
-critics accept than reject, a tie rejects); a critic without a verdict counting on neither side; the
-feedback, every rejecting critic's under its name in the panel's order (with a default line for a critic
-that gave none, and the count of rejections under ``majority``); the edge cases: no critic at all, ties,
-no verdict on either side. ``combine()`` itself reads any other ``how`` as ``majority``; an unknown value
-is stopped where a method is loaded (`MethodConfig.combine`), which the last test checks.
-
-Beside them, through whole runs: Critic panels: the verdicts of several critics are combined (any_reject, majority) and each is recorded, and the combined feedback is what the re-planner hears."""
+What is checked: ``any_reject`` (one rejecting critic rejects the step) and ``majority`` (accepted when more critics
+accept than reject, a tie rejects); a critic without a verdict counting on neither side; the feedback, every rejecting
+critic's under its name in the panel's order (with a default line for a critic that gave none, and the count of
+rejections under ``majority``); the edge cases: no critic at all, ties, no verdict on either side. ``combine()`` itself
+reads any other ``how`` as ``majority``; an unknown value is stopped where a method is loaded (`MethodConfig.combine`),
+which the last test checks. Through a whole scripted episode, each critic's verdict is recorded and the combined
+feedback is what the re-planner hears.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,12 @@
-"""Garbled, truncated or mistyped model answers through a whole scripted episode of every inverse/validator method end as one record, never as a crash or an infrastructure error. The inverse-prompt program on a conditional domain: a step is checked with its mirrored virtual inverse or by the state check when it has none, and the prompt describes conditional effects and derived predicates. The inverse-prompt program on a step without inverse: the state-check fallback, reject and skip, and the fused methods, as recorded in episodes.jsonl and the transcripts. The planning loop of MethodProgram, offline with scripted models: a rejected step is fed back and re-planned, a missed error is a false accept, temperatures follow the schedule, unreadable answers, ungroundable actions and bad translations are failed steps or retries, whole-plan mode, prefix and execution re-planning. The program's structure: every model step of a method is a predictor, bound, repeated and mixed steps run end to end, the program never receives the true task, and the shipped methods solve and record their candidates, votes and critic verdicts. The planning loop's control flow: with translation and execution off it plans from the true problem and still solves it."""
+"""`pipelines.program`: MethodProgram's planning loop, offline with scripted models. A rejected step is fed back and
+re-planned, a missed error is a false accept, no validator is one pass, temperatures follow the schedule, unreadable
+answers, ungroundable actions and bad translations are failed steps or retries; whole-plan mode, prefix and execution
+re-planning; with translation and execution off it plans from the true problem. Its structure: every model step is a
+predictor, bound, repeated and mixed steps run end to end, the program never receives the true task, and the shipped
+methods solve and record their candidates, votes and critic verdicts. Steps without an inverse (a conditional domain's
+mirrored virtual inverse, the state-check fallback, reject, skip, the fused methods) as episodes.jsonl and the
+transcripts record them, and prompts describing conditional effects and derived predicates. Fuzzed garbled, truncated or
+mistyped answers through a whole episode of each validator method end as one record, never as a crash."""
 
 from __future__ import annotations
 

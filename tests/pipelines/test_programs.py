@@ -1,4 +1,6 @@
-"""Saved programs: a saved MethodProgram loads into a fresh one and sends identical prompts, a step's program is configured by method.programs, and a program file of another method or step, or a missing one, is refused with a one-line error."""
+"""`pipelines.programs`: saved programs. A saved MethodProgram loads into a fresh one and sends identical prompts (its
+changed instructions and demos included), a step's program is configured by ``method.programs``, and a program file of
+another method or step, a missing one, or one for a step the method lacks is refused with a one-line error."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Several proposals per step: k samples solve where one fails, with the exact calls and seeds; identical candidates are judged once, select: vote keeps the most proposed, and self-consistency submits the most frequent whole plan."""
+"""`pipelines.proposals`: several proposals per step, in scripted episodes. k samples solve where one fails, with the
+exact calls, seeds and temperatures and a step record per judged candidate; identical candidates are judged once,
+``select: vote`` keeps the most proposed, and self-consistency submits the most frequent whole plan."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""The proposer seam of the planning loop: a new proposer is a class and a method YAML (registered, or named by its import path), the loop judges its candidates in order and lets it backtrack within an attempt, and an unknown plan mode is refused naming the registered proposers."""
+"""`pipelines.proposers`: the proposer seam of the planning loop. A new proposer is a class and a method YAML
+(registered, or named by its import path) and runs through ip-run; the loop judges its candidates in order until one is
+accepted and lets it backtrack within an attempt; an unknown plan mode is refused naming the registered proposers, and
+the shipped proposers are registered with their model steps."""
 
 from __future__ import annotations
 

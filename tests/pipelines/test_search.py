@@ -1,16 +1,17 @@
-"""The tree search over proposals (`pipelines.search.run_search`) driven by hand-made `expand` and `end`.
+"""`pipelines.search`: the tree search over proposals (`run_search`), driven by hand-made `expand` and `end`.
 
-What is checked: depth first search (the first proposed child first, backtracking from a dead end to the
-next untried sibling, higher up when a whole subtree is cut); beam search (level by level, the ``width``
-children proposed most often kept, ties in proposal order, the others pruned); rejected, unreadable and
-already visited candidates cut and never expanded; a branch that ends (the planner's done, or a claimed
-state meeting the goal) goal-checked by `end`, accepted or cut; ``max_expansions`` bounding the work and
-``max_depth`` the branches; the status of every node, the path and the tree recorded (`SearchResult.tree`).
+What is checked: depth first search (the first proposed child first, backtracking from a dead end to the next untried
+sibling, higher up when a whole subtree is cut); beam search (level by level, the ``width`` children proposed most often
+kept, ties in proposal order, the others pruned); rejected, unreadable and already visited candidates cut and never
+expanded; a branch that ends (the planner's done, or a claimed state meeting the goal) goal-checked by `end`, accepted
+or cut; ``max_expansions`` bounding the work and ``max_depth`` the branches; the status of every node, the path and the
+tree recorded (`SearchResult.tree`). Through whole scripted episodes with the validator as critic: DFS backtracks from a
+dead end to the other branch, beam keeps ``width`` nodes and records the pruned ones, and a search is bounded in
+expansions.
 
-A toy tree (`Toy`) lists each node's children by the action that led to the node; a child's claimed state
-is the set of its action unless given, so every node is new unless a test says otherwise.
-
-Beside them, through whole runs: Search over proposals with the validator as critic: DFS backtracks from a dead end to the other branch, beam keeps width nodes and records the pruned ones, and a search is bounded in expansions."""
+A toy tree (`Toy`) lists each node's children by the action that led to the node; a child's claimed state is the set of
+its action unless given, so every node is new unless a test says otherwise.
+"""
 
 from __future__ import annotations
 

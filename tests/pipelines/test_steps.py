@@ -1,4 +1,5 @@
-"""The samples of a typed step: each sample asks for another seed where the LM or its engine has one."""
+"""`pipelines.steps`: `sample_config` gives each sample of a typed step its rollout id and another seed where the LM or
+its engine has one (none where no seed is configured)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Constrained signatures: output fields typed to the domain's vocabulary accept exactly its actions and atoms, are derived once without touching the base signature, and an answer outside the vocabulary does not parse."""
+"""`signatures.constrain`: output fields typed to the domain's vocabulary accept exactly its actions (and done), its
+atoms and negated goal atoms, with a state bounded in size; the constrained signature is derived once without touching
+the base one, and an answer outside the vocabulary does not parse."""
 
 from __future__ import annotations
 

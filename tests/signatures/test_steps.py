@@ -1,4 +1,4 @@
-"""Every step signature has instructions and a description for each of its fields."""
+"""`signatures.steps`: every step signature has instructions and a description for each of its fields."""
 
 from __future__ import annotations
 

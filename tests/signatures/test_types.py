@@ -1,4 +1,4 @@
-"""Whole-plan answers parse into typed `PlannedStep` models."""
+"""`signatures.types`: whole-plan answers parse into typed `PlannedStep` models."""
 
 from __future__ import annotations
 

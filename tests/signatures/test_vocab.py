@@ -1,4 +1,5 @@
-"""A domain's vocabulary: the inverse actions include the virtual ones, the plan actions do not."""
+"""`signatures.vocab`: in a domain's vocabulary (cooking) the inverse actions include the virtual ones and the plan
+actions do not."""
 
 from __future__ import annotations
 

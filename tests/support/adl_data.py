@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""The ADL toy domains of tests/data/adl as (domain, problem) paths: `ROOMS` (conditional, universal and nested effects,
+quantified preconditions, equality, constants), `TOLL` (action costs) and `REACH` (derived predicates); `PUBLISHED`, the
+published IPC domains of tests/data/ipc that declare :adl alone; `_up_problem`, unified-planning's reading of a pair.
+Used by the simulator, planner, Fast Downward, scoring, domain, validator and ip-validate tests."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""The benchmarks' own code, for the tests that check it or reuse it (benchmarks/ is not a package and is not
-put on ``sys.path``): ``benchmark("bench_synthetic").campaign``, loaded once from its file."""
+"""The benchmarks' own code, for the tests that check it or reuse it (benchmarks/ is not a package and is not put on
+``sys.path``): ``benchmark("bench_synthetic").campaign``, loaded once from its file. Used by the lm=synthetic,
+calibration and study tests (bench_synthetic) and by `support.ipc_data` (ipc_census's plan mutations)."""
 
 from __future__ import annotations
 

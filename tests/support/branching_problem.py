@@ -1,4 +1,8 @@
-"""Helpers shared by several test modules."""
+"""A blocksworld episode with a choice at its start, for the tests of the planning loop's chains, votes, critics,
+proposals, search, memory and method configs (tests/pipelines): `PROBLEM` (n=3, a start allowing two actions), its
+`TASK`, `VOCAB` and optimal `PLAN`; `IP`, InversePrompt's step chain; `play`, which runs a `MethodConfig` on it with a
+scripted answer and returns the result, the engine, the score and every call's (step, seed, temperature); and
+`wrong_state`, a claimed state the validator must reject."""
 
 from __future__ import annotations
 

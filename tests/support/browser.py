@@ -1,5 +1,6 @@
-"""The browser the viewer's tests drive: Debian's headless Chromium (`CHROMIUM`, or None where it is missing:
-the tests that need it are skipped with `NO_CHROMIUM`) and `dump`: a page's DOM after its scripts ran."""
+"""The browser the viewer's tests drive: Debian's headless Chromium (`CHROMIUM`, or None where it is missing: the tests
+that need it are skipped with `NO_CHROMIUM`, as the conftest's `chromium` fixture does) and `dump`: a page's DOM after
+its scripts ran. Used by the browser tests of tests/system."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""`cli`: an installed console script (beside this Python) run with its arguments, offline and its output captured, for
+the system tests that run ip-generate and ip-validate."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Helpers shared by several test modules."""
+"""Helpers for the tests of the commands (tests/ip_runtime/cli, tests/system): `ENV`, an environment in which a child
+process imports the repository and tests/support offline; `run_args`, the ip-run overrides of a small offline run into a
+directory; `one_line_error` and `_exit2`, which check that a command failed with one ``prog: error:`` line (a child's
+stderr, or a main called in-process returning 2); the `binary_file` fixture; and `_oracle_build`, a `build_lm` stand-in
+that answers with the simulator's oracle."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
-"""Composed configs and the shipped methods, as the tests see them (the conftest's `compose` and `methods`).
+"""Composed configs and the shipped methods, as the tests see them (the conftest's `composed` and `methods` fixtures):
+`composed`, `METHODS`, `PAPER_METHODS` and `SHIPPED`, and the paths `REPO_ROOT`, `CONF_DIR`, `TESTS_DIR`, `DATA_DIR`.
 
-`composed` is the one way a test composes a config from ``conf/``: it clears Hydra's global state before
-and after, so a test that composed (or failed to) never leaves an initialised GlobalHydra behind for the
-next one.
+`composed` is the one way a test composes a config from ``conf/``: it clears Hydra's global state before and after, so a
+test that composed (or failed to) never leaves an initialised GlobalHydra behind for the next one.
 """
 
 from __future__ import annotations

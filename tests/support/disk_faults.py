@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""A full disk without a small mount, for the record-file tests and ip-run's full-disk test: `_FullDiskOS`, an `os`
+stand-in for ip_runtime.records.episode whose `write` reaches the disk a given number of times, short-writes once, then
+fails with ENOSPC (nothing else in the process is touched); `record`, an episode record to write."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""Copies of a shipped domain folder to edit, for the domain, inverse-map check and external validator tests: `_copy`
+copies domains/<name> under a test's tmp_path, and `_edit` rewrites its domain.yaml through a function of the YAML."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""Small domains with conditional, universal and derived-predicate effects, for the inverse-map, domain, program and
+ip-validate tests: `WORKSHOP` and `WORKSHOP_P` (a toggled lamp, a clean-all over every cell, heating that may crack a
+fragile cell), `LIT` and `LIT_P` (rooms lit by a derived predicate); `domain` writes one as a data-only folder and loads
+it with its first task (which derives the inverse map), and `holds` checks that the map restores sampled states."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""ip-run jobs against a loopback endpoint, for the job engine, runner, endpoint-fault and resume-after-kill tests:
+`overrides`, the ip-run overrides of an offline lm=vllm job at an api_base (no retries, a short `TIMEOUT_S`); `lines`,
+the records of a run directory; `ip_run`, the real ip-run entry point started in a subprocess."""
 
 from __future__ import annotations
 

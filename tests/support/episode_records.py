@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""Hand-written episode records with known figures, for the report tests (tables, render, ip-report) and the record
+readers: `fixture_records` (per cell the successes, verdict confusions, attempts and costs the tests recompute by hand,
+a second model, one episode's step confusion), `rec` and `step` to make such records, and the `run_dir` fixture: the
+records split over two job directories, with a duplicate, a line that is no record and a torn last line."""
 
 from __future__ import annotations
 

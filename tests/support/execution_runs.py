@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""Runs that execute their plans, made once per test module with the simulator's oracle, for the execution, record,
+viewer and browser tests: `symbolic_run`, a blocksworld InversePrompt episode on the symbolic runtime whose grasps slip
+half of the time, and `arm_run`, an external-validator episode on the PyBullet arm with grasp faults (skipped without
+pybullet); `_record` reads a run's one episode record."""
 
 from __future__ import annotations
 

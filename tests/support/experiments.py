@@ -1,4 +1,4 @@
-"""Helpers shared by several test modules."""
+"""`exp(name)`: the override that selects conf/experiment/<name>.yaml, for the experiment-config and launcher tests."""
 
 from __future__ import annotations
 

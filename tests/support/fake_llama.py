@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""A scripted stand-in for llama_cpp.Llama, for the embedded engine, recording, replay and transcript tests: `FakeLlama`
+answers create_chat_completion with a JSON echo of the question, fixed usage and a chosen finish reason, recording every
+call and the most calls that overlapped; `fake_lm` wraps it in the framework's TranscribedLM (no cache), and `Echo` is a
+one-field signature to ask it."""
 
 from __future__ import annotations
 

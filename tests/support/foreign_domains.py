@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""The public IPC domains of tests/data/ipc (`DATA`) and `copy`, which copies one (or any folder) under a test's
+tmp_path, for the tests of data-only domains (demos, generators, inverse maps, domains, ip-validate, runs)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""Hand-made records with a known success-against-cost frontier, for the report's, the viewer's and the browser's
+frontier tests: `PLAN` (per domain and method: episodes, solved, tokens and calls per episode), `records` made from it
+plus an episode that did not run, the `run_dir` fixture holding them, and `ON_TOKENS` and `ON_CALLS`, the (domain,
+method) points on the frontier by tokens and by calls."""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""Helpers shared by several test modules."""
+"""Hypothesis inputs for the fuzz tests of the readers (PDDL domains and problems, plans, domain.yaml, episodes.jsonl)
+and of the program's handling of model answers; benchmarks/fuzz_census.py draws from the same strategies. `inputs(kind)`
+mixes mutations of real files (`SEEDS`, with PDDL and YAML tokens), random bytes and text; `_file` writes one to a fresh
+file under `SCRATCH` (removed after the module); `_one_line` checks that an InputError is one bounded line; `_domain`,
+`_problem` and `_task` are a blocksworld task to read against. Importing it registers and loads the Hypothesis profile
+named by IP_FUZZ_PROFILE: ``ci`` (the default: 40 examples, derandomised, no shrinking, so that a failure costs no more
+time than a pass) or ``long`` (2000 examples)."""
 
 from __future__ import annotations
 

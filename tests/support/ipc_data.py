@@ -1,5 +1,8 @@
-"""The shipped IPC data (``tests/data/ipc/<domain>/``) and unified-planning's reading of it, shared by
-``test_ipc_property.py`` and ``test_ipc_agreement.py`` (plain functions, no fixtures)."""
+"""The shipped IPC data (``tests/data/ipc/<domain>/``) and unified-planning's reading of it, for the simulator's
+random-walk, Fast Downward, ip-validate --batch and published-ADL tests and benchmarks/bench_ipc.py (plain functions, no
+fixtures): the domain folders, their problems and Fast Downward's plans, a plan's lines and stated cost, a domain's
+derived predicates, `mutations` (three mutations of a plan, as benchmarks/ipc_census.py makes them), and `up_problem`,
+unified-planning's reading of a pair or the exception it raised."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Helpers shared by several test modules."""
+"""A lamps domain whose smash loses what it deletes (an action without inverse), for the inverse-map, domain, program,
+ip-validate and viewer tests: `LAMPS` and `PROBLEM`, written as a data-only folder (with a given domain.yaml) by
+`lamps`; `Judge`, the oracle except that the planner's first smash claims a wrong state and the inverse and verdict
+steps refuse to be asked about smash, so an accepted smash step was judged by the state check; `_episode`, one episode
+of a method with it, returning the record, the transcript and the engines."""
 
 from __future__ import annotations
 

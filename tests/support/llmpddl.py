@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""LLM+P's six published domains as shipped in tests/data/llmpddl (`DATA`, `LLMPDDL`), for the planner, Fast Downward,
+generator, classical-step and every-method tests and benchmarks/bench_every_method.py."""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""Helpers shared by several test modules."""
+"""Typed calls on the wire, for the LM tests (adapter, build, recording, replay, structured output): `NextAction` (a
+pattern-typed action, a bounded list of blocks, a bool) and `call`, one typed call through a conf/lm config to a
+loopback recorder, giving the route, the body the server received, the transcript line and any parse error; `Step` and
+`ask`, one lm=vllm call to a given api_base; `_probe`, a call's usage and error; the `recorder` and `upstream` fixtures
+(a `LoopbackLLM`; `upstream` skipped without a usable loopback); `CAP`, `TEMPERATURE` and `ACTION`, what the checks
+expect."""
 
 from __future__ import annotations
 

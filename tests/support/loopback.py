@@ -632,8 +632,11 @@ class LlamaCppServer:
 
     def __init__(self, model_path: str | None = None, *, n_threads: int = 2, n_ctx: int = 8192,
                  alias: str = "smollm2", ready_s: float = 120.0, python: str | None = None,
-                 log_path: str | None = None) -> None:
+                 log_path: str | None = None, cache_bytes: int = 0) -> None:
         self.model_path = model_path
+        #: > 0: the server keeps evaluated prompts in its RAM cache (``--cache``) of this size, as a deployment
+        #: serving repeated prompts would; 0: every prompt is evaluated anew
+        self.cache_bytes = cache_bytes
         self.n_threads = n_threads
         self.n_ctx = n_ctx
         self.alias = alias
@@ -663,7 +666,8 @@ class LlamaCppServer:
         self._proc = subprocess.Popen(
             [self.python, "-m", "llama_cpp.server", "--model", path, "--model_alias", self.alias,
              "--host", "127.0.0.1", "--port", str(self.port), "--n_threads", str(self.n_threads),
-             "--n_ctx", str(self.n_ctx), "--seed", "0", "--verbose", "false"],
+             "--n_ctx", str(self.n_ctx), "--seed", "0", "--verbose", "false",
+             *(["--cache", "true", "--cache_type", "ram", "--cache_size", str(self.cache_bytes)] if self.cache_bytes else [])],
             stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
         deadline = time.monotonic() + self.ready_s
         while time.monotonic() < deadline:

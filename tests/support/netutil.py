@@ -1,4 +1,5 @@
-"""Whether this process can reach a server of its own on 127.0.0.1 (not in a namespace with lo down)."""
+"""Whether this process can reach a server of its own on 127.0.0.1 (`loopback_ok`; not in a namespace with lo down), and
+`NO_LOOPBACK`, the reason the tests that need one are skipped."""
 
 from __future__ import annotations
 

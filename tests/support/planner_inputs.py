@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""Inputs for the planner, Fast Downward and generator tests: `LAMPS` and `NEVER`, a domain and a problem no plan solves
+(a lamp can never break); `planner(**kw)`, the default planner settings with some changed; `text`, a file's text."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""unified-planning's environment, set up once for every test that asks it for a second opinion."""
+"""unified-planning's environment, set up once for every test that asks it for a second opinion (`up_env`, also the
+conftest's fixture), and `_plans`, the plans to judge against it: a task's reference plan, random plans and walks, and
+mutations of the reference (for ip-validate's and ip-verify's corpora)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Starting a child process the way a terminal would, for tests that interrupt it."""
+"""Starting a child process the way a terminal would, for tests that interrupt it: `default_sigint`, a `preexec_fn` that
+puts SIGINT back at its default disposition (used by the resume-after-kill tests)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Helpers shared by several test modules."""
+"""One blocksworld episode through a MethodProgram with scripted answers, for the program, contract and saved-program
+tests: `DOMAIN`, `PROBLEM`, `TASK`, `VOCAB` and `SETTINGS` (three refinements and translation attempts, no execution);
+`play`, which runs a program on the problem with an answer (the simulator's oracle by default), writing a transcript if
+asked; `composed_method`, a shipped method's config as ip-run builds it."""
 
 from __future__ import annotations
 

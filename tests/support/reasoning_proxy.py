@@ -17,7 +17,8 @@ wrong value (`DECOY`), so a client that parsed thinking as the answer would get 
 are kept by request body, so the same request gets the same answer in every form (the same model, with and
 without thinking), and `upstream_requests` counts what really reached the model.
 
-Binds 127.0.0.1 on a free port; stops with the block (or `stop()`).
+Binds 127.0.0.1 on a free port; stops with the block (or `stop()`). Used by the LM recording, replay and
+thinking tests, `support.thinking`, and the served-model-with-thinking system test.
 """
 
 from __future__ import annotations

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""Episode records for the job engine, runner, record-reader, report, viewer and command tests: `_rec` (an InversePrompt
+record with the success, error, retry and calls given, keyed as the runner keys it), `record` (a plain no_validator
+one), `keys` (the keys of an episodes.jsonl, in order) and `_records` (a run's records, each validated)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
-"""Run the real ``ip-run`` entry point with a scripted model, for tests that start, kill and rerun it.
+"""Run the real ``ip-run`` entry point with a scripted model, for tests that start, kill and rerun it (the system
+tests of one run per directory and of resuming after a kill).
 
-    python tests/run_driver.py [ip-run overrides ...]
+    python tests/support/run_driver.py [ip-run overrides ...]
 
 Everything is the real command (preflight, Hydra, the run-directory lock, the runner, records, exit
 codes) except the model: `build_lm` returns the simulator-backed `Oracle` of tests/support/scripted.py,

@@ -1,14 +1,16 @@
 """The one scripted engine of the tests (as DSPy's ``DummyLM``), and the simulator's answers to every step.
 
-`ScriptedEngine` is a DSPy custom engine (``dspy.lm15``) that answers in-process, in microseconds, from a
-script: an offline test of the pipelines, the runner or the job engine plays a whole episode through the
-real TranscribedLM, adapter and parser with no model and no HTTP. `scripted_lm` wraps it as the framework
-does a real engine. A test about the wire (litellm, HTTP, faults of a real endpoint) uses the loopback
-servers of `support.loopback` instead.
+`ScriptedEngine` is a DSPy custom engine (``dspy.lm15``) that answers in-process, in microseconds, from a script: an
+offline test of the pipelines, the runner or the job engine plays a whole episode through the real TranscribedLM,
+adapter and parser with no model and no HTTP. `scripted_lm` wraps it as the framework does a real engine, and
+`scripted_factory` gives the ``lm_factory`` a run takes; `refuse` scripts an endpoint that is down, and
+`loopback_answers` the loopback server's answers without the HTTP. A test about the wire (litellm, HTTP, faults of a
+real endpoint) uses the loopback servers of `support.loopback` instead.
 
-`Oracle` answers every step correctly, computed with the simulator (the translation returns the truth);
-tests wrap or subclass it to inject mistakes. `oracle_for` builds it for a list of problems and
-`oracle_factory` the ``lm_factory`` a run takes.
+`Oracle` answers every step correctly, computed with the simulator (the translation returns the truth); tests wrap or
+subclass it to inject mistakes. `oracle_for` builds it for a list of problems and `oracle_factory` the ``lm_factory`` a
+run takes. `PlanOracle` answers the planning steps from each problem's plan instead of an optimal search from every
+state, which takes minutes on LLM+P's barman. Used by most offline tests, other support modules and the benchmarks.
 """
 
 from __future__ import annotations

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""Fixtures for the simulator's action and task tests: `bw`, a blocksworld task (b2 on b1, b3 alone; the goal a full
+tower) and `ck`, a two-pot cooking task with an exact-match goal (every other pot and ingredient pair forbidden); `step`
+applies an action that must be applicable."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Helpers shared by the simulator, domain, generator and validator tests (plain functions, no fixtures)."""
+"""Helpers shared by the simulator, domain, generator, validator, verify and ip-validate tests (plain functions, no
+fixtures): `DOMAINS`, the paper's three domains; `make_task`, a task of a domain from initial and goal atoms;
+`up_problem`, unified-planning's reading of a domain and a problem text; and `up_verdict`, unified-planning's (valid,
+first inapplicable step) for a plan, its simulator and its validator required to agree."""
 
 from __future__ import annotations
 

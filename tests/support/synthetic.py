@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""`records`, a run directory's episode records as plain JSON, for the tests of lm=synthetic (through the adapter, and
+as a sweep over a rate)."""
 
 from __future__ import annotations
 

@@ -1,10 +1,13 @@
 """Real runs made with the scripted engine (tests/support/scripted.py), with deterministic mistakes, for the viewer.
 
-`Flawed` wraps the simulator-backed `Oracle` and, per episode (seeded by the task text), makes the kinds
-of mistakes a real model makes: a wrong claimed state in the first planning pass (the validator catches
-it, the planner gets feedback and re-plans), a validator that accepts a wrong step (a false accept), a
-translation with a missing and an extra atom. The runs go through `ip_runtime.run.job.run`, so their
-records and transcripts are exactly what `ip-run` writes.
+`Flawed` wraps the simulator-backed `Oracle` and, per episode (seeded by the task text), makes the kinds of mistakes a
+real model makes: a wrong claimed state in the first planning pass (the validator catches it, the planner gets feedback
+and re-plans), a validator that accepts a wrong step (a false accept), a translation with a missing and an extra atom.
+The runs go through `ip_runtime.run.job.run`, so their records and transcripts are exactly what `ip-run` writes.
+
+`make_run` makes one run and `make_sweep` a Hydra-sweep-shaped folder of them (the viewer tests, the runner's page test,
+benchmarks/bench_view.py); `_run_shipped` runs a shipped method with the plain oracle and `_records` reads a run's
+records (the program and browser tests).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""A scripted model that answers as a reasoning model does: its thinking (with a decoy answer) in ``<think>``
-tags before the answer, or as a thinking part with its token count; `episode_with` plays one episode with it."""
+"""A scripted model that answers as a reasoning model does: `ThinkingEngine` puts its thinking (with a decoy answer) in
+``<think>`` tags before the answer, or in a thinking part with its token count; `episode_with` plays one episode with
+it. Used by the thinking tests and the browser test of the viewer's step cards."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""The training data of the ip-optimize tests (tests/ip_runtime/optimize, tests/pipelines/test_programs.py): `DOMAIN`
+(blocksworld) and `PROBLEMS`, three generated problems; `_task`, a task from a state and a goal with negated atoms;
+`StateVerifier`, the verify_state step as a typed step."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""Input files for the validation API and ip-validate tests: the `files` fixture (a blocksworld problem and plan, and
+bad ones of every kind: syntax errors, unknown actions and objects, wrong arities, unparseable and binary plans, a
+problem of another domain); `_files`, a problem and a valid plan written under a path; `BW`, blocksworld's PDDL."""
 
 from __future__ import annotations
 

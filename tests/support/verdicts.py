@@ -1,4 +1,5 @@
-"""Helpers shared by several test modules."""
+"""`independent_verdict`: a recorded plan simulated on the recorded problem files, without the runner's code path, for
+the runner's, the execution's and the arm's tests to check a record's success."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Helpers shared by several test modules."""
+"""Helpers for the ip-verify tests (job, judge, plans, manifests, report, commands, browser): `composed`, an ip-verify
+config; `corpus` and `blocksworld_corpus`, a manifest of reference, random, walked and mutated plans with each plan's
+true task; `records`, a run's verifications by id; `factory`, an ``lm_factory`` of a scripted answer, and `_accept_all`,
+an oracle whose validator accepts every step and goal; `_cli` runs the installed ip-verify (`BIN`, `ENV`), and
+`_loopback` gives the overrides of a self-correction run against a loopback endpoint."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Helpers shared by several test modules."""
+"""The viewer's test runs: the `sweep` fixture, two real runs (InversePrompt with mistakes, and No validator) in a
+sweep-shaped folder, and `records`, every episode record under a folder. Used by the viewer's data and page tests, the
+browser tests and the ip-view command test."""
 
 from __future__ import annotations
 

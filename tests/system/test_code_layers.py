@@ -1,4 +1,7 @@
-"""The shape of the code base: no import cycles between modules (function-level imports included), no private name imported across modules, one module computing the repository root, and import-linter's layers contract kept. The code base's shape: plans are simulated in one routine, Task.simulate, and no other code folds a plan's actions over a state. The code base's shape: the third-party pddl parser is imported by ip_runtime/sim/parse.py only."""
+"""The shape of the code base (ip_runtime, pipelines, signatures): every module imports on its own; no import cycles
+between modules (function-level imports included; the cycle check itself can fail), no private name imported across
+modules, one module computing the repository root, and import-linter's layers contract kept; plans are simulated in one
+routine, Task.simulate, and the third-party pddl parser is imported by ip_runtime/sim/parse.py only."""
 
 from __future__ import annotations
 

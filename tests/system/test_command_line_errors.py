@@ -1,4 +1,6 @@
-"""Installed commands run as a user runs them: bad input and runaway sizes end in one line on stderr and exit code 2, without a traceback. Installed commands run as a user runs them: ip-run refuses a method file whose steps read a field no earlier step writes with exit 2 and one line on stderr naming the file, the step and the field, and writes no episode."""
+"""Installed commands run as a user runs them: bad ip-run overrides and a runaway ip-generate size end in one line on
+stderr and exit code 2, without a traceback (the size refused up front), and ip-run refuses a method file whose steps
+read a field no earlier step writes, naming the file, the step and the field, and writes no episode."""
 
 from __future__ import annotations
 

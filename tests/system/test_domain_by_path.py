@@ -1,4 +1,6 @@
-"""A domain used by path, unregistered: a renamed copy works through ip-generate, ip-validate and a run; an action left out of the inverse map gets a derived one; an inverse that does not undo stops ip-generate and a run in one line naming the file and the key."""
+"""A domain used by path, unregistered (a renamed copy of gripper): it works through ip-generate, ip-validate and a run;
+an action left out of the inverse map gets a derived one; an inverse that does not undo stops ip-generate and a run in
+one line naming the file and the key, before anything is written."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Jobs against a flaky loopback endpoint through the real lm=vllm stack: outages are infrastructure errors that never count as failures, are reported as not run, and heal on a rerun against a server at another port; the breaker stops ip-run on an endpoint that refuses every connection (exit 3) and the same command continues once it is back."""
+"""Jobs against a flaky loopback endpoint through the real lm=vllm stack: rate limits, server errors, stalls, resets and
+truncated answers are infrastructure errors that never count as failures and are reported as not run (an answer that is
+no JSON is a result), and a rerun against a healthy server at another port heals them, keeping the superseded records;
+the breaker stops ip-run (exit 3) on an endpoint that refuses every connection after ``lm.breaker`` episodes, whatever
+the workers, and the same command continues once it is back."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Every method on data-only domains (IPC logistics and tyreworld, LLM+P's six published domains) with a scripted model: an episode recorded per problem, and with right answers every method succeeds, except where it declares that it rejects a step it cannot check."""
+"""Every method on data-only domains with a scripted model: every shipped method on IPC logistics and the paper methods
+on tyreworld solve their problems; on LLM+P's six published domains (a domain.yaml holding only the name) every method
+records an episode per problem and, with right answers, succeeds, except where it declares that it rejects a step it
+cannot check, and LLM+P's planner solves every problem."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""The shipped experiment and launcher configs: every experiment file names its command, composes, and gives a valid run config at every point of its sweep; the paper and smoke protocols have the documented sizes."""
+"""The shipped experiment and launcher configs: every experiment file names its command in its first lines, composes,
+and gives a valid run config at every point of its sweep; the paper protocols (embedded model, GPT-4o mini, Gemini) and
+the smoke protocol have the documented sizes and schedules, the command line still wins over an experiment, and every
+launcher config composes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""ip-run and ip-generate on a really full filesystem (a small tmpfs): one line and exit 2, no temporary file left, and after the space grows the same commands complete exactly the planned work."""
+"""ip-run and ip-generate on a really full filesystem (a small tmpfs, so root only): one line and exit 2, no temporary
+file left, and after the mount grows the same commands complete exactly the planned episodes and problems."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Config hashes of 800 configurations (method x domain x LM x variant) are byte-identical to those an older version recorded, so its run directories still resume."""
+"""Config hashes of 800 configurations (method x domain x LM x variant) are byte-identical to those an older version
+recorded (tests/data/config_hashes_1991b99.json), so its run directories still resume."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Step programs saved by an older ip-optimize load into today's program with every predictor's demos, and ip-run sends those demos to the model."""
+"""Programs saved by an older ip-optimize (tests/data/programs: a whole InversePrompt program and one step's) load into
+today's program with every predictor's demos, and ip-run sends those demos to the model."""
 
 from __future__ import annotations
 

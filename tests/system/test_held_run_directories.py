@@ -1,4 +1,6 @@
-"""Run directories made by an older version and cut short resume on today's code with the embedded model: the old record is kept byte for byte and the added one equals what the old code wrote."""
+"""Run directories made by an older version and cut short (tests/data/rundirs: ip-run, ip-run on the arm, ip-verify)
+resume through today's installed commands with the embedded model: the old record is kept byte for byte, the one added
+equals what the old code wrote (tests/data/rundirs/expected), and the summary's rows are the old full run's."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The installed ip-validate --inverse-map on a data-only domain: it prints the derived inverse map as YAML which, pasted into domain.yaml, loads as a hand-written map that holds on every problem."""
+"""The installed ip-validate --inverse-map on a data-only domain (tyreworld): it prints the derived inverse map as YAML
+which, pasted into domain.yaml, loads as a hand-written map that holds on every problem."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""ip-run, as a user runs it, stops with exit code 2 and one line on a misdeclared method fallback, before writing any record."""
+"""ip-run, as a user runs it, stops on a misdeclared method fallback with exit code 2 and one line naming the method
+file, before writing any record."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The installed ip-validate --batch, one process over Fast Downward's plans for the shipped IPC problems and three mutations of each: the same verdicts as unified-planning's validator, and the total cost Fast Downward found."""
+"""The installed ip-validate --batch, one process over Fast Downward's plans for the shipped IPC problems and three
+mutations of each: the same verdicts as unified-planning's validator, the total cost Fast Downward found on the
+action-cost domains, and every published folder with plans covered."""
 
 from __future__ import annotations
 

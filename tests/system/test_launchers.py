@@ -1,4 +1,7 @@
-"""Sweeps run through the launchers for real (joblib, Submitit's local executor, Ray Jobs from the docs): they complete and report, and a job killed mid-run is completed by rerunning the same command without touching the bytes already written."""
+"""Sweeps run through the launchers for real (joblib, Submitit's local executor, and Ray Jobs submitted by
+docs/experiments.md's own shell block to a private head on 127.0.0.1): they complete and ip-report tables them; a job
+killed mid-run makes the sweep exit 3 in one line, and rerunning the same command completes it without touching the
+bytes already written. The jobs run on a loopback endpoint or the synthetic model, offline and instant."""
 
 from __future__ import annotations
 

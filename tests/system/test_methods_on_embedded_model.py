@@ -1,4 +1,7 @@
-"""The shipped methods with proposals, votes, critics or search on the embedded SmolLM2 model: one episode on every shipped domain each ends without error, its record names every candidate, vote and critic verdict, and ip-report draws the success-against-cost frontier."""
+"""The shipped methods with proposals, votes, critics or search (LLM-Modulo, self-consistency, tree search, intrinsic
+critique) on the embedded SmolLM2 model: one episode on every shipped domain each ends without error, its record names
+every candidate, vote and critic verdict (and the search tree), and ip-report draws the frontier of success against
+cost."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""One process per run directory: a second ip-run into a busy directory exits 2 naming the owner, a kill -9 releases the lock, and a rerun completes each planned episode once."""
+"""One process per run directory: a second ip-run into a busy directory exits 2 naming the directory and the owner's
+PID, a kill -9 releases the lock, and a rerun completes each planned episode once. The first run is held at a known
+model call by tests/support/run_driver.py, so the test is decided by events, not by timing."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""A PlanBench-style results file converted to an ip-verify manifest by scripts/planbench_manifest.py, judged by ip-verify, and compared with the file's own VAL verdicts."""
+"""A PlanBench-style results file converted to an ip-verify manifest by scripts/planbench_manifest.py, judged by the
+installed ip-verify, and compared with the file's own VAL verdicts: every plan agrees."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Generated problem sets written in fresh processes: byte-identical whatever PYTHONHASHSEED. ip-generate on gripper gives distinct, non-trivial problems whose reference plans ip-validate and unified-planning accept. ip-generate, as a user runs it, takes planner overrides and refuses a bad planner kind or an unknown planner key in one line."""
+"""Problem generation in processes of its own: problem sets written in fresh processes are byte-identical whatever
+PYTHONHASHSEED; the installed ip-generate on gripper gives distinct, non-trivial problems whose reference plans
+ip-validate and unified-planning accept, takes planner overrides (Fast Downward then named in each plan file), and
+refuses a bad planner kind or an unknown planner key in one line."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""A whole run in a child Python process whose stderr is a file logs one plain progress line per episode end, beside the summary on stdout."""
+"""A whole run in a child Python process whose stderr is a file logs plain progress lines (the start, one per episode
+end, the finish) beside the summary on stdout."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Prompts are the same in every process: the prompt material does not depend on PYTHONHASHSEED, and a run recorded in-process replays exactly through ip-run lm=replay in another process."""
+"""Prompts are the same in every process: the prompt material (domain descriptions, vocabularies, answer schemas) does
+not depend on PYTHONHASHSEED, and a run recorded in-process replays exactly through ip-run lm=replay in another
+process."""
 
 from __future__ import annotations
 

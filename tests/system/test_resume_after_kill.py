@@ -1,4 +1,8 @@
-"""An ip-run killed with SIGKILL in the middle of a rerun that heals infrastructure errors loses and duplicates no record: the next run finishes the job. ip-run killed (kill -9 or Ctrl-C) at chosen points of its work and rerun into the same directory: nothing written is lost or duplicated, torn lines are skipped, and the rerun completes exactly the planned episodes."""
+"""ip-run killed (kill -9, or Ctrl-C, which exits 130 without a traceback) at chosen points of its work and rerun into
+the same directory: after its first record, at random model calls and in the middle of a record write (held there by
+tests/support/run_driver.py or a loopback server, so the kill lands where meant however busy the machine), and in the
+middle of a rerun that heals infrastructure errors. Nothing written is lost or duplicated, torn lines are skipped, and
+the next run completes exactly the planned episodes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""ip-run as a process: a Hydra sweep over a synthetic error rate is one job per rate."""
+"""ip-run as a process: a Hydra sweep over a synthetic error rate is one job per rate, each naming its rate."""
 
 from __future__ import annotations
 

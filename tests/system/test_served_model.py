@@ -1,4 +1,6 @@
-"""llama-cpp-python's own OpenAI-compatible server running the shipped SmolLM2: an episode through lm=vllm and lm=openai parses every answer and records like the same episode run on the embedded model."""
+"""llama-cpp-python's own OpenAI-compatible server running the shipped SmolLM2 (the session's ``llama_server``): an
+episode through lm=vllm and lm=openai sends the schema in json_object form with max_tokens, parses every answer, and
+records like the same episode run on the embedded model."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""llama-cpp-python's own server with SmolLM2, behind a proxy that rewrites its answers the way reasoning servers send them: every form of thinking gives the same episode as the plain model, and the thinking and its tokens reach the transcripts, the record, ip-report's cost table and the viewer."""
+"""llama-cpp-python's own server with SmolLM2, behind `support.reasoning_proxy.ReasoningProxy`, which rewrites its
+answers the way reasoning servers send them: every form of thinking gives the same episode as the plain model, no
+thinking is fed back into a prompt, and the thinking and its tokens reach the transcripts, the record, ip-report's cost
+table and the viewer, in its data and in the page headless Chromium renders."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""ip-validate as a user runs it, in its own process: the installed console script's verdicts and one-line errors, a batch manifest read from stdin, and a process that only validates loads no model stack (no DSPy, litellm, llama.cpp, pipelines or signatures)."""
+"""ip-validate as a user runs it, in its own process: the installed console script's verdicts and one-line errors, a
+batch manifest read from stdin, and a process that only validates loads no model stack (no DSPy, litellm, llama.cpp,
+pipelines or signatures)."""
 
 from __future__ import annotations
 

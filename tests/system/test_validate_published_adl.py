@@ -1,4 +1,5 @@
-"""The ip-validate command (a separate process) on published IPC domains that declare :adl alone: Fast Downward's plan and its mutations get the same verdicts as unified-planning's validator, never a refusal."""
+"""The ip-validate command (a separate process) on published IPC domains that declare :adl alone over a type hierarchy:
+Fast Downward's plan and its mutations get the same verdicts as unified-planning's validator, never a refusal."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Verified plans in the run viewer, rendered by headless Chromium: the verification tables, and a verified plan shown like an attempt with its false accept."""
+"""Verified plans in the run viewer, rendered by headless Chromium: the overview's verification tables, and a verified
+plan shown like an attempt, its first inapplicable step marked as a false accept."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""ip-verify as an installed command: a bad manifest line or a refused setting is one line on stderr and exit 2 before any model call, a judged run writes its summary, report and viewer, and with the embedded model every record is complete."""
+"""ip-verify as an installed command: a bad manifest line, a refused setting or a repeated id is one line on stderr and
+exit 2 before any model call; a judged run writes its summary and viewer, and ip-report's verification tables match the
+records; with the embedded model (InversePrompt) every record is complete beside the simulator's truth."""
 
 from __future__ import annotations
 

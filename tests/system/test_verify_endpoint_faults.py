@@ -1,4 +1,6 @@
-"""ip-verify against failing loopback endpoints: an endpoint that is down exits 3, a dead one stops the job at the breaker and the rest is judged once it is back, and every infrastructure error of a flaky endpoint is retried on a healthy one with the old records kept."""
+"""ip-verify against failing loopback endpoints: an endpoint that is down exits 3, a dead one stops the job at the
+breaker (whatever the workers) and the rest is judged once it is back, and every infrastructure error of a flaky
+endpoint is retried on a healthy one with the old records kept."""
 
 from __future__ import annotations
 

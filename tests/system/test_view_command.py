@@ -1,4 +1,5 @@
-"""ip-view and ip-report --html as processes: the page written where asked, and bad input as a short message and exit 2."""
+"""ip-view and ip-report --html as processes: the page written where asked, and bad input (a missing directory, no
+argument) as a short message and exit 2, without a traceback."""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""The run viewer rendered by headless Chromium: an episode's thinking shown beside its calls, and the episodes that did not run counted and marked on the page. The run viewer rendered by headless Chromium: the execution timeline, the calls grouped by attempt and step, and the arm's frames found from the run's page and from a page written elsewhere. The run viewer rendered by headless Chromium: the overview's tables and plots (the success-against-cost frontier included), episode rows, filters and pages equal to episodes.jsonl, an episode with its attempts, steps, translation and calls, and a call loaded from its own file. The viewer, rendered by headless Chromium, shows on each step card that the action has no inverse and how the step was judged. The run viewer in headless Chromium: the attempt view of a tree-search run draws its search tree, a node per tree node and a card per judged candidate."""
+"""The run viewer rendered by headless Chromium (`support.browser.dump`), on scripted runs: the overview's tables and
+plots (the success-against-cost frontier included); episode rows, filters and pages equal to episodes.jsonl; an episode
+with its attempts, steps, translation and calls, a call loaded from its own file, and an unknown episode as a message;
+the execution timeline and the arm's frames, found from the run's page and from a page written elsewhere; on each step
+card, an action without inverse and how the step was judged, and a reasoning model's thinking; a tree-search run's
+search tree; and the episodes that did not run, counted apart by ip-report and the viewer."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The ip-generate command: unwritable or unreadable paths end in one line and exit 2, and generation reports its progress."""
+"""`ip_runtime.cli.generate`: ip-generate run in-process ends a bad path (an unwritable or unreadable output, a binary
+domain file, an empty ``out``) in one line and exit 2, and reports its progress as problems get reference plans."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""ip-optimize's command line: bad input exits 2 with one line on stderr."""
+"""`ip_runtime.cli.optimize`: bad input to ip-optimize (an unknown step, optimizer or key, GEPA without a reflection LM,
+an argument that is not key=value) exits 2 with one line on stderr."""
 
 from __future__ import annotations
 

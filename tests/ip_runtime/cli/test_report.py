@@ -1,4 +1,7 @@
-"""The ip-report command: unwritable outputs and unreadable or missing record files end in one line and exit 2. ip-report's main in-process: the Markdown, CSV tables and the attempts PNG written, the run directory as the default output, and a bad run directory as one line and exit 2."""
+"""`ip_runtime.cli.report`: ip-report's main in-process writes the Markdown report, the CSV tables and the attempts PNG
+(into the run directory unless told otherwise), Table I holding the figures of `support.episode_records`' records; an
+unwritable output, a binary or directory episodes.jsonl and a missing, empty or invalid run directory end in one line
+and exit 2."""
 
 from __future__ import annotations
 

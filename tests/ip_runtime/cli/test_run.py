@@ -1,4 +1,8 @@
-"""The ip-run command: a sweep exits 3 for a job that the breaker stopped. The ip-run command in-process: one-line exit 2 on a full disk and a complete rerun afterwards, exit 3 only when every episode hit an infrastructure error (also for sweep jobs run in other processes), exit 0 when the model merely planned badly, and the sweep callback configured."""
+"""`ip_runtime.cli.run`: ip-run's job in-process with scripted models. A full disk ends in one line and exit 2 with only
+whole records, and a rerun completes the planned episodes; exit 3 only when every episode hit an infrastructure error,
+exit 0 when the model merely planned badly. The sweep callback (`SweepOutcome`) is configured and makes a sweep exit 3
+for a job the breaker stopped or whose every episode was an infrastructure error, also for jobs run in other processes
+(their summaries read at the sweep's end, an earlier sweep's and a torn one ignored)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""ip-validate in-process: numeric and temporal constructs are refused in one line with exit code 2, and action costs are reported in text and JSON output. ip-validate --inverse-map: without a problem to sample states from it exits 2 with one line; given a problem file it prints the derived map. The ip-validate command: a domain.yaml that is binary ends in one line and exit 2 naming the file. ip-validate --inverse-map prints a conditional virtual inverse that, pasted into domain.yaml, loads back and holds. ip-validate --inverse-map prints why an action has no inverse, and the printed map pastes back into domain.yaml. ip-validate's main in-process: verdicts and JSON agree with unified-planning, the human summaries, batch manifests (exit codes, ids, bad lines, the summary line), plans as planners write them, and bad input (missing files, PDDL syntax errors at their line, unsupported requirements, unknown actions) as one line on stderr and exit 2."""
+"""`ip_runtime.cli.validate`: ip-validate's main in-process. Verdicts and ``--json`` fields agree with unified-planning
+on every shipped domain; the human summaries, a foreign domain's generic messages, plans as planners write them
+(timestamps, costs, any case), action costs in text and JSON, and ``--batch`` manifests (exit codes, ids, relative
+paths, bad lines, the summary line) agreeing with the API. ``--inverse-map`` prints the derived map (conditional virtual
+inverses, an action without inverse with its reason), which pasted into domain.yaml loads back and holds, and without a
+problem to sample states from exits 2. Bad input (missing files, PDDL syntax errors at their line, unsupported
+requirements, numeric and temporal constructs, unknown actions, a binary domain.yaml) is one line and exit 2."""
 
 from __future__ import annotations
 

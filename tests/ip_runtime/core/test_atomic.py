@@ -1,4 +1,5 @@
-"""Atomic file writes: a write that fails half-way keeps the old content and leaves no temporary file."""
+"""`ip_runtime.core.atomic`: a write that fails half-way (the disk full at fsync) raises, keeps the old content and
+leaves no temporary file; the next write replaces the file."""
 
 from __future__ import annotations
 

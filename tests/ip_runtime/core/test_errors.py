@@ -1,4 +1,5 @@
-"""Error-message helpers: clipping and quoting long values, and bounding a message to one line of limited length, idempotently."""
+"""`ip_runtime.core.errors`: `clip` and `quote` shorten long values and give their length, and `bound_message` keeps a
+message to one line of bounded length, idempotently."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Progress reporting: plain lines at every episode end with the figures, a heartbeat counting a running episode's calls, a bar on a terminal, nothing when disabled, and the duration format."""
+"""`ip_runtime.core.progress`: plain lines at every episode end with the figures, a heartbeat counting a running
+episode's calls (not counted twice when it ends), a bar on a terminal, nothing when disabled, and `format_duration`."""
 
 from __future__ import annotations
 

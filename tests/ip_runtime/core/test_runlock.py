@@ -1,4 +1,5 @@
-"""The run-directory lock: a second holder is refused with a one-line message naming the owning process, and the lock is released when the block ends."""
+"""`ip_runtime.core.runlock`: `hold_run_dir` refuses a second holder with a one-line message naming the owning process,
+and removes its lock when the block ends."""
 
 from __future__ import annotations
 

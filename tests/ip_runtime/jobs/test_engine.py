@@ -1,17 +1,21 @@
-"""The job engine (`ip_runtime.jobs.engine`) on its own, with a trivial item type and no model.
+"""`ip_runtime.jobs.engine` on its own, with a trivial item type and no model, and through whole ip-run jobs.
 
-What is checked: which items are still pending given the records already written (skipped, rerun after an
-infrastructure error with ``retry: k``, superseded records); the config-hash guard; `error_text`, which
-tells an infrastructure error (an outage) from a result; the circuit breaker (`Breaker`): it opens after N
-consecutive infrastructure errors, a result heals it, the first answered call (`Breaker.answered`) tells
-it the endpoint is alive; and the engine itself: records in completion order, one program per thread and
-program key, several worker threads, an InputError ending the job, the figures of `Outcome`.
+What is checked: which items are still pending given the records already written (skipped, rerun after an infrastructure
+error with ``retry: k``, superseded records); the config-hash guard; `error_text`, which tells an infrastructure error
+(an outage) from a result; the circuit breaker (`Breaker`): it opens after N consecutive infrastructure errors, a result
+heals it, the first answered call (`Breaker.answered`) tells it the endpoint is alive; and the engine itself: records in
+completion order, one program per thread and program key, several worker threads, an InputError ending the job, the
+figures of `Outcome`.
 
-The item type (`Squares`) squares integers; a test scripts what playing an item does (an outage is a
-ConnectionError, as the scripted engine's `refuse` raises; a bug is any other exception). The few calls
-that go "to a model" use `support.scripted.scripted_lm`, an in-process engine.
+The item type (`Squares`) squares integers; a test scripts what playing an item does (an outage is a ConnectionError, as
+the scripted engine's `refuse` raises; a bug is any other exception). The few calls that go "to a model" use
+`support.scripted.scripted_lm`, an in-process engine.
 
-Beside them, through whole runs: The job engine: pending items and reruns of infrastructure errors (retry_errors), a parse failure counted as a result, and the circuit breaker (completion order, resets, room for workers once an answer arrived). The job engine: a run directory of another config is refused, workers run episodes at the same time, and Ctrl-C lets the running episodes write their records while the queued ones never start."""
+Through whole runs (scripted models, loopback endpoints): reruns of infrastructure errors and ``retry_errors=false``, a
+parse failure counted as a result, the breaker in completion order and giving every worker room once a call is answered,
+a run directory of another config refused, workers running episodes at the same time, and Ctrl-C letting the running
+episodes write their records while the queued ones never start.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""TypedJSONAdapter: the repair turn re-asks once quoting the parse error, and its cached response formats send the very bytes DSPy's own builder sends."""
+"""`ip_runtime.lm.adapter`: `TypedJSONAdapter` against a loopback endpoint. With ``repair=1`` an unreadable answer is
+re-asked once, quoting the parse error and constrained like the first request (the re-ask tagged in the transcript);
+without repair it fails the step. Its cached response formats send the very bytes DSPy's own builder sends, for every
+paper method, the translation step, ip-verify's judgements and two other schema placements, building a format only on a
+cache miss."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""build_lm and the conf/lm settings: every config loads, hosted ones fail fast naming a missing key, a Hydra node builds, and lm.reasoning_effort reaches only the providers that take it. Building a model from its config: a hosted model whose API key variable is not set is refused before the run writes anything."""
+"""`ip_runtime.lm.build`: `build_lm` and the conf/lm settings. Every config loads and the served ones build without
+keys, a Hydra node builds, bad settings are refused by name; a hosted model whose API key variable is not set fails fast
+naming it, before a run writes anything; ``lm.reasoning_effort`` is sent only when set (an OpenAI reasoning model
+getting its cap as ``max_completion_tokens``) and is refused where no provider takes it."""
 
 from __future__ import annotations
 

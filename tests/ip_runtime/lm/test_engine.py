@@ -1,4 +1,8 @@
-"""The embedded llama.cpp engine: a JSON schema turned into a grammar, finish reasons, refused features, one call at a time per model, its saved state, the thread count it chooses on a busy machine, and (with the real SmolLM2) typed answers and prompt contexts kept per step."""
+"""`ip_runtime.lm.engine`: the embedded llama.cpp engine. On a scripted `FakeLlama`: a JSON schema turned into a grammar
+(free strings and arrays bounded), finish reasons mapped, features it cannot honour refused, one call at a time per
+model, sync and async calls and its saved state. The thread count it chooses from the cores, this process's affinity,
+the busy cores of /proc/stat and the jobs of a sweep (environment or joblib launcher). With the real SmolLM2: typed
+answers to a 40-value Literal and prompt contexts kept per step."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Which exceptions are infrastructure errors (the way to the model failed) and which are results."""
+"""`ip_runtime.lm.errors`: `is_infrastructure` tells the failures of the way to the model (timeouts, rate limits,
+refused or reset connections, also down an exception chain) from results (a bad request, a replay miss, a config error,
+a step failure, a parse error, a bug)."""
 
 from __future__ import annotations
 

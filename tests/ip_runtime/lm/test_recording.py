@@ -1,4 +1,8 @@
-"""TranscribedLM, the LM every step calls: what each transcript line records (tags, usage, cache hits, what was sent, thinking apart from the answer), the temperature range, and its own retries and timeouts with every request counted."""
+"""`ip_runtime.lm.recording`: TranscribedLM, the LM every step calls. What each transcript line records (tags, usage,
+cache hits that cost no tokens, what was sent beside what was asked, thinking apart from the answer in every served
+form, never an API key), a temperature outside the range refused rather than clamped, and its own retries: server errors
+retried with one line per request, a timed-out request not sent again while the server computes it unless
+``retry_timeouts``, and every request counted, also when all fail."""
 
 from __future__ import annotations
 

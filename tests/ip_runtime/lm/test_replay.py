@@ -1,4 +1,6 @@
-"""The replay engine: a recorded run answers again from its transcripts, thinking replayed as thinking, and an unrecorded request is named in the error."""
+"""`ip_runtime.lm.replay`: lm=replay answers a recorded run again from its transcripts (sync and async, with the
+recorded token counts), names an unrecorded request (another question or temperature) in its error, and replays recorded
+thinking as thinking."""
 
 from __future__ import annotations
 

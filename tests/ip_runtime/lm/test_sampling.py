@@ -1,4 +1,6 @@
-"""Grammar-constrained sampling on the real SmolLM2: checking the chosen token first gives the same greedy answers as filtering the whole vocabulary, its fallback is exercised, and sampled answers follow the schema."""
+"""`ip_runtime.lm.sampling`: grammar-constrained sampling on the real SmolLM2: checking the chosen token first gives the
+same greedy answers as filtering the whole vocabulary, its whole-vocabulary fallback is exercised, and sampled answers
+follow the schema."""
 
 from __future__ import annotations
 

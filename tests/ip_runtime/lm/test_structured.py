@@ -1,4 +1,8 @@
-"""What each conf/lm config puts on the wire, checked against the provider's documentation on a loopback recorder: the output schema in the provider's form, dropped keywords, the token cap, temperature and seed names, and the structured-output modes a backend can or cannot send."""
+"""`ip_runtime.lm.structured`: what each conf/lm config puts on the wire, recorded by a loopback server and checked
+against the provider's documentation: the output schema in the provider's form (OpenAI's strict json_schema,
+llama-cpp-python's json_object, vLLM's json_schema or guided_json, Ollama's format, Gemini's response schema), the
+keywords dropped yet still checked on the client, the token cap, temperature, seed and reasoning-effort names; the
+structured-output mode chosen per provider, the modes a backend cannot send refused, a wire check for each config."""
 
 from __future__ import annotations
 

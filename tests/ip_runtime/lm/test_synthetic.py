@@ -1,4 +1,7 @@
-"""lm=synthetic through the real adapter: a perfect model solves every episode, the error rates name the model and change the config hash, reruns and threads reproduce every answer, and the rates recomputed from the records match the configured ones."""
+"""`ip_runtime.lm.synthetic`: lm=synthetic through the real adapter. A perfect model solves every episode of every paper
+method; the error rates name the model and change the config hash (bad rates refused); reruns and threads reproduce
+every answer; and the rates recomputed from the records (by benchmarks/bench_synthetic.py's campaign and measure) fall
+in Wilson intervals around the configured ones, narrow enough to tell a rate 0.15 off."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Thinking told apart from the answer: think tags, reasoning_content and thinking blocks, and reasoning token counts where servers report them."""
+"""`ip_runtime.lm.thinking`: thinking told apart from the answer (think tags, also a block opened in the prompt or cut
+off at the cap; reasoning_content; thinking blocks as dicts or litellm objects), reasoning token counts where servers
+report them, and a whole scripted episode with thinking recorded as without it, its thinking and tokens kept."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Transcripts of model calls: each call is written with its step and episode tags and its typed answer, and the reader skips a line that is not valid UTF-8. Transcript files and meters: tags and usage meters that follow DSPy's worker threads, the reader that skips a torn last line, the writer that never glues onto one, and secrets masked in every line."""
+"""`ip_runtime.lm.transcripts`: transcript files and meters. Tags and usage meters follow DSPy's worker threads; the
+reader skips a torn last line and a line that is not valid UTF-8, the writer never glues onto a torn line, and secrets
+are masked in every line; a scripted run writes each call with its step and episode tags and its typed answer."""
 
 from __future__ import annotations
 

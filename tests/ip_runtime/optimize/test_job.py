@@ -1,4 +1,6 @@
-"""Optimising one step: a BootstrapFewShot run saves the program and its sidecar, and the planning loop loads it into the step's module and sends its demos."""
+"""`ip_runtime.optimize.job`: optimising one step with BootstrapFewShot and the simulator's oracle saves the program and
+its sidecar (config, result, how to load it), and the planning loop loads it into the step's module and sends its demos,
+while a step without a program sends none."""
 
 from __future__ import annotations
 

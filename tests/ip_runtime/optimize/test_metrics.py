@@ -1,4 +1,6 @@
-"""The simulator's metric of a step's answer: right answers score 1 and wrong, unreadable or off-the-shortest-path ones 0, with GEPA's feedback form."""
+"""`ip_runtime.optimize.metrics`: the simulator's metric of a step's answer (`StepMetric`): right answers score 1 and
+wrong, unreadable, inapplicable or off-the-shortest-path ones 0, a translation is compared regardless of order, case and
+spacing, and the feedback has GEPA's five-argument form."""
 
 from __future__ import annotations
 

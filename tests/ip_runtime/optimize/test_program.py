@@ -1,4 +1,5 @@
-"""Whole-program optimisation: the saved program holds demos bootstrapped from solved episodes on train problems disjoint from dev, and ip-run's program= loads it and sends them."""
+"""`ip_runtime.optimize.program`: whole-program optimisation saves a program whose demos were bootstrapped from solved
+episodes on train problems disjoint from dev, and ip-run's ``program=`` loads it and sends them (and not without it)."""
 
 from __future__ import annotations
 

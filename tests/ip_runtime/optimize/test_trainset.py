@@ -1,4 +1,6 @@
-"""ip-optimize's training sets: validator, planning, goal-check and translation examples are labelled by the simulator, with both classes present."""
+"""`ip_runtime.optimize.trainset`: ip-optimize's training sets (`build_examples`): validator, planning, goal-check and
+translation examples are labelled by the simulator, with both classes present and each planning example's action on a
+shortest path."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Demos built by the simulator for a data-only domain: every step has one, none is taken from an evaluation problem, and their plans, inverses and verdicts agree with the simulator."""
+"""`ip_runtime.planning.demos`: the demos the simulator builds for a data-only domain (logistics, tyreworld): every step
+but replan_whole has one with its signature's fields, none is taken from an evaluation problem, their plans, inverses
+and verdicts agree with the simulator, and ``demos=none`` gives none."""
 
 from __future__ import annotations
 

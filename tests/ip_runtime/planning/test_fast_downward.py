@@ -1,4 +1,7 @@
-"""Fast Downward plans the published :adl-only IPC domains and the simulator accepts its plans and their cost. Fast Downward as a child process: its four outcomes (solved, unsolvable, timeout, error) on real PDDL in one line each, and nothing left behind (no temporary directory, no process), also when stopped from another thread."""
+"""`ip_runtime.planning.fast_downward`: Fast Downward as a child process, installed and versioned. Its four outcomes on
+real PDDL (solved, with a plan the simulator accepts; unsolvable; a timeout; input it refuses) each in one line, and
+nothing left behind (no temporary directory, no process), also when `stop_all` stops it from another thread; on the
+published :adl-only IPC domains the simulator accepts its plans and their cost."""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""Problem sets of data-only domains: reference plans only where the search is cheap (or from a given .plan), and the random-walk generator, from a problem file or from atoms over numbered objects. The problem generators: seeded and deterministic, no duplicate or trivial problems, ISR-LLM's distributions per domain, reference plans that our validator and unified-planning accept, and problem sets that read back as written. Problem generation: every domain documents a size bound, and a size above it is refused up front. Problem sets and their plan files: each plan names its planner in its first line and reads back with it, and a problem without a plan within the limit is kept without one."""
+"""`ip_runtime.planning.generators`: the problem generators are seeded and deterministic, give no duplicate or trivial
+problems, follow ISR-LLM's distributions per domain (one full tower, a quarter of the balls at their goal, cooking's
+recipes), refuse a size above the bound every domain documents, and give reference plans that our validator and
+unified-planning accept; the random-walk generator works from a problem file or from atoms over numbered objects.
+Problem sets of data-only domains get reference plans only where the search is cheap or a .plan is given; a written set
+reads back as written, each plan file naming its planner in its first line, and a problem without a plan within the
+limit is kept without one."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""The built-in optimal search plans ADL, derived-predicate and action-cost tasks. The reference plans of generated problems are optimal: as short as an independent breadth-first search finds. Choosing the reference planner (planner.kind auto, builtin, fast_downward, optimal alias): the built-in search for small problems, Fast Downward for large ones, the fallbacks when it is missing or refuses the input, and problem-only constants handed over as domain constants."""
+"""`ip_runtime.planning.planner`: the built-in optimal search plans ADL, derived-predicate and action-cost tasks, and
+the reference plans of generated problems are as short as an independent breadth-first search finds. Choosing the
+reference planner (planner.kind auto, builtin, fast_downward, the optimal alias): the built-in search for small problems
+and Fast Downward for large ones, the fallbacks when Fast Downward is missing or refuses the input, and problem-only
+constants handed over as domain constants."""
 
 from __future__ import annotations
 

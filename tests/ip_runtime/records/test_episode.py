@@ -1,4 +1,10 @@
-"""Reading episode records: across run directories a record that ran beats one that ended in an infrastructure error. The episode record file: records written whole or not at all (a short write is undone, an interrupted fsync keeps a whole line), lines that are not valid UTF-8 skipped with a warning, and records of an older shape still read. Fuzzed episodes.jsonl: the JSONL and record readers (and the report's loader) skip junk, and appending after junk leaves a readable record. The one reader of episode records: the report and the viewer read the same records with the same counts of invalid and duplicate lines, with warnings naming file and line, bounded per file."""
+"""`ip_runtime.records.episode`: the episode record file. Records are written whole or not at all (a short write on a
+full disk is undone and reported in one line, a Ctrl-C during fsync keeps the whole line), lines that are not valid
+UTF-8 are skipped with a warning naming file and line, and a record without execution still reads. Fuzzed
+episodes.jsonl: the JSONL and record readers (and the report's loader) skip junk, and appending after junk leaves a
+readable record. The one reader behind the report and the viewer gives both the same records and counts of invalid and
+duplicate lines, its warnings bounded per file; across run directories a record that ran beats one that ended in an
+infrastructure error."""
 
 from __future__ import annotations
 

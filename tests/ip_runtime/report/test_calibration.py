@@ -1,4 +1,7 @@
-"""The confusion of steps judged from the true state: the report's false-accept and false-reject rates equal a synthetic validator's configured ones."""
+"""`ip_runtime.report.calibration`: the confusion of steps judged from the true state, on synthetic runs made by
+benchmarks/bench_synthetic.py's campaign: the report's false-accept and false-reject rates hold the synthetic
+validators' configured ones within their intervals, Table II is exact for a perfect validator, and the section is
+rendered once, naming its model."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Differences between methods: Newcombe's interval against the published worked examples, the episodes needed for a difference, and Table I's marks on the cells too small for the difference they show."""
+"""`ip_runtime.report.compare`: differences in success between methods. Newcombe's interval matches the published worked
+examples (Newcombe 1998, Stat. Med. 17:873-890, Table II, method 10) and is antisymmetric, the episodes needed for a
+difference follow the two-proportion formula, and Table I marks the cells too small for the difference they show."""
 
 from __future__ import annotations
 

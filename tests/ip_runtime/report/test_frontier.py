@@ -1,4 +1,7 @@
-"""Success against cost: the Pareto points and frontier per domain, and the frontier CSV, PNG and Markdown that ip-report writes, also for methods that solved all or none."""
+"""`ip_runtime.report.frontier`: success against cost, from the hand-made records of `support.frontier`: the Pareto
+points and frontier per domain by tokens and by calls (an episode that did not run counted in neither), and the frontier
+CSV, PNG and Markdown that ip-report writes with readable method names, also for methods that solved all or none
+(Wilson's bounds exactly 1 and 0 there)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The report's Markdown: rate cells with their intervals, the mark of a cell too small for its difference, pooled averages and the step confusion rates."""
+"""`ip_runtime.report.render`: the report's Markdown from the records of `support.episode_records`: rate cells with
+their intervals and counts, the mark of a cell too small for its difference, pooled averages, Table II, the step
+confusion rates and a Table I per model."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The synthetic study: a perfect validator with ten refinements is never below no validator at any planner error rate, and the study's points, figure and sections are written."""
+"""`ip_runtime.report.study`: the synthetic study, on runs made by benchmarks/bench_synthetic.py's campaign:
+InversePrompt with a perfect validator and ten refinements is never below no validator at any planner error rate, and
+the study's points, figure and report sections are written."""
 
 from __future__ import annotations
 

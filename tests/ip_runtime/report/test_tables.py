@@ -1,4 +1,6 @@
-"""ip-report's figures from hand-written episode records: Wilson intervals, the method order, loading (a directory read once, bad lines skipped, no directory refused), and every table's figures equal to values computed by hand."""
+"""`ip_runtime.report.tables`: ip-report's figures from the hand-written records of `support.episode_records`: Wilson
+intervals and rate formats, the method order, loading (directories read once, bad lines skipped, none given refused),
+and every table's figures (success, accuracy, step confusion, cost, attempts) equal to values computed by hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The verification report: the same plans judged under two claims protocols are counted apart, one row per protocol."""
+"""`ip_runtime.report.verify`: the verification report counts the same plans judged under two claims protocols apart,
+one row per protocol."""
 
 from __future__ import annotations
 

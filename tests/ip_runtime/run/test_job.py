@@ -1,4 +1,10 @@
-"""The ip-run job: the config hash (what is hashed and what is not, the old hash version resumed), a directory of another config refused, and the usage counts of an episode whose requests all failed. The episode runner: every shipped method and domain config runs an episode and writes complete records and a summary, a resumed run skips finished episodes and reads past torn or unreadable lines, and the config hash counts what changes results (a saved program's content, the arm's faults) and not what is only saved (frames). Run settings and records: method fields at their defaults leave the config hash alone, and a run on a problem without a reference plan records none and writes no plan file. A whole job of every paper method on gripper (scripted oracle): one valid record, the summary, the transcripts and the copied problem file. The ip-run job: the runner writes the viewer page and its summary names it."""
+"""`ip_runtime.run.job`: the ip-run job, with scripted models and loopback endpoints. Every shipped method and domain
+config runs an episode and writes complete records (confirmed by an independent simulation), the transcripts, the
+problem files, the summary and the viewer page it names. The config hash: every setting classified, what can change a
+result hashed (a saved program's content, the arm's faults, the schema dialect behind an OpenAI proxy), not how it is
+reached (a moved server, workers, frames); new fields at their defaults leave old hashes alone, and the old hash version
+resumes. A resumed run skips finished episodes and reads past torn or junk lines, a directory of another config is
+refused, an episode whose requests all failed counts each one, and a problem without a reference plan records none."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The runtime contract and its factory: a runtime built from its config file carries its seed and settings and saves frames of the given size."""
+"""`ip_runtime.runtime.base`: `build_runtime` builds the runtime of conf/runtime/pybullet.yaml with its seed and
+settings, and the runtime saves frames of the given size (skipped without pybullet)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""What execution of an accepted plan leaves in the episode record: each executed step with its planned and observed state, faults, refusals with their unsatisfied preconditions, re-plans, and frame paths kept relative to the run directory."""
+"""`ip_runtime.runtime.execution`: what executing an accepted plan leaves in the episode record: each step with its
+planned and observed state, its fault or refusal (with the unsatisfied preconditions), the re-plan it caused and, on the
+arm, its frame, with frame paths relative to the run directory. The symbolic run's steps, whose grasps slip half of the
+time, are replayed independently."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""The PyBullet runtime: infeasible actions are refused without moving anything, grasp faults are observable and seeded, bad settings and unsupported domains are input errors; in a run an accepted plan executes on the arm and a slipped grasp seen in the scene makes the loop re-plan."""
+"""`ip_runtime.runtime.pybullet_runtime`: the PyBullet runtime refuses an infeasible action without moving anything,
+makes seeded grasp faults observable in the perceived state, and takes bad settings, an execute before reset and an
+unsupported domain as input errors; in a run an accepted plan executes on the arm, and a slipped grasp seen in the scene
+makes the loop re-plan."""
 
 from __future__ import annotations
 

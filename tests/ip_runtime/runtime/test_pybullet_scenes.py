@@ -1,4 +1,5 @@
-"""The arm's scenes: reference plans executed by the simulated Panda in blocksworld, ballmoving and cooking are perceived exactly as the PDDL simulator computes them."""
+"""`ip_runtime.runtime.pybullet_scenes`: reference plans executed by the simulated Panda in blocksworld, ballmoving and
+cooking are perceived exactly as the PDDL simulator computes them, the end effector within 3 mm in blocksworld."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The arm's world helpers: the PNG writer stores the filtered rows it is given."""
+"""`ip_runtime.runtime.pybullet_world`: `write_png` stores the filtered rows it is given, byte for byte."""
 
 from __future__ import annotations
 

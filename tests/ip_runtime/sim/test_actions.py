@@ -1,4 +1,8 @@
-"""Ground actions apply as PDDL says: applicability and effects (conditional, universal, nested, quantified preconditions, equality) agree with unified-planning's simulator and with the compiled path, conditions read in the state before the action. Every action of blocksworld, ballmoving and cooking: its effects, delete-before-add, and every unsatisfied precondition listed (negative ones rendered as (not ...))."""
+"""`ip_runtime.sim.actions`: ground actions apply as PDDL says. On random walks in the ADL toy domain (rooms),
+applicability and effects (conditional, universal, nested, quantified preconditions, equality, constants) agree with
+unified-planning's simulator and with the compiled path; nested universal and conditional effects read the state before
+the action. Every action of blocksworld, ballmoving and cooking: its effects, delete before add, and every unsatisfied
+precondition listed (negative ones as ``(not ...)``)."""
 
 from __future__ import annotations
 

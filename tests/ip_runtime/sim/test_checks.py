@@ -1,4 +1,6 @@
-"""Checking an inverse map on sampled states: the shipped maps restore every sampled state, sampling is deterministic, and a wrong map or a missing virtual inverse is caught. Gripper's hand-written inverse map restores every sampled state."""
+"""`ip_runtime.sim.checks`: checking an inverse map on sampled states. The shipped maps (gripper's hand-written one too)
+restore every sampled state, `sample_states` is deterministic per seed, and a wrong map or a missing virtual inverse is
+caught with the state it fails to restore."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The compiled path (bit masks) agrees with the model on random walks: applicability, states, goals and successors."""
+"""`ip_runtime.sim.compiled`: the compiled path (bit masks) agrees with the model on random walks in the paper's
+domains: applicability, states, goals and successors, and its encoding round-trips."""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""Inverse maps derived from the PDDL: equal to the hand-written maps, exact virtual inverses for irreversible actions, the maps of logistics and tyreworld, negative preconditions and constants, an action without inverse said with why, and a hand-written inverse that does not undo refused. The derived inverse map on conditional, universal and derived-predicate domains: real and mirrored virtual inverses, the actions without one and why, and a map that holds for every shipped IPC domain. An action that loses what it deletes gets no inverse, with the reason and two sampled states it merges; one whose precondition fixes the deleted atom keeps an exact virtual inverse."""
+"""`ip_runtime.sim.inverse`: inverse maps derived from the PDDL. They equal the hand-written maps of blocksworld,
+gripper and ballmoving; irreversible actions get exact virtual inverses (cooking, logistics, tyreworld, negative
+preconditions and constants); conditional, universal and derived-predicate effects get real or mirrored virtual
+inverses; an action that loses what it deletes gets none, with the reason and two sampled states it merges, while one
+whose precondition fixes the deleted atom keeps an exact virtual inverse. A hand-written inverse that does not undo is
+refused, and every shipped IPC domain gets a map that holds."""
 
 from __future__ import annotations
 

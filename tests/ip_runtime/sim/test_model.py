@@ -1,4 +1,5 @@
-"""The facade ip_runtime.sim.model still exports every public name it had before it was split into parse, lifting, models and task, with the same __all__."""
+"""`ip_runtime.sim.model`, the facade over parse, lifting, models and task: it still exports every public name the
+single module defined, with the same ``__all__``, and a star import gives them."""
 
 from __future__ import annotations
 

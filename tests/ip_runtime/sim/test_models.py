@@ -1,4 +1,7 @@
-"""DomainModel and ProblemModel: an unstratifiable derived-predicate program is refused; problems read action-cost values, the metric and the goal formula. Fuzzed input to the PDDL domain and problem readers (random bytes, text, mutations of real files): a model or a one-line InputError, never another exception. The PDDL domain model: negative preconditions are read without their requirement declared, as unified-planning reads them."""
+"""`ip_runtime.sim.models`: `DomainModel` and `ProblemModel`. An unstratifiable derived-predicate program is refused;
+problems read action-cost values, the metric and the goal formula; negative preconditions are read without their
+requirement declared, as unified-planning reads them. Fuzzed input to the domain and problem readers (random bytes,
+text, mutations of real files) gives a model or a one-line InputError, never another exception."""
 
 from __future__ import annotations
 

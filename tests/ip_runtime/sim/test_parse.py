@@ -1,4 +1,8 @@
-"""Reading PDDL files as planners do: quirks of published files (undeclared requirements, no requirements, 'object' among the types, sections in any order, actions without precondition or effect) are accepted with one warning line per file. Requirements that include others mean them all (:adl, :quantified-preconditions, :fluents): a type hierarchy under :adl alone reads as under its spelled-out requirements, without a warning. The quirk warnings keep the logger name 'ip_runtime.sim.model' that scripts silence."""
+"""`ip_runtime.sim.parse`: reading PDDL files as planners do. Quirks of published files (undeclared or no requirements,
+'object' among the types, sections in any order, actions without precondition or effect) are accepted with one warning
+line per file, under the logger name 'ip_runtime.sim.model' that scripts silence; requirements that include others mean
+them all (:adl, :quantified-preconditions, :fluents), so a type hierarchy under :adl alone reads as under its
+spelled-out requirements, without a warning."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Fuzzed plan files: read_plan gives actions of the domain or a one-line InputError, never another exception. Plan parsing: a huge bad action name gives a short error naming the file and line."""
+"""`ip_runtime.sim.plans`: fuzzed plan files give `read_plan` actions of the domain or a one-line InputError, never
+another exception, and a megabytes-long bad action name gives a short error naming the file and line."""
 
 from __future__ import annotations
 

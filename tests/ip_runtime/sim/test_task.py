@@ -1,4 +1,9 @@
-"""Task semantics: derived predicates are recomputed after every action, and grounding prunes actions by static facts as planners do while still grounding a pruned action on demand. Seeded random walks in every shipped IPC problem: the simulator's applicability, successor states and goal checks agree with unified-planning's simulator (or with the compiled path where unified-planning cannot read the files). Task-level semantics of the three domains: goal checks (a full tower, cooking's exact match with negative goals), virtual actions grounded only on demand, and action names parsed with case and spacing normalised and unknown names or arities refused."""
+"""`ip_runtime.sim.task`: task semantics. Derived predicates are recomputed after every action and are never effects;
+grounding prunes actions by static facts as planners do, while a pruned action is still grounded on demand with its
+reason; goal checks (a full tower, cooking's exact match with negative goals), virtual actions grounded only on demand,
+and action names parsed with case and spacing normalised, unknown names, objects or arities refused. Seeded random walks
+in every shipped IPC problem: applicability, successor states and goal checks agree with unified-planning's simulator,
+or with the compiled path where unified-planning cannot read the files."""
 
 from __future__ import annotations
 

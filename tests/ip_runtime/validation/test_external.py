@@ -1,4 +1,9 @@
-"""The external validator's verdicts agree with unified-planning, and its feedback names the failed part of a complex precondition or the unmet condition of a conditional effect behind a missed goal. The domain.yaml feedback rules: the shipped ones are well formed, a bad rule or message field is reported with the file. The external validator's feedback on gripper, from its domain.yaml rules. The rule-based external validator: each step's added and deleted atoms equal unified-planning's states, each built-in domain's hand-written step and goal messages, the generic messages when no rule applies, and success judged after the last step only."""
+"""`ip_runtime.validation.external`: the rule-based external validator. Its verdicts agree with unified-planning, each
+step's added and deleted atoms equal unified-planning's states, and success is judged after the last step only.
+Feedback: each built-in domain's (and gripper's) hand-written step and goal messages from its domain.yaml rules, the
+generic messages when no rule applies or a rule's lookup fails, the failed part of a complex precondition, and the unmet
+condition of a conditional effect behind a missed goal. The shipped feedback rules are well formed, and a bad rule or
+message field is reported with the file."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Name maps of plan manifests: a benchmark's action, object and predicate names rewritten into the domain's (flat or per kind, a line's map over the file's), read alike by ip-verify and ip-validate --batch, and bad maps refused by name."""
+"""`ip_runtime.validation.manifest`: name maps of plan manifests (`NameMap`, `load_names`): a benchmark's action, object
+and predicate names rewritten into the domain's (flat or per kind, a line's map over the file's), read alike by
+ip-verify and ip-validate --batch with the verdicts of the plain names, and bad maps refused by name."""
 
 from __future__ import annotations
 

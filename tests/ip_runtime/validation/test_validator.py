@@ -1,4 +1,6 @@
-"""The validation API (`Validator`, `validate_plan`): plans given as text, lists or paths, a domain and a problem parsed once until the file changes, a built-in domain's own messages, and action costs read without changing the verdict (as unified-planning judges)."""
+"""`ip_runtime.validation.validator`: the validation API (`Validator`, `validate_plan`) takes plans as text, lists or
+paths, parses a domain and a problem once until the file changes, gives a built-in domain's own messages, and reads
+action costs without changing the verdict (as unified-planning judges)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""The ip-verify job: a rerun skips judged plans and refuses another config, infrastructure errors are judged again, an interrupt keeps every judged plan, workers judge each plan once and all start once a call is answered, and a bug is recorded as an internal error and never retried."""
+"""`ip_runtime.verify.job`: the ip-verify job with scripted models. A rerun skips judged plans and refuses another
+config, infrastructure errors are judged again, an interrupt keeps every judged plan and a rerun finishes, workers judge
+each plan once (its calls tagged with its key) and all start once a call is answered, and a bug is recorded as an
+internal error, trips no breaker and is never retried."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""Judging given plans with a method's validator chain beside the simulator's truth: the external validator is sound on every shipped domain and two IPC domains, scripted models' known mistakes give the expected verdicts and confusion counts, every method with a validator agrees with the simulator when its model is right, and a step the problem cannot ground ends the plan there."""
+"""`ip_runtime.verify.judge`: judging given plans with a method's validator chain beside the simulator's truth. The
+external validator is sound on every shipped domain and two IPC domains (and agrees with ip-validate --batch), scripted
+models' known mistakes (accepting everything, rejecting the second step) give the expected verdicts and confusion
+counts, every method with a validator agrees with the simulator when its model is right, and a step the problem cannot
+ground ends the plan there."""
 
 from __future__ import annotations
 

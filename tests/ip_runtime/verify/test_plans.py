@@ -1,4 +1,6 @@
-"""Plans read from an ip-run run directory with their recorded claims: every attempt judged again gives the episode's own verdicts step by step, and the final plans judged by the external validator match the episodes' success."""
+"""`ip_runtime.verify.plans`: plans read from an ip-run run directory with their recorded claims: every attempt judged
+again gives the episode's own verdicts step by step, and the final plans judged by the external validator match the
+episodes' success."""
 
 from __future__ import annotations
 

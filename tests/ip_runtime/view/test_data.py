@@ -1,4 +1,7 @@
-"""The viewer's data: a retried episode is shown with its own calls only. How the viewer aligns transcript calls with step records: without tags it walks the loop's order, and that walk agrees with the tags wherever it names a step. What the viewer gathers from scripted-model runs: every episode once with its calls, and each call aligned with the step it served."""
+"""`ip_runtime.view.data`: what the viewer gathers from runs. From scripted-model runs with deliberate mistakes
+(`support.viewer.sweep`): every episode once with its calls, each call aligned with the step it served; a retried
+episode shown with its own calls only; and a transcript without the attempt and step tags aligned by the loop's order,
+which agrees with the tags wherever it names a step."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Calls tied to the steps they served by their attempt and step-index tags: every model call of a planning pass carries them and the viewer looks each call's step up by them."""
+"""`ip_runtime.view.episode`: calls tied to the steps they served by their attempt and step-index tags: every model call
+of a planning pass carries them (one planner call per step record, answering with its action) and the viewer looks each
+call's step up by them."""
 
 from __future__ import annotations
 

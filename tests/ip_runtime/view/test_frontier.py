@@ -1,6 +1,6 @@
-"""The viewer's success-against-cost panels (ip_runtime/view/frontier.py): one per domain and kind of cost,
-every method's point on it and the frontier's points marked, and one frontier table per domain in the
-overview's data."""
+"""`ip_runtime.view.frontier`: the viewer's success-against-cost panels, from the records of `support.frontier`: one per
+domain and kind of cost, every method's point on it and the frontier's points marked, and one frontier table per domain
+in the overview's data."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The viewer's page files: one data file per episode and per chunk of calls, no secret and no network address anywhere."""
+"""`ip_runtime.view.page`: the viewer's page files: one data file per episode and per chunk of calls, no secret (not
+even one planted in a transcript) and no network address anywhere, and page data that cannot close its script tag."""
 
 from __future__ import annotations
 
