@@ -21,8 +21,8 @@ Fixtures:
 - ``oracle_for``: `support.scripted.oracle_for`, the simulator's answers to every step for given problems;
 - ``up_env``: unified-planning's environment, set up once (no credits banner, PDDL's naming rules);
 - ``chromium``: the path of a headless Chromium, or the test is skipped saying it is missing;
-- ``llama_server``: one real llama-cpp-python server (the shipped SmolLM2 GGUF, 1 thread, 127.0.0.1) for the
-  session, stopped however it ends; its tests carry ``xdist_group("llama_server")`` so that parallel
+- ``llama_server``: one real llama-cpp-python server (the shipped SmolLM2 GGUF, 1 thread, a RAM prompt cache,
+  127.0.0.1) for the session, stopped however it ends; its tests carry ``xdist_group("llama_server")`` so that parallel
   workers share it rather than start one each.
 
 A fixture is named as the support function it hands out, so a test body reads the same either way.
@@ -38,6 +38,10 @@ from typing import Any, Callable
 import pytest
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+# Under pytest-xdist, every worker may run the embedded model at once: each takes its share of the cores
+# (1 thread on 2 cores with -n 2), never more, since llama.cpp's threads spin when they outnumber the cores.
+if os.environ.get("PYTEST_XDIST_WORKER_COUNT"):
+    os.environ.setdefault("IP_EMBEDDED_JOBS", os.environ["PYTEST_XDIST_WORKER_COUNT"])
 
 TIERS = ("model", "subprocess", "browser", "slow")
 
@@ -128,7 +132,9 @@ def chromium() -> str:
 def llama_server() -> Any:
     from support.loopback import LlamaCppServer
 
-    srv = LlamaCppServer(n_threads=1, ready_s=900)  # the wait ends when it answers; 900 s bounds a hang
+    # its RAM cache keeps evaluated prompts, as a deployment serving repeated prompts would: the tests' later
+    # episodes of the same prompts are answered without evaluating them again
+    srv = LlamaCppServer(n_threads=1, ready_s=900, cache_bytes=2 << 30)  # 900 s bounds a hang
     srv.start()  # raises with the server's output if it does not come up (and stops it)
     try:
         yield srv

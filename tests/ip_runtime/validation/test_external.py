@@ -27,7 +27,7 @@ from ip_runtime.sim.plans import parse_plan
 
 
 def test_rooms_plan_verdicts_agree_with_unified_planning(tmp_path):
-    from sim_helpers import up_verdict
+    from support.sim_helpers import up_verdict
 
     up = _up_problem(*ROOMS)
     task = Task.load(*ROOMS)
