@@ -8,6 +8,7 @@ import importlib
 import json
 import subprocess
 import sys
+
 import pytest
 from support.configs import REPO_ROOT as ROOT
 
@@ -19,14 +20,15 @@ def test_every_moved_path_is_the_module_it_became():
     for old, new in MOVED.items():
         assert importlib.import_module(old) is importlib.import_module(new), old
     # the forms users write
-    from ip_runtime.runner import RunConfig, config_hash  # noqa: F401
     from ip_runtime.generators import generate  # noqa: F401
+    from ip_runtime.runner import RunConfig, config_hash  # noqa: F401
+
     from ip_runtime import planner
 
     assert planner.optimal_plan is importlib.import_module("ip_runtime.planning.planner").optimal_plan
     from ip_runtime.records import EpisodeRecord
-    from ip_runtime.validation import validate_plan  # noqa: F401
     from ip_runtime.report import load_record_set  # noqa: F401
+    from ip_runtime.validation import validate_plan  # noqa: F401
 
     assert EpisodeRecord is importlib.import_module("ip_runtime.records.episode").EpisodeRecord
 

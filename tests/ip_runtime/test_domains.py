@@ -8,25 +8,29 @@ virtual_actions PDDL or a malformed declaration is one line naming the file and 
 
 from __future__ import annotations
 
-import pytest
-from ip_runtime.core.errors import InputError
-from support.adl_data import TOLL
-import yaml
-from support.sim_helpers import DOMAINS, up_problem
-from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.validation.external import check_rules
-from ip_runtime.planning.generators import generate
-from support.domain_copies import _copy
-from support.domain_copies import _edit
 import os
+
+import pytest
+import yaml
+from support.adl_data import TOLL
+from support.domain_copies import _copy, _edit
+from support.sim_helpers import DOMAINS, up_problem
+
+from ip_runtime.core.errors import InputError
+from ip_runtime.domains import DOMAINS_DIR, load_domain
+from ip_runtime.planning.generators import generate
+from ip_runtime.validation.external import check_rules
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.sim_helpers import up_verdict
-from ip_runtime.planning.generators import read_problem_set
-from ip_runtime.sim.checks import require_inverse_map
-from support.foreign_domains import copy
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from support.foreign_domains import copy
+from support.sim_helpers import up_verdict
+
 from ip_runtime.domains import _load
+from ip_runtime.planning.generators import read_problem_set
+from ip_runtime.sim.checks import require_inverse_map
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],
@@ -34,16 +38,11 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
-from support.fuzzing import BW
-from support.fuzzing import _file
-from support.fuzzing import SEEDS
-from support.fuzzing import _one_line
-from support.fuzzing import inputs
-from support.effect_domains import WORKSHOP_P
-from support.effect_domains import domain
-from support.effect_domains import WORKSHOP
-from ip_runtime.cli.run import CONF_DIR
+from support.effect_domains import WORKSHOP, WORKSHOP_P, domain
+from support.fuzzing import BW, SEEDS, _file, _one_line, inputs
 from support.lamps import lamps
+
+from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.domains import available_domains
 
 

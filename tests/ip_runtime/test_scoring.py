@@ -5,20 +5,19 @@ plan's total cost by the simulator (Fast Downward's own figure where the plan is
 
 from __future__ import annotations
 
-from support.configs import TESTS_DIR
-from pathlib import Path
-from ip_runtime.sim.model import Task
-from support.adl_data import REACH
-from support.adl_data import ROOMS
 import re
 import shutil
+from pathlib import Path
+
+from support.adl_data import REACH, ROOMS
+from support.configs import TESTS_DIR, composed
+from support.scripted import PlanOracle, scripted_lm
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
-from support.configs import composed
-from support.scripted import scripted_lm
-from support.scripted import PlanOracle
+from ip_runtime.sim.model import Task
 
 
 def test_translation_ok_reads_goal_formulas_and_derived_atoms():

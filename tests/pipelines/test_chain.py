@@ -16,30 +16,27 @@ call, as `pipelines.steps.TypedStep` is called; one test goes through a real `Ty
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
+
 import dspy
 import pytest
+from support.scripted import scripted_lm
+
 from ip_runtime.lm import current_tags
 from pipelines.chain import DECISIONS, majority, normalise, run_chain
 from pipelines.config import StepEntry
 from pipelines.contract import STEPS, Context, StepSpec
 from pipelines.steps import StepFailure, TypedStep
-from support.scripted import scripted_lm
 
-import os
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import DOMAIN, PLAN, PROBLEM, TASK, VOCAB, play, settings
 from support.scripted import Oracle
+
 from pipelines.config import MethodConfig, Schedule
 from pipelines.program import MethodProgram
-from support.branching_problem import VOCAB
-from support.branching_problem import PLAN
-from support.branching_problem import TASK
-from support.branching_problem import DOMAIN
-from support.branching_problem import play
-from support.branching_problem import PROBLEM
-from support.branching_problem import settings
 
 
 # ------------------------------------------------------------------------------------------------ votes: n

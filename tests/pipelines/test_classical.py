@@ -6,19 +6,21 @@ from __future__ import annotations
 
 import os
 import shutil
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.configs import composed
+from support.llmpddl import DATA
+from support.records import _records
+from support.scripted import Oracle, oracle_for, scripted_lm
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.fast_downward import fd_version
 from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.planning.planner import BUILTIN
 from ip_runtime.records.episode import EpisodeRecord
-from ip_runtime.report.tables import build_report
 from ip_runtime.report.render import render_markdown
+from ip_runtime.report.tables import build_report
 from ip_runtime.run.job import run
-from support.configs import composed
-from support.scripted import Oracle, oracle_for, scripted_lm
-from support.records import _records
-from support.llmpddl import DATA
 
 
 class Mistaken(Oracle):

@@ -7,17 +7,21 @@ fallback naming the step and the field. The shipped method files load and name t
 from __future__ import annotations
 
 import json
+import os
+
 import pytest
+from support.configs import composed
+
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.core.errors import InputError
 from pipelines.config import MethodConfig, load_method
-from support.configs import composed
-import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import IP
+from support.configs import SHIPPED
+
 from ip_runtime.report.tables import METHOD_LABELS
 from ip_runtime.run.job import settings_from
-from support.configs import SHIPPED
-from support.branching_problem import IP
 
 
 # --------------------------------------------------------------------------------------- the method

@@ -4,19 +4,16 @@ may use it, its inputs fed by the earlier steps' outputs, in a scripted episode 
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
+from support.program_episode import DOMAIN, PROBLEM, SETTINGS, TASK, VOCAB, play
+from support.scripted import Oracle
+
 from ip_runtime.scoring import score_episode
 from pipelines.config import Schedule, load_method
 from pipelines.contract import STEPS, register_step
 from pipelines.program import MethodProgram
-from support.scripted import Oracle
-from support.program_episode import SETTINGS
-from support.program_episode import VOCAB
-from support.program_episode import TASK
-from support.program_episode import DOMAIN
-from support.program_episode import play
-from support.program_episode import PROBLEM
 
 
 class DoubleCheck(dspy.Signature):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 import yaml
+
 import signatures as S
 from ip_runtime.domains import available_domains, load_domain
 from ip_runtime.planning.generators import generate

@@ -5,16 +5,13 @@ token budget, saying how many it left out."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import DOMAIN, IP, PROBLEM, TASK, play, wrong_state
 from support.scripted import Oracle
+
 from pipelines.config import MethodConfig
 from pipelines.memory import Memory
-from support.branching_problem import IP
-from support.branching_problem import wrong_state
-from support.branching_problem import TASK
-from support.branching_problem import DOMAIN
-from support.branching_problem import play
-from support.branching_problem import PROBLEM
 
 
 # ------------------------------------------------------------------------------------------- memory: all

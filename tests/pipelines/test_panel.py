@@ -11,19 +11,18 @@ feedback is what the re-planner hears.
 
 from __future__ import annotations
 
+import os
 from typing import Any
+
 import pytest
 from pydantic import ValidationError
+
 from pipelines.config import MethodConfig
 from pipelines.panel import combine
 
-import os
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import DOMAIN, PROBLEM, TASK, play
 from support.scripted import Oracle
-from support.branching_problem import play
-from support.branching_problem import PROBLEM
-from support.branching_problem import DOMAIN
-from support.branching_problem import TASK
 
 
 # ---------------------------------------------------------------------------------------------- critic panels

@@ -15,12 +15,15 @@ import json
 import os
 import tempfile
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+
 from ip_runtime.domains import load_domain
 from ip_runtime.records.episode import INFRASTRUCTURE, read_jsonl, read_records
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],
@@ -28,43 +31,32 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
-from support.fuzzing import SCRATCH
-from support.fuzzing import _task
-from support.fuzzing import _domain
-from support.fuzzing import _problem
-from support.effect_domains import WORKSHOP_P
-from support.effect_domains import LIT
-from support.effect_domains import domain
-from support.effect_domains import WORKSHOP
-from support.effect_domains import LIT_P
-from ip_runtime.run.job import run
-from pipelines.config import MethodConfig
-from support.configs import composed
-from support.scripted import Oracle, scripted_lm
-from support.lamps import lamps
-from support.lamps import _episode
+import inspect
+
 import dspy
+from support.configs import METHODS, SHIPPED, composed
+from support.effect_domains import LIT, LIT_P, WORKSHOP, WORKSHOP_P, domain
+from support.fuzzing import SCRATCH, _domain, _problem, _task
+from support.lamps import _episode, lamps
+from support.program_episode import (
+    DOMAIN,
+    PROBLEM,
+    SETTINGS,
+    TASK,
+    VOCAB,
+    composed_method,
+    play,
+)
+from support.scripted import Oracle, oracle_factory, scripted_lm
+from support.synthetic_runs import _records, _run_shipped
+
+from ip_runtime.run.job import run
+from ip_runtime.runtime import SymbolicRuntime
 from ip_runtime.scoring import score_episode
-from pipelines.config import Schedule
+from pipelines.config import MethodConfig, Ramp, Schedule
+from pipelines.demos import load_demos
 from pipelines.program import MethodProgram, ProgramSettings
 from signatures import vocabulary
-from support.configs import SHIPPED
-from support.synthetic_runs import _run_shipped
-from support.synthetic_runs import _records
-from ip_runtime.runtime import SymbolicRuntime
-from pipelines.config import Ramp
-from pipelines.demos import load_demos
-import inspect
-from support.configs import METHODS
-from support.program_episode import composed_method
-from support.program_episode import SETTINGS
-from support.program_episode import VOCAB
-from support.program_episode import TASK
-from support.program_episode import DOMAIN
-from support.program_episode import PROBLEM
-from support.program_episode import play
-from support.scripted import oracle_factory
-
 
 # ------------------------------------------------------------------------------------ model answers
 _CFG: dict | None = None
@@ -73,7 +65,6 @@ def _run_config() -> dict:
     global _CFG
     if _CFG is None:
         from omegaconf import OmegaConf
-
         from support.configs import composed
 
         cfg = composed(["count=1", "cache=false", "progress=false", "max_refinements=1", "translation_attempts=1",
@@ -126,9 +117,10 @@ def _garble(answer: dict, how: tuple, salt: int):
 @given(answers(), st.sampled_from(["no_validator", "inverse_prompt", "self_correction", "external_validator",
                                    "inverse_prompt_whole"]), st.booleans())
 def test_model_answers_end_as_a_record(plan: list, method: str, translate: bool) -> None:
-    from ip_runtime.run.job import run
     from support.configs import composed
     from support.scripted import Oracle, scripted_lm
+
+    from ip_runtime.run.job import run
 
     oracle = Oracle(_domain, {_problem.text: _task})
     counter = itertools.count()
@@ -158,10 +150,11 @@ def test_model_answers_end_as_a_record(plan: list, method: str, translate: bool)
 def test_an_episode_on_a_conditional_domain_uses_the_mirrored_inverse_and_falls_back(tmp_path, composed, oracle_for):
     """The scripted model (the oracle of tests/support/scripted.py) plays inverse_prompt on the workshop: heat
     is checked with its conditional virtual inverse, clean-all (no inverse) by the state check alone."""
+    from support.scripted import scripted_lm
+
     from ip_runtime.planning.generators import read_problem_set
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
-    from support.scripted import scripted_lm
 
     problem = WORKSHOP_P.replace("(:goal (and (hot c1) (not (on l1))))",
                                  "(:goal (and (hot c2) (not (dirty c1)) (not (on l1))))")

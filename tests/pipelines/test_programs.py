@@ -6,23 +6,21 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 import pytest
+from support.program_episode import DOMAIN, SETTINGS, VOCAB, composed_method, play
+from support.training import StateVerifier
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.lm import read_transcript
 from ip_runtime.run.job import settings_from as run_settings
 from pipelines.config import MethodConfig, Schedule
-from pipelines.program import MethodProgram
-from pipelines.steps import TypedStep
-from support.training import StateVerifier
 from pipelines.demos import load_demos
+from pipelines.program import MethodProgram
 from pipelines.programs import load_whole_program
-from support.program_episode import composed_method
-from support.program_episode import SETTINGS
-from support.program_episode import VOCAB
-from support.program_episode import DOMAIN
-from support.program_episode import play
+from pipelines.steps import TypedStep
 
 
 def NextActionPlanner(*args, **kw):

@@ -5,17 +5,13 @@ exact calls, seeds and temperatures and a step record per judged candidate; iden
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import DOMAIN, IP, PLAN, PROBLEM, TASK, play, wrong_state
 from support.scripted import Oracle
+
 from ip_runtime.cli.run import CONF_DIR
 from pipelines.config import MethodConfig, load_method
-from support.branching_problem import IP
-from support.branching_problem import wrong_state
-from support.branching_problem import PLAN
-from support.branching_problem import TASK
-from support.branching_problem import DOMAIN
-from support.branching_problem import play
-from support.branching_problem import PROBLEM
 
 
 class FirstWrongAt:

@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 import pytest
 from support.configs import composed
 from support.scripted import Oracle, scripted_lm
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.domains import load_domain
 from ip_runtime.lm import TranscriptWriter, read_transcript
@@ -23,7 +25,6 @@ from pipelines.config import Schedule, load_method
 from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.proposers import PROPOSERS, Candidate, Proposer, register_proposer
 from signatures import vocabulary
-
 
 DOMAIN = load_domain("blocksworld")
 

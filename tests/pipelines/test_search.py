@@ -16,23 +16,20 @@ its action unless given, so every node is new unless a test says otherwise.
 from __future__ import annotations
 
 import itertools
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
 import pytest
+
 from pipelines.search import STATUSES, Node, SearchResult, run_search
 
-import os
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.branching_problem import DOMAIN, IP, PLAN, PROBLEM, TASK, play, wrong_state
 from support.scripted import Oracle
+
 from pipelines.config import MethodConfig
-from support.branching_problem import IP
-from support.branching_problem import wrong_state
-from support.branching_problem import PLAN
-from support.branching_problem import TASK
-from support.branching_problem import DOMAIN
-from support.branching_problem import play
-from support.branching_problem import PROBLEM
 
 
 # ----------------------------------------------------------------------------------------------- search

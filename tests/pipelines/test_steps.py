@@ -4,6 +4,7 @@ its engine has one (none where no seed is configured)."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 from support.scripted import scripted_lm

@@ -5,8 +5,10 @@ the base one, and an answer outside the vocabulary does not parse."""
 from __future__ import annotations
 
 import json
+
 import dspy
 import pytest
+
 import signatures as S
 from ip_runtime.domains import load_domain
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+
 import dspy
+
 import signatures as S
 from ip_runtime.domains import load_domain
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 DATA = Path(__file__).resolve().parents[1] / "data" / "adl"
 
 ROOMS = (DATA / "rooms-domain.pddl", DATA / "rooms-p01.pddl")

@@ -5,7 +5,9 @@ and on the simulator side by side, giving per step the perceived state, the symb
 from __future__ import annotations
 
 import os
+
 import pytest
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 from ip_runtime.domains import load_domain  # noqa: E402

@@ -7,9 +7,10 @@ scripted answer and returns the result, the engine, the score and every call's (
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
-from support.scripted import scripted_lm
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.planning.planner import optimal_plan
@@ -17,7 +18,7 @@ from ip_runtime.scoring import score_episode
 from pipelines.config import MethodConfig, Schedule
 from pipelines.program import MethodProgram, ProgramSettings
 from signatures import vocabulary
-
+from support.scripted import scripted_lm
 
 DOMAIN = load_domain("blocksworld")
 

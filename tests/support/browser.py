@@ -9,9 +9,9 @@ import shutil
 import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 NO_CHROMIUM = "no chromium on PATH (scripts/setup.sh installs Debian's package as root)"

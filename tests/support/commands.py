@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from support.scripted import oracle_factory
 
+from support.scripted import oracle_factory
 
 TESTS = Path(__file__).resolve().parents[1]
 

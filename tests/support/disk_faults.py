@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.records.episode import EpisodeRecord
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+
 import yaml
+
 from ip_runtime.domains import DOMAINS_DIR
 
 

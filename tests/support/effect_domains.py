@@ -6,10 +6,10 @@ it with its first task (which derives the inverse map), and `holds` checks that 
 from __future__ import annotations
 
 from pathlib import Path
+
 from ip_runtime.domains import _load, load_domain
 from ip_runtime.sim.checks import check_inverse_map, sample_states
 from ip_runtime.sim.model import ProblemModel, Task
-
 
 WORKSHOP = """
 (define (domain workshop)

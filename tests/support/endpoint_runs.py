@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 

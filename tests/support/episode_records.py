@@ -6,7 +6,9 @@ records split over two job directories, with a duplicate, a line that is no reco
 from __future__ import annotations
 
 from pathlib import Path
+
 import pytest
+
 from ip_runtime.records.episode import EpisodeRecord, StepRecord, append_jsonl
 
 

@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from support.configs import composed
-from support.scripted import oracle_factory
+
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
-
+from support.configs import composed
+from support.scripted import oracle_factory
 
 SLIPPY = ["runtime.fault_rate=0.5", "runtime.fault_actions=[pickup,unstack]"]
 

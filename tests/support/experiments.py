@@ -3,6 +3,5 @@
 from __future__ import annotations
 
 
-
 def exp(name: str) -> str:
     return f"experiment={name}"

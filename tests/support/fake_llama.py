@@ -9,13 +9,16 @@ import json
 import os
 import threading
 import time
+
 import dspy
+
 from ip_runtime.lm import (
     AsyncLlamaCppEngine,
     LlamaCppEngine,
     TranscribedLM,
     TranscriptWriter,
 )
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 

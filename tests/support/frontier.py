@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 import pytest
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.records.episode import INFRASTRUCTURE, EpisodeRecord  # noqa: E402
-
 
 MODEL = "local/smollm2"
 

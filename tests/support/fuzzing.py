@@ -11,13 +11,16 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
-from ip_runtime.domains import DOMAINS_DIR, load_domain
+
 from ip_runtime.core.errors import MAX_MESSAGE, InputError
+from ip_runtime.domains import DOMAINS_DIR, load_domain
 from ip_runtime.planning.generators import generate
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],

@@ -7,14 +7,14 @@ of a method with it, returning the record, the transcript and the engines."""
 from __future__ import annotations
 
 from pathlib import Path
+
 from ip_runtime.domains import load_domain
-from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.lm import read_transcript
+from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
 from support.configs import composed
 from support.scripted import Oracle, oracle_for, scripted_lm
-
 
 LAMPS = """
 (define (domain lamps)

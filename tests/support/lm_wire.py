@@ -10,10 +10,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import Any, Literal
+
 import dspy
 import pytest
 from dspy.utils.exceptions import AdapterParseError
+
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.lm import (  # noqa: E402
     TranscriptWriter,
@@ -24,7 +27,6 @@ from ip_runtime.lm import (  # noqa: E402
 )
 from signatures.vocab import bounded_list_type, pattern_type  # noqa: E402
 from support.loopback import LoopbackLLM  # noqa: E402
-
 
 ACTION = r"^\((pickup|stack)( (b1|b2)){0,2}\)$"
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.planning.planner import default_planner
-
 
 LAMPS = """(define (domain lamps)
   (:requirements :strips :typing)

@@ -5,8 +5,8 @@ mutations of the reference (for ip-validate's and ip-verify's corpora)."""
 from __future__ import annotations
 
 import functools
-from typing import Any
 import random
+from typing import Any
 
 __all__ = ["up_env"]
 

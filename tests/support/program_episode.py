@@ -7,18 +7,19 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
+
 from ip_runtime.domains import load_domain
-from ip_runtime.planning.generators import generate
 from ip_runtime.lm import TranscriptWriter
+from ip_runtime.planning.generators import generate
 from ip_runtime.run.job import settings_from
 from pipelines.config import MethodConfig
 from pipelines.program import MethodProgram, ProgramSettings
 from signatures import vocabulary
 from support.configs import composed
 from support.scripted import Oracle, scripted_lm
-
 
 DOMAIN = load_domain("blocksworld")
 

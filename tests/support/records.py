@@ -6,9 +6,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import EpisodeRecord  # noqa: E402
-from ip_runtime.records.episode import read_jsonl
+from ip_runtime.records.episode import (
+    EpisodeRecord,  # noqa: E402
+    read_jsonl,
+)
 
 
 def _rec(pid: str, success: bool = False, error: str | None = None, retry: int = 0, calls: int = 4,

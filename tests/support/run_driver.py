@@ -62,11 +62,11 @@ def _hold(where: str) -> None:
 
 
 def _install(argv: list[str]) -> None:
-    import ip_runtime.records.episode as records
     import ip_runtime.lm.session as session
+    import ip_runtime.records.episode as records
     from ip_runtime.domains import load_domain
-    from ip_runtime.planning.generators import generate
     from ip_runtime.lm import current_tags
+    from ip_runtime.planning.generators import generate
     from support.scripted import oracle_for, scripted_lm
 
     domain = load_domain(_arg(argv, "domain", "blocksworld"))

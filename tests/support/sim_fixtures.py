@@ -5,8 +5,9 @@ applies an action that must be applicable."""
 from __future__ import annotations
 
 import pytest
-from support.sim_helpers import make_task
+
 from ip_runtime.sim.model import Task
+from support.sim_helpers import make_task
 
 
 def step(task: Task, text: str, state) -> frozenset[str]:

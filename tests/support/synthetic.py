@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+
 from ip_runtime.records.episode import read_jsonl
+
 # ----------------------------------------------------------------------------- the measurement, checked
 
 

@@ -150,9 +150,8 @@ def make_sweep(root: Path, domains: Sequence[str] = PAPER_DOMAINS, ns: Sequence[
 
 
 def _run_shipped(tmp_path, name: str, domain: str = "blocksworld", count: int = 1):
-    from support.scripted import oracle_factory
-
     from ip_runtime.run.job import run
+    from support.scripted import oracle_factory
 
     run_dir = tmp_path / f"{name}-{domain}"
     run(composed([f"method={name}", f"domain={domain}", f"count={count}", f"run_dir={run_dir}", "progress=false",

@@ -9,7 +9,6 @@ from pathlib import Path
 from dspy.lm15 import Message, Response, ThinkingPart, Usage
 
 from ip_runtime.lm import read_transcript
-
 from support.reasoning_proxy import REASONING_TOKENS, thought_for
 from support.scripted import ScriptedEngine
 
@@ -36,14 +35,13 @@ class ThinkingEngine(ScriptedEngine):
 
 
 def episode_with(form: str | None, run_dir: Path) -> tuple[dict, list[dict]]:
-    from support.configs import composed
-    from support.scripted import Oracle
-
     from ip_runtime.domains import load_domain
     from ip_runtime.lm import TranscribedLM
     from ip_runtime.planning.generators import generate
     from ip_runtime.records.episode import read_jsonl
     from ip_runtime.run.job import run
+    from support.configs import composed
+    from support.scripted import Oracle
 
     dom = load_domain("blocksworld")
     oracle = Oracle(dom, {p.text: p.task(dom) for p in generate(dom, 3, 1, 0)})

@@ -5,7 +5,9 @@ problem of another domain); `_files`, a problem and a valid plan written under a
 from __future__ import annotations
 
 from pathlib import Path
+
 import pytest
+
 from ip_runtime.domains import DOMAINS_DIR, load_domain
 from ip_runtime.planning.generators import generate
 

@@ -12,13 +12,14 @@ import random
 import subprocess
 import sys
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.planning import _plans
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.sim.model import Task
 from ip_runtime.verify import read_verifications
 from support import configs
+from support.planning import _plans
 from support.scripted import scripted_lm
 
 

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+
 from ip_runtime.records.episode import read_jsonl
 from support.synthetic_runs import make_run
 

@@ -6,17 +6,18 @@ routine, Task.simulate, and the third-party pddl parser is imported by ip_runtim
 from __future__ import annotations
 
 import ast
+import os
 import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
 import pytest
 from support.configs import REPO_ROOT as ROOT
-import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.domains import REPO_ROOT
-
 
 PACKAGES = ("ip_runtime", "pipelines", "signatures")
 

@@ -9,12 +9,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.commands import ENV, _exit2, one_line_error
+
 from ip_runtime.core.errors import InputError
-from support.commands import _exit2
-from support.commands import one_line_error
-from support.commands import ENV
 from pipelines.config import load_method
 
 

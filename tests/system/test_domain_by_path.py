@@ -7,19 +7,21 @@ from __future__ import annotations
 import os
 import shutil
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 import yaml
+from support.cli_runner import cli
+from support.configs import composed
+from support.scripted import oracle_factory
+
 from ip_runtime.cli.run import CONF_DIR
-from ip_runtime.domains import DOMAINS_DIR, available_domains, load_domain
 from ip_runtime.core.errors import InputError
+from ip_runtime.domains import DOMAINS_DIR, available_domains, load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
 from ip_runtime.sim.checks import require_inverse_map
-from support.configs import composed
-from support.scripted import oracle_factory
-from support.cli_runner import cli
 
 
 def copy_domain(tmp_path: Path, new_name: str, edit=None) -> Path:

@@ -9,18 +9,18 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.configs import composed  # noqa: E402
+from support.endpoint_runs import ip_run, lines, overrides
+from support.loopback import FlakyLLM, refused_api_base  # noqa: E402
+
 from ip_runtime.records.episode import INFRASTRUCTURE, read_episode_records  # noqa: E402
 from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
-from ip_runtime.run.job import (run)
-from support.configs import composed  # noqa: E402
-from support.loopback import FlakyLLM, refused_api_base  # noqa: E402
-from support.endpoint_runs import ip_run
-from support.endpoint_runs import lines
-from support.endpoint_runs import overrides
-
+from ip_runtime.run.job import run
 
 # one of each fault of `CAMPAIGN_RATES`, two rate limits and server errors, and one answer that is no JSON
 INFRA_FAULTS = ["429", "500", "stall", "reset", "truncate", "429", "500"]

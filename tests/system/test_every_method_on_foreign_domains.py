@@ -7,22 +7,21 @@ from __future__ import annotations
 
 import os
 import shutil
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 import yaml
+from support.configs import METHODS, PAPER_METHODS, composed
+from support.foreign_domains import copy
+from support.llmpddl import DATA, LLMPDDL
+from support.records import _records
+from support.scripted import PlanOracle, oracle_factory, scripted_lm
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
 from ip_runtime.sim.model import ProblemModel
-from support.configs import METHODS, PAPER_METHODS, composed
-from support.scripted import oracle_factory
-from support.foreign_domains import copy
-from support.scripted import scripted_lm
-from support.records import _records
-from support.scripted import PlanOracle
-from support.llmpddl import LLMPDDL
-from support.llmpddl import DATA
 
 
 @pytest.mark.slow

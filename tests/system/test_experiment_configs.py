@@ -5,16 +5,16 @@ launcher config composes."""
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import importlib.util
 import itertools
+
 import pytest
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
-from ip_runtime.run.job import settings_from
-from support.configs import composed
+from support.configs import REPO_ROOT, composed
 from support.experiments import exp
 
+from ip_runtime.run.job import settings_from
 
 REPO = REPO_ROOT
 

@@ -6,12 +6,12 @@ from __future__ import annotations
 import os
 import subprocess
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.commands import _oracle_build, run_args
 from support.configs import composed
-from support.commands import run_args
 from support.records import keys
-from support.commands import _oracle_build
 
 
 def _small_tmpfs(where: Path, size: str) -> bool:

@@ -3,17 +3,17 @@ today's program with every predictor's demos, and ip-run sends those demos to th
 
 from __future__ import annotations
 
-from support.configs import TESTS_DIR
 import json
 from pathlib import Path
+
 import pytest
-from support.configs import composed
+from support.configs import TESTS_DIR, composed
 from support.scripted import oracle_factory
+
 from ip_runtime.domains import load_domain
 from ip_runtime.lm import read_transcript
 from ip_runtime.planning.generators import generate
 from ip_runtime.run.job import run
-
 
 DATA = TESTS_DIR / "data" / "programs"
 

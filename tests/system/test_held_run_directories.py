@@ -4,15 +4,15 @@ equals what the old code wrote (tests/data/rundirs/expected), and the summary's 
 
 from __future__ import annotations
 
-from support.configs import TESTS_DIR
 import json
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
-import pytest
 
+import pytest
+from support.configs import TESTS_DIR
 
 DATA = TESTS_DIR / "data" / "rundirs"
 

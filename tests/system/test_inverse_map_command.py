@@ -3,19 +3,21 @@ which, pasted into domain.yaml, loads as a hand-written map that holds on every 
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from support.configs import REPO_ROOT
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 import yaml
+from support.foreign_domains import copy
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.sim.checks import require_inverse_map
-from support.foreign_domains import copy
-
 
 BIN = Path(sys.executable).parent
 

@@ -4,6 +4,7 @@ file, before writing any record."""
 from __future__ import annotations
 
 from pathlib import Path
+
 import pytest
 
 

@@ -9,9 +9,18 @@ import os
 import subprocess
 import sys
 from pathlib import Path
-import pytest
-from support.ipc_data import folders, mutations, plan_cost, plan_lines, plans, up_env, up_problem, up_reader
 
+import pytest
+from support.ipc_data import (
+    folders,
+    mutations,
+    plan_cost,
+    plan_lines,
+    plans,
+    up_env,
+    up_problem,
+    up_reader,
+)
 
 IP_VALIDATE = Path(sys.executable).parent / "ip-validate"
 

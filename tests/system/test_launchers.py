@@ -5,29 +5,32 @@ bytes already written. The jobs run on a loopback endpoint or the synthetic mode
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
-import importlib.util
-import os
-import subprocess
-import sys
-from pathlib import Path
-import pytest
-from support.netutil import NO_LOOPBACK, loopback_ok
-from ip_runtime.records.episode import read_jsonl
-from support.loopback import LoopbackLLM
-from support.experiments import exp
 import csv
+import importlib.util
 import json
+import os
 import re
 import secrets
 import shutil
 import signal
 import socket
+import subprocess
+import sys
 import tempfile
 import time
 import urllib.request
 from collections import Counter
+from pathlib import Path
+
+import pytest
 import yaml
+from support.configs import REPO_ROOT
+from support.experiments import exp
+from support.loopback import LoopbackLLM
+from support.netutil import NO_LOOPBACK, loopback_ok
+
+from ip_runtime.records.episode import read_jsonl
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 

@@ -6,13 +6,13 @@ cost."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from support.configs import composed
-from support.configs import SHIPPED
+from support.configs import SHIPPED, composed
+
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
-
 
 DOMAINS = ("blocksworld", "ballmoving", "cooking", "gripper")
 

@@ -4,23 +4,23 @@ model call by tests/support/run_driver.py, so the test is decided by events, not
 
 from __future__ import annotations
 
-from support.configs import TESTS_DIR
 import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from support.configs import TESTS_DIR
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from ip_runtime.core.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
+from support.commands import ENV, one_line_error, run_args
 from support.configs import composed
-from support.scripted import oracle_factory
-from support.commands import run_args
-from support.commands import one_line_error
 from support.records import keys
-from support.commands import ENV
+from support.scripted import oracle_factory
 
+from ip_runtime.core.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
 
 TESTS = TESTS_DIR
 
@@ -71,7 +71,9 @@ def test_two_ip_runs_into_one_directory(tmp_path: Path) -> None:
         first.wait()
     before = keys(episodes)
     assert len(before) == 1 and before[0].split("/")[2] == "p01", before  # the second did not write either
-    from ip_runtime.run.job import run  # the rerun in this process: the lock died with the first
+    from ip_runtime.run.job import (
+        run,  # the rerun in this process: the lock died with the first
+    )
 
     summary = run(composed(run_args(run_dir, count=3)[:-1] + [f"run_dir={run_dir}"]),
                   lm_factory=oracle_factory("blocksworld", count=3))

@@ -3,17 +3,19 @@ installed ip-verify, and compared with the file's own VAL verdicts: every plan a
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from support.configs import REPO_ROOT
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
-
 
 REPO = REPO_ROOT
 

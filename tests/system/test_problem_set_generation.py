@@ -5,20 +5,23 @@ refuses a bad planner kind or an unknown planner key in one line."""
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import os
 import subprocess
 import sys
 from pathlib import Path
+
 import pytest
+from support.configs import REPO_ROOT
 from support.sim_helpers import up_problem, up_verdict
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
-os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.cli.validate import main as validate_main
-from support.cli_runner import cli
-from ip_runtime.planning.fast_downward import fd_version
 
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.cli_runner import cli
+
+from ip_runtime.cli.validate import main as validate_main
+from ip_runtime.planning.fast_downward import fd_version
 
 REPO = REPO_ROOT
 

@@ -3,14 +3,15 @@ end, the finish) beside the summary on stdout."""
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from support.configs import REPO_ROOT
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-
 
 REPO = REPO_ROOT
 

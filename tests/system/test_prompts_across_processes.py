@@ -9,13 +9,14 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+import pytest
 from support.configs import composed  # noqa: E402
 from support.scripted import oracle_factory  # noqa: E402
+
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
-import pytest
-
 
 BIN = Path(sys.executable).parent
 

@@ -6,30 +6,33 @@ the next run completes exactly the planned episodes."""
 
 from __future__ import annotations
 
-from support.configs import TESTS_DIR
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
 import pytest
+from support.configs import TESTS_DIR
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE, read_episode_records  # noqa: E402
-from ip_runtime.run.job import (run)
-from support.configs import composed  # noqa: E402
-from support.loopback import FlakyLLM  # noqa: E402
-from support.endpoint_runs import ip_run
-from support.endpoint_runs import lines
-from support.endpoint_runs import overrides
 import random
 import signal
 import time
 from collections import Counter
-from ip_runtime.records.episode import read_jsonl
+
+from support.configs import composed  # noqa: E402
+from support.endpoint_runs import ip_run, lines, overrides
+from support.loopback import (
+    FlakyLLM,  # noqa: E402
+    LoopbackLLM,
+)
 from support.procutil import default_sigint
+
+from ip_runtime.records.episode import INFRASTRUCTURE, read_episode_records, read_jsonl  # noqa: E402
 from ip_runtime.report.tables import load_records
-from support.loopback import LoopbackLLM
+from ip_runtime.run.job import run
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import os
 import subprocess
 import sys
+
 import pytest
-from ip_runtime.lm.synthetic import parse_label
+from support.configs import REPO_ROOT
+
 # ----------------------------------------------------------------------------- the measurement, checked
 from support.synthetic import records
 
+from ip_runtime.lm.synthetic import parse_label
 
 ROOT = REPO_ROOT
 

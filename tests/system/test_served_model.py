@@ -5,19 +5,21 @@ records like the same episode run on the embedded model."""
 from __future__ import annotations
 
 import importlib.util
-
 import os
 from pathlib import Path
 from typing import Any
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.configs import composed  # noqa: E402
+
 from ip_runtime.domains import load_domain  # noqa: E402
 from ip_runtime.lm import TypedJSONAdapter, read_transcript  # noqa: E402
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
 from signatures import SIGNATURES, constrained, vocabulary  # noqa: E402
-from support.configs import composed  # noqa: E402
 
 
 def _installed(*modules: str) -> bool:

@@ -12,15 +12,17 @@ import os
 import re
 import subprocess
 from pathlib import Path
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.reasoning_proxy import REASONING_TOKENS, ReasoningProxy  # noqa: E402
 from support.configs import composed  # noqa: E402
+from support.reasoning_proxy import REASONING_TOKENS, ReasoningProxy  # noqa: E402
+
 from ip_runtime.lm import read_transcript  # noqa: E402
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
-
 
 EPISODE = ["method=inverse_prompt", "domain=blocksworld", "n=3", "count=1", "max_refinements=1", "max_steps=1",
            "cache=false", "progress=false", "lm=vllm", "lm.structured=json_object_schema", "lm.num_retries=0",

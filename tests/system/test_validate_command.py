@@ -4,17 +4,18 @@ pipelines or signatures)."""
 
 from __future__ import annotations
 
-from support.validation import files  # noqa: F401, F811  (a fixture)
-
-from support.configs import REPO_ROOT
 import json
-import subprocess
-from pathlib import Path
-import pytest
 import os
+import subprocess
 import sys
-from support.validation import _files
+from pathlib import Path
 
+import pytest
+from support.configs import REPO_ROOT
+from support.validation import (
+    _files,
+    files,  # noqa: F401, F811  (a fixture)
+)
 
 REPO = REPO_ROOT
 

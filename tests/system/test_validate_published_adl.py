@@ -6,11 +6,20 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import pytest
-from support.ipc_data import IPC, mutations, plan_lines, plans, up_env, up_problem, up_reader
-from ip_runtime.sim.model import Task
-from support.adl_data import PUBLISHED
 
+import pytest
+from support.adl_data import PUBLISHED
+from support.ipc_data import (
+    IPC,
+    mutations,
+    plan_lines,
+    plans,
+    up_env,
+    up_problem,
+    up_reader,
+)
+
+from ip_runtime.sim.model import Task
 
 IP_VALIDATE = [sys.executable, "-m", "ip_runtime.cli.validate"]
 

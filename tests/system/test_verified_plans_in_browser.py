@@ -4,15 +4,13 @@ plan shown like an attempt, its first inapplicable step marked as a false accept
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from ip_runtime.verify import run
 from support.scripted import oracle_for
-from support.verify import blocksworld_corpus
-from support.verify import factory
-from support.verify import composed
-from support.verify import records
-from support.verify import _accept_all
+from support.verify import _accept_all, blocksworld_corpus, composed, factory, records
+
+from ip_runtime.verify import run
 
 
 @pytest.mark.browser

@@ -7,20 +7,24 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from ip_runtime.domains import load_domain
+from support.verify import (
+    BIN,
+    ENV,
+    _cli,
+    blocksworld_corpus,
+    composed,
+    factory,
+    records,
+)
+
 from ip_runtime.core.errors import InputError
+from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.verify import run
-from support.verify import blocksworld_corpus
-from support.verify import BIN
-from support.verify import _cli
-from support.verify import factory
-from support.verify import composed
-from support.verify import records
-from support.verify import ENV
 
 
 @pytest.mark.subprocess

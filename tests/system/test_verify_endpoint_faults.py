@@ -7,15 +7,13 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.verify import _cli, _loopback, blocksworld_corpus, composed, records
+
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.verify import run
-from support.verify import blocksworld_corpus
-from support.verify import _loopback
-from support.verify import _cli
-from support.verify import records
-from support.verify import composed
 
 
 @pytest.mark.subprocess

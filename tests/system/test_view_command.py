@@ -3,14 +3,16 @@ argument) as a short message and exit 2, without a traceback."""
 
 from __future__ import annotations
 
-from support.viewer import sweep  # noqa: F401, F811  (a fixture)
-
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from support.viewer import sweep  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+
 from ip_runtime.view import PAGE
 
 

@@ -7,32 +7,35 @@ search tree; and the episodes that did not run, counted apart by ip-report and t
 
 from __future__ import annotations
 
-from support.execution_runs import arm_run  # noqa: F401, F811  (a fixture)
-from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
-from support.viewer import sweep  # noqa: F401, F811  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
-
 import os
 import subprocess
 from pathlib import Path
+
 import pytest
+from support.execution_runs import (
+    arm_run,  # noqa: F401, F811  (a fixture)
+    symbolic_run,  # noqa: F401, F811  (a fixture)
+)
+from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
 from support.netutil import NO_LOOPBACK, loopback_ok
+from support.viewer import sweep  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl, read_records  # noqa: E402
-from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
-from support.records import _rec
 import re
+
 from support.browser import dump
-from ip_runtime.view import align_calls, build_view, collect
 from support.execution_runs import _record
 from support.frontier import PLAN
-from ip_runtime.domains import load_domain
-from support.lamps import lamps
-from support.lamps import _episode
-from support.synthetic_runs import _records
-from support.synthetic_runs import _run_shipped
+from support.lamps import _episode, lamps
+from support.records import _rec
+from support.synthetic_runs import _records, _run_shipped
 from support.thinking import episode_with
 from support.viewer import records
+
+from ip_runtime.domains import load_domain
+from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl, read_records  # noqa: E402
+from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
+from ip_runtime.view import align_calls, build_view, collect
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)

@@ -1,9 +1,12 @@
 import sys
 from pathlib import Path
+
 sys.path.insert(0, "/work/wt/old/tests"); sys.path.insert(0, "/work/wt/old")
 import test_optimize as t
+
 from ip_runtime.optimize.job import _problems
 from ip_runtime.optimize.job import settings_from as optimize_settings
+
 out = Path(sys.argv[1]); out.mkdir(parents=True, exist_ok=True)
 # one step (the state check), as test_bootstrap_program_is_saved_loaded_and_sent_by_the_loop
 cfg = t.compose_config(["step=verify", "count=4", "per_problem=2", "max_bootstrapped_demos=2",

@@ -3,14 +3,16 @@ domain file, an empty ``out``) in one line and exit 2, and reports its progress 
 
 from __future__ import annotations
 
-from support.commands import binary_file  # noqa: F401, F811  (a fixture)
-
 import os
 from pathlib import Path
+
+from support.commands import binary_file  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.commands import _exit2
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
-from support.commands import _exit2
 
 
 def test_ip_generate_bad_paths(tmp_path: Path, binary_file: Path, capsys) -> None:

@@ -4,8 +4,10 @@ an argument that is not key=value) exits 2 with one line on stderr."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+
 from ip_runtime.cli.optimize import main as optimize_cli
 
 

@@ -5,19 +5,22 @@ and exit 2."""
 
 from __future__ import annotations
 
-from support.commands import binary_file  # noqa: F401, F811  (a fixture)
-from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
-
 import json
 import os
 from pathlib import Path
+
+from support.commands import binary_file  # noqa: F401, F811  (a fixture)
+from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-import pytest
-from ip_runtime.records.episode import append_jsonl
-from support.records import record
-from support.commands import _exit2
 import csv
+
+import pytest
+from support.commands import _exit2
+from support.records import record
+
 from ip_runtime.cli.report import main as report_cli
+from ip_runtime.records.episode import append_jsonl
 
 
 def test_ip_report_bad_paths(tmp_path: Path, binary_file: Path, capsys) -> None:

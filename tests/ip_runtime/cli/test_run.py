@@ -9,17 +9,21 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE, read_records  # noqa: E402
+from support.commands import _oracle_build, run_args
 from support.configs import composed  # noqa: E402
-from support.scripted import scripted_lm  # noqa: E402
-from support.scripted import refuse
 from support.disk_faults import _FullDiskOS
-from support.commands import run_args
 from support.records import keys
-from support.commands import _oracle_build
+from support.scripted import (
+    refuse,
+    scripted_lm,  # noqa: E402
+)
+
+from ip_runtime.records.episode import INFRASTRUCTURE, read_records  # noqa: E402
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
@@ -44,8 +48,8 @@ def test_full_disk_during_a_run_then_rerun(tmp_path: Path, monkeypatch, capsys) 
     """ENOSPC on the third record: one line, exit 2, two whole records and nothing torn; a rerun after
     space is freed completes exactly the planned episodes (main: a traceback, and a short write went
     undetected and was counted as done)."""
-    import ip_runtime.records.episode as records
     import ip_runtime.lm.session as session
+    import ip_runtime.records.episode as records
     from ip_runtime.cli.run import _job
 
     run_dir = tmp_path / "run"

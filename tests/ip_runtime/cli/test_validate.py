@@ -8,39 +8,36 @@ requirements, numeric and temporal constructs, unknown actions, a binary domain.
 
 from __future__ import annotations
 
+import json
+import os
+import random
+import shutil
+from pathlib import Path
+
+import pytest
+from support.adl_data import ROOMS, TOLL
+from support.configs import REPO_ROOT
 from support.validation import files  # noqa: F401, F811  (a fixture)
 
-from support.configs import REPO_ROOT
-import json
-import random
-from pathlib import Path
-import pytest
 from ip_runtime.cli.validate import main
 from ip_runtime.sim.model import ProblemModel, Task
-from support.adl_data import TOLL
-from support.adl_data import ROOMS
-import os
-import shutil
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-import yaml
-from support.sim_helpers import up_problem, up_verdict
-from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.planning.generators import generate, read_problem_set
-from support.foreign_domains import DATA
-from support.commands import _exit2
-from ip_runtime.domains import _load
-from support.effect_domains import WORKSHOP_P
-from support.effect_domains import domain
-from support.effect_domains import holds
-from support.effect_domains import WORKSHOP
-from support.lamps import lamps
-from support.sim_helpers import DOMAINS
-from support.planning import _plans
 import io
+
+import yaml
+from support.commands import _exit2
+from support.effect_domains import WORKSHOP, WORKSHOP_P, domain, holds
+from support.foreign_domains import DATA
+from support.lamps import lamps
+from support.planning import _plans
+from support.sim_helpers import DOMAINS, up_problem, up_verdict
+from support.validation import BW, _files
+
 from ip_runtime.cli.validate import batch
+from ip_runtime.domains import DOMAINS_DIR, _load, load_domain
+from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.validation.validator import validate_plan
-from support.validation import BW
-from support.validation import _files
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -133,9 +130,9 @@ def test_inverse_map_output_of_a_conditional_virtual_inverse_loads_back(tmp_path
 
 
 def test_inverse_map_command_prints_the_reason_and_pastes_back(tmp_path, capsys):
-    from ip_runtime.cli.validate import main
-
     import yaml
+
+    from ip_runtime.cli.validate import main
 
     folder = lamps(tmp_path)
     assert main(["--inverse-map", str(folder)]) == 0
@@ -161,6 +158,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     out, err = capsys.readouterr()
     return rc, out, err
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", DOMAINS)
 def test_ip_validate_agrees_with_unified_planning(name, tmp_path, capsys):
     domain = load_domain(name)

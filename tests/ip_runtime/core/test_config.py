@@ -6,6 +6,7 @@ directories of the job in `SEARCH_PATH`; an unknown key, a bad value or an inter
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import contextvars
 from pathlib import Path

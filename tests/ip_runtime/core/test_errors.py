@@ -4,6 +4,7 @@ message to one line of bounded length, idempotently."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.core.errors import MAX_MESSAGE, bound_message, clip, quote
 

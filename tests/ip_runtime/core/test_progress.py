@@ -8,9 +8,10 @@ import os
 import re
 import time
 from types import SimpleNamespace
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.lm import UsageMeter
 from ip_runtime.core.progress import Progress, format_duration
+from ip_runtime.lm import UsageMeter
 
 
 class Tty(io.StringIO):

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+
 from ip_runtime.core.runlock import LOCK_FILE, RunDirBusy, hold_run_dir
 
 

@@ -20,38 +20,50 @@ episodes write their records while the queued ones never start.
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
 import pytest
-from ip_runtime.core.errors import InputError
-from ip_runtime.jobs import (ERROR_CHARS, Breaker, Engine, Outcome, error_text, pending, refuse_other_config,
-                             superseded)
-from ip_runtime.lm import UsageMeter
-from ip_runtime.records.episode import INFRASTRUCTURE
+from support.netutil import NO_LOOPBACK, loopback_ok
 from support.scripted import refuse, scripted_lm
 
-import os
-import sys
-from pathlib import Path
-from support.netutil import NO_LOOPBACK, loopback_ok
+from ip_runtime.core.errors import InputError
+from ip_runtime.jobs import (
+    ERROR_CHARS,
+    Breaker,
+    Engine,
+    Outcome,
+    error_text,
+    pending,
+    refuse_other_config,
+    superseded,
+)
+from ip_runtime.lm import UsageMeter
+from ip_runtime.records.episode import INFRASTRUCTURE
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.run.job import run
 from support.configs import composed  # noqa: E402
-from support.loopback import FlakyLLM  # noqa: E402
-from support.records import _rec
-from support.endpoint_runs import lines
-from support.endpoint_runs import overrides
-from ip_runtime.records.episode import read_jsonl
-from support.loopback import LoopbackLLM
+from support.endpoint_runs import lines, overrides
+from support.loopback import (
+    FlakyLLM,  # noqa: E402
+    LoopbackLLM,
+)
+from support.records import _rec, keys
+from support.scripted import oracle_factory, oracle_for
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
-from support.scripted import oracle_factory, oracle_for
-from support.records import keys
+from ip_runtime.records.episode import read_jsonl
+from ip_runtime.run.job import run
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_retry_errors_false_keeps_the_records_as_they_are(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
@@ -102,6 +114,7 @@ def test_the_breaker_learns_the_endpoint_is_alive_from_the_first_answered_call()
     b.record(_rec("p01", error=f"{INFRASTRUCTURE}LMServerError: 500"))  # unknown again
     assert (b.healthy, b.room(8)) == (False, 4)
 
+@pytest.mark.slow
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_every_worker_runs_after_the_first_answered_call(tmp_path: Path) -> None:
     """8 workers, lm.breaker=5: five episodes start; once one request is answered, the other three start

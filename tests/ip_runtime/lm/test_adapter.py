@@ -6,23 +6,26 @@ cache miss."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
 import dspy
 import pytest
-from support.netutil import NO_LOOPBACK, loopback_ok
-from ip_runtime.lm import TypedJSONAdapter
+from dspy.utils.exceptions import AdapterParseError
 from support.configs import PAPER_METHODS, composed
 from support.loopback import LoopbackLLM
-import os
-from dspy.utils.exceptions import AdapterParseError
+from support.netutil import NO_LOOPBACK, loopback_ok
+
+from ip_runtime.lm import TypedJSONAdapter
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.lm_wire import _probe
+
 from ip_runtime.lm import (  # noqa: E402
     TranscriptWriter,
     build_lm,
     read_transcript,
 )
-from support.lm_wire import _probe
-
 
 DSPY_FORMAT = dspy.JSONAdapter._prepare_response_format
 

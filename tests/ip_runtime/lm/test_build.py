@@ -5,11 +5,12 @@ getting its cap as ``max_completion_tokens``) and is refused where no provider t
 
 from __future__ import annotations
 
-from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
-
 import os
+
 import dspy
 import pytest
+from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
+
 from ip_runtime.lm import (
     LlamaCppEngine,
     LMConfigError,
@@ -17,15 +18,16 @@ from ip_runtime.lm import (
     build_lm,
     load_settings,
 )
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.configs import composed
+from support.lm_wire import Step, ask
+
+from ip_runtime.core.errors import InputError
 from ip_runtime.lm import (  # noqa: E402
     TypedJSONAdapter,
 )
-from support.lm_wire import Step
-from support.lm_wire import ask
-from ip_runtime.core.errors import InputError
 from ip_runtime.run.job import run
-from support.configs import composed
 
 
 @pytest.mark.parametrize("name, variable", [("openai", "OPENAI_API_KEY"), ("gemini", "GEMINI_API_KEY")])

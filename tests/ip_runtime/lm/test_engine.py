@@ -7,29 +7,40 @@ answers to a 40-value Literal and prompt contexts kept per step."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-import pytest
-from hydra.core.hydra_config import HydraConfig
-from ip_runtime.cli.run import CONF_DIR
-from ip_runtime.lm import LMConfigError, build_lm, transcript_context
-from ip_runtime.lm.engine import (JOBS_ENV, _cpu_ticks, available_cores, busy_cores, choose_threads,
-                                  concurrent_jobs, free_cores, others_busy)
 import asyncio
 import json
 import threading
+
 import dspy
+import pytest
 from dspy.lm15 import Config, Message, Request, UnsupportedFeatureError
+from hydra.core.hydra_config import HydraConfig
+from support.fake_llama import Echo, FakeLlama, fake_lm
+
+from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.lm import (
     LlamaCppEngine,
+    LMConfigError,
     TranscriptWriter,
     UsageMeter,
+    build_lm,
     read_transcript,
+    transcript_context,
 )
-from ip_runtime.lm.engine import bound_schema
+from ip_runtime.lm.engine import (
+    JOBS_ENV,
+    _cpu_ticks,
+    available_cores,
+    bound_schema,
+    busy_cores,
+    choose_threads,
+    concurrent_jobs,
+    free_cores,
+    others_busy,
+)
 from ip_runtime.lm.probe import ATOMS, Answer, PickFact  # noqa: E402
-from support.fake_llama import Echo
-from support.fake_llama import fake_lm
-from support.fake_llama import FakeLlama
 
 
 @pytest.mark.parametrize("requested, cores, jobs, want", [

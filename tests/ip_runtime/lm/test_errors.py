@@ -5,15 +5,22 @@ a step failure, a parse error, a bug)."""
 from __future__ import annotations
 
 import os
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.lm.errors import is_infrastructure  # noqa: E402
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_what_is_an_infrastructure_error() -> None:
-    from dspy.utils.exceptions import AdapterParseError, LMInvalidRequestError, LMRateLimitError, LMTimeoutError
+    from dspy.utils.exceptions import (
+        AdapterParseError,
+        LMInvalidRequestError,
+        LMRateLimitError,
+        LMTimeoutError,
+    )
 
     from ip_runtime.lm.errors import LMConfigError, ReplayMissError
     from pipelines.steps import StepFailure

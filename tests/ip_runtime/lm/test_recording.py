@@ -6,17 +6,20 @@ retried with one line per request, a timed-out request not sent again while the 
 
 from __future__ import annotations
 
-from support.lm_wire import recorder  # noqa: F401, F811  (a fixture)
-from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
-
 import http.server
 import json
 import os
 import threading
 import time
+
 import dspy
 import pytest
+from support.lm_wire import (
+    recorder,  # noqa: F401, F811  (a fixture)
+    upstream,  # noqa: F401, F811  (a fixture)
+)
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 from ip_runtime.lm import (
     TemperatureError,
     TranscriptWriter,
@@ -25,16 +28,13 @@ from ip_runtime.lm import (
     read_transcript,
     transcript_context,
 )
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.fake_llama import fake_lm
-from support.fake_llama import FakeLlama
-from support.fake_llama import Echo
 from dspy.utils.exceptions import LMServerError, LMTimeoutError
+from support.fake_llama import Echo, FakeLlama, fake_lm
+from support.lm_wire import _probe, ask, call
 from support.loopback import LoopbackLLM  # noqa: E402
-from support.lm_wire import call
-from support.lm_wire import _probe
 from support.reasoning_proxy import REASONING_TOKENS, ReasoningProxy, thought_for  # noqa: E402
-from support.lm_wire import ask
 
 
 @pytest.fixture
@@ -139,6 +139,7 @@ def keys(monkeypatch):
     for name in ("OPENAI_API_BASE", "OPENAI_BASE_URL", "GEMINI_API_BASE"):
         monkeypatch.delenv(name, raising=False)
 
+@pytest.mark.slow
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_a_timed_out_request_is_not_sent_again_while_the_server_computes_it(tmp_path):
     with LoopbackLLM(delay_s=0.0, faults=["hang"], hang_s=3.0, lifetime_s=600) as srv:
@@ -152,6 +153,7 @@ def test_a_timed_out_request_is_not_sent_again_while_the_server_computes_it(tmp_
     (line,) = read_transcript(path)
     assert line["error"]["type"] == "LMTimeoutError" and line["retried"] is False
 
+@pytest.mark.slow
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_retry_timeouts_re_sends_and_every_request_is_counted(tmp_path):
     # the first request is held until the end, so the client times out on it however slow the machine; the
@@ -180,6 +182,7 @@ def test_server_errors_are_retried_one_transcript_line_per_request(tmp_path):
     assert [line.get("retried") for line in lines] == [True, True, None] and lines[-1]["response"]
     assert (usage["lm_calls"], usage["lm_requests"], usage["lm_failed_requests"]) == (1, 3, 2)
 
+@pytest.mark.slow
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_when_every_request_fails_the_calls_and_requests_are_still_counted(tmp_path):
     with LoopbackLLM(delay_s=0.0, faults=["500"] * 10, lifetime_s=600) as srv:

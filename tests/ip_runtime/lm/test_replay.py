@@ -4,13 +4,14 @@ thinking as thinking."""
 
 from __future__ import annotations
 
-from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
-
 import asyncio
 import os
+
 import dspy
 import pytest
 from dspy.lm15 import Config, Message, Request
+from support.lm_wire import upstream  # noqa: F401, F811  (a fixture)
+
 from ip_runtime.lm import (
     ReplayMissError,
     TranscriptWriter,
@@ -18,16 +19,15 @@ from ip_runtime.lm import (
     build_lm,
     read_transcript,
 )
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.fake_llama import fake_lm
-from support.fake_llama import FakeLlama
-from support.fake_llama import Echo
+from support.fake_llama import Echo, FakeLlama, fake_lm
+from support.lm_wire import Step, ask
 from support.reasoning_proxy import REASONING_TOKENS, ReasoningProxy, thought_for  # noqa: E402
+
 from ip_runtime.lm import (  # noqa: E402
     TypedJSONAdapter,
 )
-from support.lm_wire import ask
-from support.lm_wire import Step
 
 
 def request(**config) -> Request:

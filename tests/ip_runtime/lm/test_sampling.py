@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from ip_runtime.lm.engine import LlamaCppEngine
-from ip_runtime.lm.probe import Answer
 from dspy.lm15 import Config, Message, Request
 
+from ip_runtime.lm.engine import LlamaCppEngine
+from ip_runtime.lm.probe import Answer
 
 STATES = [
     "b1 is on b2, b2 is on the table, b3 is on the table, the arm is empty.",

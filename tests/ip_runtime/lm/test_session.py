@@ -6,13 +6,19 @@ in it, and a model that cannot be built is an `LMConfigError` naming what to set
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 import pytest
-
-from ip_runtime.lm import LMConfigError, TypedJSONAdapter, load_settings, read_transcript
-from ip_runtime.lm.session import Session, configure_cache, make_adapter, open_session
 from support.scripted import scripted_factory, scripted_lm
+
+from ip_runtime.lm import (
+    LMConfigError,
+    TypedJSONAdapter,
+    load_settings,
+    read_transcript,
+)
+from ip_runtime.lm.session import Session, configure_cache, make_adapter, open_session
 
 VLLM = {**load_settings("vllm").model_dump(), "api_base": "http://127.0.0.1:9/v1", "model": "hosted_vllm/m"}
 

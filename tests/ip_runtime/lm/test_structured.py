@@ -6,24 +6,23 @@ structured-output mode chosen per provider, the modes a backend cannot send refu
 
 from __future__ import annotations
 
-from support.lm_wire import recorder  # noqa: F401, F811  (a fixture)
-
 import os
 from typing import Any
+
 import pytest
+from support.lm_wire import recorder  # noqa: F401, F811  (a fixture)
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.lm_wire import ACTION, CAP, TEMPERATURE, call
+from support.loopback import LoopbackLLM  # noqa: E402
+
 from ip_runtime.lm import (  # noqa: E402
     LMConfigError,
     available,
     build_lm,
 )
 from ip_runtime.lm.structured import plan_for, provider_schema, resolve_mode  # noqa: E402
-from support.loopback import LoopbackLLM  # noqa: E402
-from support.lm_wire import TEMPERATURE
-from support.lm_wire import call
-from support.lm_wire import CAP
-from support.lm_wire import ACTION
 
 
 @pytest.fixture(autouse=True)

@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+
 import pytest
+
+# ----------------------------------------------------------------------------- the measurement, checked
+from support.benchmarks import benchmark  # noqa: E402
 from support.configs import PAPER_METHODS, composed
+
 from ip_runtime.lm import LMConfigError, build_lm, read_transcript
 from ip_runtime.lm.synthetic import ERROR_KINDS, label, parse_label
 from ip_runtime.run.job import config_hash, run, settings_from
-# ----------------------------------------------------------------------------- the measurement, checked
-from support.benchmarks import benchmark  # noqa: E402
 
 _bench = benchmark("bench_synthetic")
 KINDS, campaign, measure, wilson = _bench.KINDS, _bench.campaign, _bench.measure, _bench.wilson
@@ -53,6 +56,7 @@ def test_the_rates_name_the_model_and_change_the_config_hash():
     with pytest.raises(LMConfigError, match="inapplicable"):
         build_lm({**some.lm, "errors": {"inapplicable": 0.7, "detour": 0.6}})
 
+@pytest.mark.slow
 def test_reruns_and_threads_reproduce_every_answer(tmp_path):
     rates = ["lm.errors.state=0.3", "lm.errors.inapplicable=0.1", "lm.errors.false_accept=0.2",
              "lm.errors.false_reject=0.1", "lm.errors.inverse=0.1", "lm.errors.difference=0.1",

@@ -4,11 +4,12 @@ report them, and a whole scripted episode with thinking recorded as without it, 
 
 from __future__ import annotations
 
+import os
+
+import pytest
 from support.reasoning_proxy import REASONING_TOKENS, thought_for
 from support.thinking import episode_with
 
-import os
-import pytest
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from ip_runtime.lm.thinking import reasoning_tokens, separate, split_think_tags  # noqa: E402
 

@@ -8,10 +8,13 @@ import json
 import os
 import threading
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.configs import composed
-from support.scripted import oracle_factory
 import dspy
+from support.configs import composed
+from support.fake_llama import Echo, FakeLlama, fake_lm
+from support.scripted import oracle_factory
+
 from ip_runtime.lm import (
     TranscriptWriter,
     UsageMeter,
@@ -19,9 +22,6 @@ from ip_runtime.lm import (
     read_transcript,
     transcript_context,
 )
-from support.fake_llama import fake_lm
-from support.fake_llama import FakeLlama
-from support.fake_llama import Echo
 from ip_runtime.run.job import run
 
 

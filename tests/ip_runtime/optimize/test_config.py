@@ -6,21 +6,30 @@ train and dev, and the reflection model built or handed over."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import importlib.util
 from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
+from support.configs import composed
+from support.scripted import scripted_lm
 
 from ip_runtime.core.errors import InputError
 from ip_runtime.domains import load_domain
 from ip_runtime.lm import TranscriptWriter
-from ip_runtime.optimize.config import (OPTIMIZERS, OptimizeConfig, check_optimizer, draw_problems, problem_key,
-                                        reflection_lm, settings_from, split_problems)
+from ip_runtime.optimize.config import (
+    OPTIMIZERS,
+    OptimizeConfig,
+    check_optimizer,
+    draw_problems,
+    problem_key,
+    reflection_lm,
+    settings_from,
+    split_problems,
+)
 from ip_runtime.planning.generators import generate
-from support.configs import composed
-from support.scripted import scripted_lm
 
 DOMAIN = load_domain("blocksworld")
 

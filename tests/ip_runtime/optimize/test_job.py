@@ -6,20 +6,19 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
+from support.scripted import oracle_factory
+from support.training import DOMAIN, PROBLEMS, StateVerifier
+
 from ip_runtime.cli.optimize import compose_config
 from ip_runtime.lm import TranscriptWriter, read_transcript
 from ip_runtime.optimize import optimize
 from pipelines.config import MethodConfig, Schedule
 from pipelines.program import MethodProgram, ProgramSettings
 from pipelines.programs import load_program
-from support.scripted import oracle_factory
 from signatures import vocabulary
-from support.training import StateVerifier
-from support.training import DOMAIN
-from support.training import PROBLEMS
-
 
 SETTINGS = ProgramSettings(max_refinements=10, translate=True, translation_attempts=3, execute=False, max_tokens=None)
 

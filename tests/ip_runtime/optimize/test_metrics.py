@@ -5,14 +5,14 @@ spacing, and the feedback has GEPA's five-argument form."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
+from support.training import DOMAIN, PROBLEMS, _task
+
 from ip_runtime.optimize import StepMetric, build_examples
 from ip_runtime.planning.planner import optimal_plan
 from signatures import DONE
-from support.training import _task
-from support.training import DOMAIN
-from support.training import PROBLEMS
 
 
 def test_metric_scores_right_and_wrong_answers():

@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.cli.optimize import compose_config
-from ip_runtime.planning.generators import generate
-from ip_runtime.lm import read_transcript
-from ip_runtime.optimize import optimize
 from support.scripted import oracle_factory
 from support.training import DOMAIN
+
+from ip_runtime.cli.optimize import compose_config
+from ip_runtime.lm import read_transcript
+from ip_runtime.optimize import optimize
+from ip_runtime.planning.generators import generate
 
 
 def test_whole_program_optimisation_saves_a_program_that_ip_run_loads_and_sends(tmp_path, composed):

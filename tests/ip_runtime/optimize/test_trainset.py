@@ -5,13 +5,13 @@ shortest path."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.training import DOMAIN, PROBLEMS, _task
+
 from ip_runtime.optimize import build_examples
 from ip_runtime.planning.planner import optimal_plan
 from signatures import DONE
-from support.training import _task
-from support.training import DOMAIN
-from support.training import PROBLEMS
 
 
 def test_validator_examples_are_labelled_by_the_simulator():

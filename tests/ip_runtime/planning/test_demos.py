@@ -5,12 +5,14 @@ and verdicts agree with the simulator, and ``demos=none`` gives none."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.foreign_domains import copy
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import read_problem_set
 from pipelines.demos import load_demos
-from support.foreign_domains import copy
 
 
 # ---------------------------------------------------------------------------------------------- demos

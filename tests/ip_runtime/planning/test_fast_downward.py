@@ -5,26 +5,29 @@ published :adl-only IPC domains the simulator accepts its plans and their cost."
 
 from __future__ import annotations
 
-import pytest
-from support.ipc_data import IPC, plans
-from ip_runtime.planning.fast_downward import fd_available, fd_plan
-from ip_runtime.sim.model import Task
-from support.adl_data import PUBLISHED
 import os
 import tempfile
 import time
 from pathlib import Path
+
+import pytest
+from support.adl_data import PUBLISHED
+from support.ipc_data import IPC, plans
+
+from ip_runtime.planning.fast_downward import fd_available, fd_plan
+from ip_runtime.sim.model import Task
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.planning import fast_downward
+from support.llmpddl import DATA
+from support.planner_inputs import LAMPS, NEVER, text
+
 from ip_runtime.domains import load_domain
+from ip_runtime.planning import fast_downward
 from ip_runtime.planning.fast_downward import fd_version
 from ip_runtime.sim.model import ProblemModel
-from support.llmpddl import DATA
-from support.planner_inputs import LAMPS
-from support.planner_inputs import NEVER
-from support.planner_inputs import text
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not fd_available(), reason="Fast Downward (up-fast-downward) is not installed")
 @pytest.mark.parametrize("name", PUBLISHED)
 def test_fast_downward_plans_them_and_the_simulator_agrees(name):

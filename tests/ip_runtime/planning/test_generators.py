@@ -11,25 +11,22 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 import yaml
-from support.sim_helpers import up_problem, up_verdict
-from ip_runtime.domains import DOMAINS_DIR, load_domain
-from ip_runtime.core.errors import InputError
-from ip_runtime.planning.generators import generate, read_problem_set
-from ip_runtime.planning.planner import default_planner
-from ip_runtime.sim.model import ProblemModel
 from support.foreign_domains import copy
-from support.sim_helpers import DOMAINS
-from ip_runtime.validation.external import validate_plan
-from ip_runtime.planning.generators import write_problem_set
-from ip_runtime.sim.plans import parse_plan
-from ip_runtime.sim.model import parse_atom
-from ip_runtime.sim.plans import read_plan
-from ip_runtime.planning.planner import BUILTIN
-from support.planner_inputs import planner
 from support.llmpddl import DATA
+from support.planner_inputs import planner
+from support.sim_helpers import DOMAINS, up_problem, up_verdict
+
+from ip_runtime.core.errors import InputError
+from ip_runtime.domains import DOMAINS_DIR, load_domain
+from ip_runtime.planning.generators import generate, read_problem_set, write_problem_set
+from ip_runtime.planning.planner import BUILTIN, default_planner
+from ip_runtime.sim.model import ProblemModel, parse_atom
+from ip_runtime.sim.plans import parse_plan, read_plan
+from ip_runtime.validation.external import validate_plan
 
 
 # ---------------------------------------------------------------------------------- reference plans

@@ -6,26 +6,24 @@ constants handed over as domain constants."""
 
 from __future__ import annotations
 
-import pytest
-from ip_runtime.core.errors import InputError
-from ip_runtime.sim.model import ProblemModel, Task
-from support.adl_data import TOLL
-from support.adl_data import REACH
-from support.adl_data import ROOMS
 import os
 from collections import deque
+
+import pytest
+from support.adl_data import REACH, ROOMS, TOLL
+
+from ip_runtime.core.errors import InputError
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate, read_problem_set
-from ip_runtime.sim.model import State
+from ip_runtime.sim.model import ProblemModel, State, Task
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.llmpddl import DATA
+from support.planner_inputs import LAMPS, NEVER, planner, text
+
 from ip_runtime.planning import fast_downward
 from ip_runtime.planning.fast_downward import fd_plan, fd_version
 from ip_runtime.planning.planner import BUILTIN, plan_task
-from support.llmpddl import DATA
-from support.planner_inputs import LAMPS
-from support.planner_inputs import planner
-from support.planner_inputs import NEVER
-from support.planner_inputs import text
 
 
 def test_the_built_in_search_plans_adl_and_derived_tasks():

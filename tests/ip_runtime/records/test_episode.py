@@ -8,22 +8,29 @@ infrastructure error."""
 
 from __future__ import annotations
 
-from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
-
 import json
 import os
 from pathlib import Path
+
 import pytest
+from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
+from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl, read_records  # noqa: E402
-from ip_runtime.report.tables import load_record_set  # noqa: E402
-from support.records import _rec
-from ip_runtime.records.episode import read_jsonl
-from support.execution_runs import _record
 from hypothesis import HealthCheck, Phase, given, settings
+from support.execution_runs import _record
+from support.records import _rec
+
 from ip_runtime.core.errors import InputError
+from ip_runtime.records.episode import (  # noqa: E402
+    INFRASTRUCTURE,
+    append_jsonl,
+    read_jsonl,
+    read_records,
+)
+from ip_runtime.report.tables import load_record_set  # noqa: E402
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],
@@ -31,14 +38,12 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
-from support.fuzzing import _record_lines
-from support.fuzzing import _file
-from support.fuzzing import _one_line
-from support.fuzzing import inputs
-from ip_runtime.core.errors import OutputError
-from support.records import record
 from support.disk_faults import _FullDiskOS
 from support.episode_records import fixture_records
+from support.fuzzing import _file, _one_line, _record_lines, inputs
+from support.records import record
+
+from ip_runtime.core.errors import OutputError
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)

@@ -6,6 +6,7 @@ ended in an infrastructure error, invalid lines counted and warned about by fiel
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import json
 import logging
@@ -15,8 +16,14 @@ import pytest
 from pydantic import ValidationError
 
 from ip_runtime.records.episode import INFRASTRUCTURE, StepRecord
-from ip_runtime.records.verification import (RECORD_VERSION, VERIFICATIONS, VerificationRecord, is_infrastructure,
-                                             read_verifications, verification_key)
+from ip_runtime.records.verification import (
+    RECORD_VERSION,
+    VERIFICATIONS,
+    VerificationRecord,
+    is_infrastructure,
+    read_verifications,
+    verification_key,
+)
 
 
 def rec(ident: str = "bw-p01-0", **fields) -> VerificationRecord:

@@ -6,6 +6,7 @@ rendered once, naming its model."""
 from __future__ import annotations
 
 import pytest
+
 # ----------------------------------------------------------------------------- the measurement, checked
 from support.benchmarks import benchmark  # noqa: E402
 

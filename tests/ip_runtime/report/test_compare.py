@@ -5,12 +5,19 @@ difference follow the two-proportion formula, and Table I marks the cells too sm
 from __future__ import annotations
 
 import math
+
 import pytest
-from ip_runtime.report.compare import MARK, differences, episodes_needed, newcombe, render_differences, \
-    unresolved_cells
+
+from ip_runtime.report.compare import (
+    MARK,
+    differences,
+    episodes_needed,
+    newcombe,
+    render_differences,
+    unresolved_cells,
+)
 from ip_runtime.report.render import render_markdown
 from ip_runtime.report.tables import Rate, Report, SuccessCell
-
 
 # Newcombe (1998), Stat. Med. 17:873-890, Table II, method 10 (hybrid score, no continuity correction)
 NEWCOMBE_TABLE_II = [

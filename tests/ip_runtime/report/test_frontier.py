@@ -5,21 +5,18 @@ CSV, PNG and Markdown that ip-report writes with readable method names, also for
 
 from __future__ import annotations
 
-from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
-
 import csv
 import os
+
+from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.frontier import MODEL, ON_CALLS, ON_TOKENS, PLAN, records
+
 from ip_runtime.cli.report import report_main  # noqa: E402
 from ip_runtime.records.episode import EpisodeRecord  # noqa: E402
 from ip_runtime.report.frontier import frontier_points, pareto  # noqa: E402
 from ip_runtime.report.tables import wilson  # noqa: E402
-from support.frontier import ON_CALLS
-from support.frontier import ON_TOKENS
-from support.frontier import MODEL
-from support.frontier import records
-from support.frontier import PLAN
-
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -4,11 +4,12 @@ confusion rates and a Table I per model."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
 
-from pathlib import Path
-from ip_runtime.report.tables import build_report, load_records
 from ip_runtime.report.render import render_markdown
+from ip_runtime.report.tables import build_report, load_records
 
 
 def test_markdown_cells(run_dir: Path) -> None:

@@ -5,6 +5,7 @@ the study's points, figure and report sections are written."""
 from __future__ import annotations
 
 import pytest
+
 # ----------------------------------------------------------------------------- the measurement, checked
 from support.benchmarks import benchmark  # noqa: E402
 

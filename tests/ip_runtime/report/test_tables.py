@@ -4,14 +4,24 @@ and every table's figures (success, accuracy, step confusion, cost, attempts) eq
 
 from __future__ import annotations
 
-from support.episode_records import run_dir  # noqa: F401, F811  (a fixture)
-
 from pathlib import Path
+
 import pytest
+from support.episode_records import (
+    fixture_records,
+    run_dir,  # noqa: F401, F811  (a fixture)
+)
+
 from ip_runtime.core.errors import InputError
-from ip_runtime.report.tables import CostRow, Rate, build_report, load_records, order_methods, wilson
 from ip_runtime.report.render import fmt_rate
-from support.episode_records import fixture_records
+from ip_runtime.report.tables import (
+    CostRow,
+    Rate,
+    build_report,
+    load_records,
+    order_methods,
+    wilson,
+)
 
 
 def test_wilson_known_values() -> None:

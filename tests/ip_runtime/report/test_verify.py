@@ -4,10 +4,11 @@ one row per protocol."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.verify import blocksworld_corpus, composed
+
 from ip_runtime.verify import run
-from support.verify import blocksworld_corpus
-from support.verify import composed
 
 
 def test_a_sweep_over_the_claims_protocol_is_reported_per_protocol(tmp_path):

@@ -11,32 +11,48 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+
 import pytest
 from support.netutil import NO_LOOPBACK, loopback_ok
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.lm.build import LMSettings  # noqa: E402
-from ip_runtime.records.episode import EpisodeRecord, read_records  # noqa: E402
-from ip_runtime.run.job import (LM_HASHED, LM_NOT_HASHED, RUN_HASHED, RUN_NOT_HASHED, RunConfig,  # noqa: E402
-                               config_hash, run, settings_from)
-from support.configs import composed  # noqa: E402
-from support.loopback import FlakyLLM, refused_api_base  # noqa: E402
-from support.endpoint_runs import lines
-from support.endpoint_runs import overrides
-from support.scripted import oracle_factory
-from support.verdicts import independent_verdict
-from ip_runtime.records.episode import read_jsonl
 import shutil
-from ip_runtime.domains import load_domain
-from ip_runtime.planning.generators import read_problem_set
-from support.configs import METHODS, PAPER_METHODS
+
+from support.configs import (
+    METHODS,
+    PAPER_METHODS,
+    SHIPPED,
+    composed,  # noqa: E402
+)
+from support.endpoint_runs import lines, overrides
 from support.foreign_domains import copy
+from support.loopback import (  # noqa: E402
+    FlakyLLM,
+    LoopbackLLM,  # noqa: E402
+    refused_api_base,
+)
 from support.records import keys
-from support.loopback import LoopbackLLM  # noqa: E402
-from ip_runtime.cli.run import CONF_DIR
-from pipelines.config import NEW_DEFAULTS, MethodConfig
-from support.configs import SHIPPED
-from ip_runtime.view import PAGE
+from support.scripted import oracle_factory
 from support.synthetic_runs import make_run
+from support.verdicts import independent_verdict
+
+from ip_runtime.cli.run import CONF_DIR
+from ip_runtime.domains import load_domain
+from ip_runtime.lm.build import LMSettings  # noqa: E402
+from ip_runtime.planning.generators import read_problem_set
+from ip_runtime.records.episode import EpisodeRecord, read_jsonl, read_records  # noqa: E402
+from ip_runtime.run.job import (  # noqa: E402
+    LM_HASHED,
+    LM_NOT_HASHED,
+    RUN_HASHED,
+    RUN_NOT_HASHED,
+    RunConfig,
+    config_hash,
+    run,
+    settings_from,
+)
+from ip_runtime.view import PAGE
+from pipelines.config import NEW_DEFAULTS, MethodConfig
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
@@ -91,8 +107,8 @@ def test_a_moved_server_resumes_and_another_model_is_refused(tmp_path: Path) -> 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_a_directory_of_the_old_hash_resumes_with_its_old_settings(tmp_path: Path) -> None:
     """Records before hash version 2 carry the v1 hash; the same settings resume them."""
-    from ip_runtime.domains import load_domain
     from ip_runtime.core.errors import InputError
+    from ip_runtime.domains import load_domain
     from ip_runtime.run.job import _config_hash_v1
 
     version = load_domain("blocksworld").spec.version

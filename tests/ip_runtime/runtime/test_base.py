@@ -3,18 +3,18 @@ settings, and the runtime saves frames of the given size (skipped without pybull
 
 from __future__ import annotations
 
-from support.arm import blocks  # noqa: F401, F811  (a fixture)
-
-from support.configs import REPO_ROOT
 import os
 import struct
+
 import pytest
+from support.arm import blocks  # noqa: F401, F811  (a fixture)
+from support.configs import REPO_ROOT
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 from ip_runtime.planning.generators import generate  # noqa: E402
 from ip_runtime.runtime.base import build_runtime  # noqa: E402
 from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime  # noqa: E402
-
 
 CONF = REPO_ROOT / "conf" / "runtime" / "pybullet.yaml"
 

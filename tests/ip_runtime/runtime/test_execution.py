@@ -5,15 +5,19 @@ time, are replayed independently."""
 
 from __future__ import annotations
 
-from support.execution_runs import arm_run  # noqa: F401, F811  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
-
 import os
 from pathlib import Path
+
+from support.execution_runs import (
+    arm_run,  # noqa: F401, F811  (a fixture)
+    symbolic_run,  # noqa: F401, F811  (a fixture)
+)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from support.verdicts import independent_verdict
-from ip_runtime.sim.model import Task
 from support.execution_runs import _record
+from support.verdicts import independent_verdict
+
+from ip_runtime.sim.model import Task
 
 
 def test_symbolic_faults_are_recorded_step_by_step(symbolic_run: Path) -> None:
@@ -75,9 +79,9 @@ def test_arm_frames_are_saved_in_the_run_and_referenced(arm_run: Path) -> None:
 
 def test_a_refused_action_is_recorded_with_its_unsatisfied_preconditions() -> None:
     from ip_runtime.domains import load_domain
-    from ip_runtime.runtime.execution import executed_step
     from ip_runtime.planning.generators import generate
     from ip_runtime.runtime import SymbolicRuntime
+    from ip_runtime.runtime.execution import executed_step
 
     domain = load_domain("blocksworld")
     task = generate(domain, 3, 1, 0)[0].task(domain)

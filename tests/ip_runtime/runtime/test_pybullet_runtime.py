@@ -5,22 +5,26 @@ makes the loop re-plan."""
 
 from __future__ import annotations
 
-from support.arm import blocks  # noqa: F401, F811  (a fixture)
-from support.arm import runtime  # noqa: F401, F811  (a fixture)
-
 import os
+
 import pytest
+from support.arm import (
+    blocks,  # noqa: F401, F811  (a fixture)
+    runtime,  # noqa: F401, F811  (a fixture)
+)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
-from ip_runtime.core.errors import InputError  # noqa: E402
-from ip_runtime.planning.generators import generate  # noqa: E402
-from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime  # noqa: E402
 from support.arm import _execute
 from support.configs import composed  # noqa: E402
 from support.scripted import oracle_factory  # noqa: E402
 from support.verdicts import independent_verdict
+
+from ip_runtime.core.errors import InputError  # noqa: E402
+from ip_runtime.planning.generators import generate  # noqa: E402
 from ip_runtime.records.episode import read_jsonl  # noqa: E402
 from ip_runtime.run.job import run  # noqa: E402
+from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime  # noqa: E402
 
 
 def test_infeasible_action_is_refused_without_moving_anything(blocks, runtime):

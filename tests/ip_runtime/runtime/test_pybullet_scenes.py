@@ -3,17 +3,21 @@ cooking are perceived exactly as the PDDL simulator computes them, the end effec
 
 from __future__ import annotations
 
-from support.arm import blocks  # noqa: F401, F811  (a fixture)
-from support.arm import runtime  # noqa: F401, F811  (a fixture)
-
 import os
+
 import pytest
+from support.arm import (
+    blocks,  # noqa: F401, F811  (a fixture)
+    runtime,  # noqa: F401, F811  (a fixture)
+)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
+from support.arm import _execute
+
 from ip_runtime.domains import load_domain  # noqa: E402
 from ip_runtime.planning.generators import generate  # noqa: E402
 from ip_runtime.runtime.pybullet_runtime import PyBulletRuntime  # noqa: E402
-from support.arm import _execute
 
 
 @pytest.mark.parametrize("n,index", [(3, 0), (3, 1), (4, 0), (4, 2)])

@@ -5,7 +5,9 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+
 import pytest
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 pytest.importorskip("pybullet", reason="the arm runtime needs pybullet")
 from ip_runtime.runtime.pybullet_world import write_png  # noqa: E402

@@ -6,18 +6,20 @@ precondition listed (negative ones as ``(not ...)``)."""
 
 from __future__ import annotations
 
-from support.sim_fixtures import bw  # noqa: F401, F811  (a fixture)
-from support.sim_fixtures import ck  # noqa: F401, F811  (a fixture)
-
 import random
+
 import pytest
+from support.adl_data import ROOMS, _up_problem
+from support.sim_fixtures import (
+    bw,  # noqa: F401, F811  (a fixture)
+    ck,  # noqa: F401, F811  (a fixture)
+    step,
+)
+from support.sim_helpers import make_task
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.sim.compiled import CompiledTask
 from ip_runtime.sim.model import DomainModel, ProblemModel, Task
-from support.adl_data import _up_problem
-from support.adl_data import ROOMS
-from support.sim_helpers import make_task
-from support.sim_fixtures import step
 
 
 def _up_atoms(up, state, atoms):

@@ -5,11 +5,20 @@ parenthesised list of names is an InputError quoting it."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 
 from ip_runtime.core.errors import InputError
-from ip_runtime.sim.atoms import TOKEN, atom, canonical, clip, diff_states, format_state, parse_atom
+from ip_runtime.sim.atoms import (
+    TOKEN,
+    atom,
+    canonical,
+    clip,
+    diff_states,
+    format_state,
+    parse_atom,
+)
 
 
 def test_atom_writes_lower_case_with_single_spaces():

@@ -4,14 +4,16 @@ caught with the state it fails to restore."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from support.domain_copies import _copy, _edit
 from support.sim_helpers import DOMAINS
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.sim.checks import check_inverse_map, sample_states
-from support.domain_copies import _copy
-from support.domain_copies import _edit
-import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 

@@ -4,8 +4,10 @@ domains: applicability, states, goals and successors, and its encoding round-tri
 from __future__ import annotations
 
 import random
+
 import pytest
 from support.sim_helpers import DOMAINS
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.sim.compiled import CompiledTask

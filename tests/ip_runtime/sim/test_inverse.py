@@ -10,29 +10,20 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 import yaml
-from ip_runtime.domains import DOMAINS_DIR, load_domain
+from support.effect_domains import LIT, LIT_P, WORKSHOP, WORKSHOP_P, domain, holds
+from support.foreign_domains import DATA, copy
+from support.lamps import LAMPS, lamps
+
 from ip_runtime.core.errors import InputError
-from ip_runtime.planning.generators import generate, read_problem_set
+from ip_runtime.domains import DOMAINS_DIR, NoInverseError, _load, load_domain
+from ip_runtime.planning.generators import generate, problem_files, read_problem_set
 from ip_runtime.sim.checks import check_inverse_map, require_inverse_map, sample_states
-from ip_runtime.sim.model import ProblemModel
-from support.foreign_domains import copy
-from ip_runtime.domains import _load
-from ip_runtime.planning.generators import problem_files
 from ip_runtime.sim.inverse import derive_inverse_map
-from ip_runtime.sim.model import Task
-from support.effect_domains import WORKSHOP_P
-from support.effect_domains import LIT
-from support.effect_domains import holds
-from support.foreign_domains import DATA
-from support.effect_domains import domain
-from support.effect_domains import WORKSHOP
-from support.effect_domains import LIT_P
-from ip_runtime.domains import NoInverseError
-from support.lamps import LAMPS
-from support.lamps import lamps
+from ip_runtime.sim.model import ProblemModel, Task
 
 
 # --------------------------------------------------------------------------------------- inverse map

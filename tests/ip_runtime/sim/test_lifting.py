@@ -7,6 +7,7 @@ is neither a number nor a function term, a non-literal in ``:init``) are refused
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 from pddl.logic import Predicate, Variable
@@ -14,7 +15,14 @@ from pddl.logic.base import And, Not, OneOf
 
 from ip_runtime.core.errors import InputError
 from ip_runtime.sim.actions import LiftedEffect
-from ip_runtime.sim.lifting import is_cost, lift, lift_effect, literals, split_precondition, type_of
+from ip_runtime.sim.lifting import (
+    is_cost,
+    lift,
+    lift_effect,
+    literals,
+    split_precondition,
+    type_of,
+)
 from ip_runtime.sim.parse import read_domain, read_problem
 
 DOMAIN = """(define (domain t)

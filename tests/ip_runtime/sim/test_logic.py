@@ -7,14 +7,29 @@ operator refused naming it."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dataclasses
 
 import pytest
 
-from ip_runtime.sim.logic import (TRUE, Failure, atoms_of, conjunction_of_literals, failures, ground, holds,
-                                  lifted_leaves, lifted_literals, lifted_predicates, lifted_terms, map_lifted, render,
-                                  render_lifted, simplify)
+from ip_runtime.sim.logic import (
+    TRUE,
+    Failure,
+    atoms_of,
+    conjunction_of_literals,
+    failures,
+    ground,
+    holds,
+    lifted_leaves,
+    lifted_literals,
+    lifted_predicates,
+    lifted_terms,
+    map_lifted,
+    render,
+    render_lifted,
+    simplify,
+)
 
 OBJECTS = {"block": ("a", "b"), "room": ("r1",)}
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import pytest
 
-
 # every public name `ip_runtime.sim.model` defined before the split (its own classes, functions and tables;
 # the names it had only imported, stdlib and `pddl`, are not part of it)
 PUBLIC_BEFORE = [

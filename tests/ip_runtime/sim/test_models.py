@@ -5,16 +5,19 @@ text, mutations of real files) gives a model or a one-line InputError, never ano
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from support.adl_data import REACH, ROOMS, TOLL
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import DomainModel, ProblemModel, Task
-from support.adl_data import TOLL
-from support.adl_data import REACH
-from support.adl_data import ROOMS
-import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from hypothesis import HealthCheck, Phase, given, settings
+
 from ip_runtime.domains import load_domain
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],
@@ -22,13 +25,11 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
-from support.fuzzing import _file
-from support.fuzzing import _domain
-from support.fuzzing import _one_line
-from support.fuzzing import inputs
+from support.fuzzing import _domain, _file, _one_line, inputs
 from support.sim_helpers import up_verdict
-from ip_runtime.validation.validator import validate_plan
 from support.validation import BW
+
+from ip_runtime.validation.validator import validate_plan
 
 
 def test_an_unstratifiable_program_is_refused(tmp_path):

@@ -7,9 +7,10 @@ spelled-out requirements, without a warning."""
 from __future__ import annotations
 
 import logging
+
+from support.adl_data import ROOMS, TOLL
+
 from ip_runtime.sim.model import DomainModel, Task
-from support.adl_data import TOLL
-from support.adl_data import ROOMS
 from ip_runtime.sim.parse import implied
 
 

@@ -4,13 +4,16 @@ another exception, and a megabytes-long bad action name gives a short error nami
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
-from ip_runtime.domains import load_domain
+
 from ip_runtime.core.errors import MAX_MESSAGE, InputError
+from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.sim.plans import read_plan
+
 # ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
                           phases=[Phase.explicit, Phase.generate],
@@ -18,10 +21,7 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
-from support.fuzzing import _task
-from support.fuzzing import _file
-from support.fuzzing import _one_line
-from support.fuzzing import inputs
+from support.fuzzing import _file, _one_line, _task, inputs
 
 
 @given(inputs("plan"))

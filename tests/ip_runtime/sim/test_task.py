@@ -7,22 +7,23 @@ or with the compiled path where unified-planning cannot read the files."""
 
 from __future__ import annotations
 
-from support.sim_fixtures import bw  # noqa: F401, F811  (a fixture)
-from support.sim_fixtures import ck  # noqa: F401, F811  (a fixture)
-
-from support.configs import TESTS_DIR
 import random
-import pytest
-from ip_runtime.core.errors import InputError
-from ip_runtime.sim.compiled import CompiledTask
-from ip_runtime.sim.model import DomainModel, Task
-from support.adl_data import REACH
-from support.adl_data import ROOMS
 import time
 from itertools import product
+
+import pytest
+from support.adl_data import REACH, ROOMS
+from support.configs import TESTS_DIR
 from support.ipc_data import derived_predicates, folders, problems, up_env, up_problem
-from ip_runtime.sim.model import parse_atom
-from support.sim_fixtures import step
+from support.sim_fixtures import (
+    bw,  # noqa: F401, F811  (a fixture)
+    ck,  # noqa: F401, F811  (a fixture)
+    step,
+)
+
+from ip_runtime.core.errors import InputError
+from ip_runtime.sim.compiled import CompiledTask
+from ip_runtime.sim.model import DomainModel, Task, parse_atom
 
 
 def test_derived_predicates_are_recomputed_after_every_action():

@@ -7,23 +7,24 @@ message field is reported with the file."""
 
 from __future__ import annotations
 
-import pytest
-from ip_runtime.core.errors import InputError
-from ip_runtime.validation.external import validate_plan
-from ip_runtime.sim.model import ProblemModel, Task
-from support.adl_data import _up_problem
-from support.adl_data import ROOMS
-from support.sim_helpers import DOMAINS, up_problem
-from ip_runtime.domains import load_domain
-from ip_runtime.validation.external import check_rules
-from ip_runtime.planning.generators import generate
-from support.domain_copies import _copy
-from support.domain_copies import _edit
 import os
+
+import pytest
+from support.adl_data import ROOMS, _up_problem
+from support.domain_copies import _copy, _edit
+from support.sim_helpers import DOMAINS, up_problem
+
+from ip_runtime.core.errors import InputError
+from ip_runtime.domains import load_domain
+from ip_runtime.planning.generators import generate
+from ip_runtime.sim.model import ProblemModel, Task
+from ip_runtime.validation.external import check_rules, validate_plan
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from support.sim_helpers import make_task
-from ip_runtime.validation.external import goal_feedback, step_feedback
+
 from ip_runtime.sim.plans import parse_plan
+from ip_runtime.validation.external import goal_feedback, step_feedback
 
 
 def test_rooms_plan_verdicts_agree_with_unified_planning(tmp_path):

@@ -6,17 +6,18 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.verify import composed, records
+
 from ip_runtime.cli.validate import batch
-from ip_runtime.domains import load_domain
 from ip_runtime.core.errors import InputError
+from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import read_jsonl
-from ip_runtime.verify import run
-from support.verify import records
-from support.verify import composed
 from ip_runtime.validation.manifest import NameMap, load_names
+from ip_runtime.verify import run
 
 
 # ------------------------------------------------------------------------------- name maps

@@ -5,13 +5,15 @@ action costs without changing the verdict (as unified-planning judges)."""
 from __future__ import annotations
 
 import os
+
 import pytest
 from support.sim_helpers import up_verdict
-from ip_runtime.domains import DOMAINS_DIR
+from support.validation import _files
+
 from ip_runtime.core.errors import InputError
+from ip_runtime.domains import DOMAINS_DIR
 from ip_runtime.sim.model import DomainModel, ProblemModel
 from ip_runtime.validation.validator import Validator, validate_plan
-from support.validation import _files
 
 
 def test_a_domain_is_parsed_once_and_a_problem_once(tmp_path, monkeypatch):

@@ -7,18 +7,22 @@ from __future__ import annotations
 
 import json
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.scripted import oracle_for
+from support.verify import (
+    _accept_all,
+    _loopback,
+    blocksworld_corpus,
+    composed,
+    factory,
+    records,
+)
+
 from ip_runtime.core.errors import InputError
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.verify import run
-from support.scripted import oracle_for
-from support.verify import blocksworld_corpus
-from support.verify import _loopback
-from support.verify import factory
-from support.verify import records
-from support.verify import _accept_all
-from support.verify import composed
 
 
 # ----------------------------------------------------------------------------------- resume

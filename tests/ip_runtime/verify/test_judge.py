@@ -6,29 +6,33 @@ ground ends the plan there."""
 
 from __future__ import annotations
 
-from support.configs import REPO_ROOT
 import json
 import os
+
+from support.configs import REPO_ROOT
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
+from support.configs import METHODS
+from support.scripted import oracle_for
 from support.sim_helpers import DOMAINS
+from support.verify import (
+    _accept_all,
+    blocksworld_corpus,
+    composed,
+    corpus,
+    factory,
+    records,
+)
+
 from ip_runtime.cli.run import CONF_DIR
 from ip_runtime.cli.validate import batch
 from ip_runtime.domains import load_domain
-from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.lm import current_tags
+from ip_runtime.planning.generators import generate, read_problem_set
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.sim.model import Task
 from ip_runtime.verify import run
-from support.configs import METHODS
-from support.scripted import oracle_for
-from support.verify import blocksworld_corpus
-from support.verify import corpus
-from support.verify import factory
-from support.verify import records
-from support.verify import _accept_all
-from support.verify import composed
-
 
 REPO = REPO_ROOT
 

@@ -5,14 +5,14 @@ episodes' success."""
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.scripted import oracle_for
+from support.verify import composed, factory, records
+
 from ip_runtime.domains import load_domain
 from ip_runtime.planning.generators import generate
 from ip_runtime.verify import run
-from support.scripted import oracle_for
-from support.verify import factory
-from support.verify import records
-from support.verify import composed
 
 
 # ------------------------------------------------------------------------ run directories
@@ -26,8 +26,8 @@ def _bad_claims_planner(oracle):
     return answer
 
 def test_a_run_directory_with_its_recorded_claims(tmp_path):
-    from ip_runtime.run.job import run as run_episodes
     from ip_runtime.records.episode import read_records
+    from ip_runtime.run.job import run as run_episodes
 
     d = load_domain("blocksworld")
     problems = generate(d, 3, 2, seed=0)

@@ -5,22 +5,24 @@ which agrees with the tags wherever it names a step."""
 
 from __future__ import annotations
 
-from support.viewer import sweep  # noqa: F401, F811  (a fixture)
-from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
-
 import json
 import os
 from pathlib import Path
+
 import pytest
+from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
 from support.netutil import NO_LOOPBACK, loopback_ok
+from support.viewer import sweep  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl  # noqa: E402
-from support.records import _rec
 import re
-from ip_runtime.records.episode import read_jsonl
-from ip_runtime.view import align_calls, collect
-from ip_runtime.sim.model import canonical
+
+from support.records import _rec
 from support.viewer import records
+
+from ip_runtime.records.episode import INFRASTRUCTURE, append_jsonl, read_jsonl  # noqa: E402
+from ip_runtime.sim.model import canonical
+from ip_runtime.view import align_calls, collect
 
 
 @pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)

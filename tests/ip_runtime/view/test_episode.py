@@ -4,15 +4,17 @@ call's step up by them."""
 
 from __future__ import annotations
 
-from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
-
 import json
 import os
 from pathlib import Path
+
+from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+from support.execution_runs import _record
+
 from ip_runtime.lm import read_transcript
 from ip_runtime.view import align_calls, collect
-from support.execution_runs import _record
 
 
 def test_every_call_names_its_attempt_and_step(symbolic_run: Path) -> None:

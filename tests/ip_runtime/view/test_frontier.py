@@ -6,8 +6,12 @@ from __future__ import annotations
 
 import re
 
-from support.frontier import ON_CALLS, ON_TOKENS, PLAN
-from support.frontier import run_dir  # noqa: F401, F811  (a fixture)
+from support.frontier import (
+    ON_CALLS,
+    ON_TOKENS,
+    PLAN,
+    run_dir,  # noqa: F401, F811  (a fixture)
+)
 
 
 def test_the_viewer_draws_the_frontier_on_the_overview(run_dir, tmp_path):

@@ -3,17 +3,18 @@ even one planted in a transcript) and no network address anywhere, and page data
 
 from __future__ import annotations
 
-from support.viewer import sweep  # noqa: F401, F811  (a fixture)
-
 import json
 import os
 import shutil
 from pathlib import Path
+
+from support.viewer import sweep  # noqa: F401, F811  (a fixture)
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from ip_runtime.view import PAGE, build_view
 from support.viewer import records
 
+from ip_runtime.view import PAGE, build_view
 
 SECRET = "sk-viewer-test-0123456789abcdef"
 

@@ -6,6 +6,7 @@ missing actions labelled, text escaped, and the legend naming the search and its
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import xml.etree.ElementTree as ET
 

@@ -6,13 +6,23 @@ them, the verified plans of run directories numbered from a start index, and the
 from __future__ import annotations
 
 import os
+
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 from pathlib import Path
 
 from ip_runtime.records.episode import EpisodeRecord, StepRecord
-from ip_runtime.records.verification import VERIFICATIONS, VerificationRecord, verification_key
+from ip_runtime.records.verification import (
+    VERIFICATIONS,
+    VerificationRecord,
+    verification_key,
+)
 from ip_runtime.report.verify import PLAN_HEADER, PLAN_NOTE, STEP_HEADER, STEP_NOTE
-from ip_runtime.view.verify import as_episode_record, verification_episodes, verification_extra, verification_tables
+from ip_runtime.view.verify import (
+    as_episode_record,
+    verification_episodes,
+    verification_extra,
+    verification_tables,
+)
 
 
 def step(index: int, verdict: bool | None, applicable: bool | None = True, correct: bool | None = True) -> StepRecord:
