@@ -22,7 +22,7 @@ from ip_runtime.planning.generators import generate
 from ip_runtime.validation.external import check_rules
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from support.foreign_domains import copy
 from support.sim_helpers import up_verdict
@@ -31,13 +31,7 @@ from ip_runtime.domains import _load
 from ip_runtime.planning.generators import read_problem_set
 from ip_runtime.sim.checks import require_inverse_map
 
-# ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
-settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
-                          phases=[Phase.explicit, Phase.generate],
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.register_profile("long", max_examples=2000, deadline=None, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
+# hypothesis's profiles (ci, long: $IP_FUZZ_PROFILE) are registered and loaded by support.fuzzing
 from support.effect_domains import WORKSHOP, WORKSHOP_P, domain
 from support.fuzzing import BW, SEEDS, _file, _one_line, inputs
 from support.lamps import lamps

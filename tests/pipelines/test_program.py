@@ -18,19 +18,13 @@ from pathlib import Path
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ip_runtime.domains import load_domain
 from ip_runtime.records.episode import INFRASTRUCTURE, read_jsonl, read_records
 
-# ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
-settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
-                          phases=[Phase.explicit, Phase.generate],
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.register_profile("long", max_examples=2000, deadline=None, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
+# hypothesis's profiles (ci, long: $IP_FUZZ_PROFILE) are registered and loaded by support.fuzzing
 import inspect
 
 import dspy

@@ -22,12 +22,15 @@ from ip_runtime.records.episode import INFRASTRUCTURE, read_episode_records  # n
 from ip_runtime.report.tables import build_report, load_record_set  # noqa: E402
 from ip_runtime.run.job import run
 
+pytestmark = [
+    pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK),
+]
+
 # one of each fault of `CAMPAIGN_RATES`, two rate limits and server errors, and one answer that is no JSON
 INFRA_FAULTS = ["429", "500", "stall", "reset", "truncate", "429", "500"]
 
 SCRIPT = [*INFRA_FAULTS, "garbage"]
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 @pytest.mark.slow
 def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_another_port(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
@@ -87,7 +90,6 @@ def test_a_flaky_campaign_is_healed_by_a_rerun_against_a_healthy_server_at_anoth
     again = run(composed(overrides(refused_api_base(), run_dir, count, 4)))
     assert (again.done, again.skipped) == (0, count) and len(lines(run_dir)) == count + infra
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 @pytest.mark.subprocess
 @pytest.mark.parametrize("workers", [2, 8])
 def test_the_breaker_stops_a_job_on_an_endpoint_that_refuses_every_connection(tmp_path: Path, workers: int) -> None:

@@ -27,6 +27,10 @@ from ip_runtime.lm import (  # noqa: E402
     read_transcript,
 )
 
+pytestmark = [
+    pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK),
+]
+
 DSPY_FORMAT = dspy.JSONAdapter._prepare_response_format
 
 # (config, overrides): every paper method's steps, the translation step, ip-verify's judgements, and the
@@ -68,7 +72,6 @@ def _plans(tmp_path: Path) -> Path:
     out.write_text("".join(json.dumps(r) + "\n" for r in rows))
     return out
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 @pytest.mark.slow
 def test_the_response_format_cache_sends_the_bytes_dspy_sends(tmp_path: Path, monkeypatch) -> None:
     plans = _plans(tmp_path)
@@ -100,7 +103,6 @@ def keys(monkeypatch):
     for name in ("OPENAI_API_BASE", "OPENAI_BASE_URL", "GEMINI_API_BASE"):
         monkeypatch.delenv(name, raising=False)
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_repair_re_asks_once_quoting_the_parse_error(tmp_path):
     with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=600) as srv:
         path = tmp_path / "t.jsonl"
@@ -115,7 +117,6 @@ def test_repair_re_asks_once_quoting_the_parse_error(tmp_path):
     first, second = read_transcript(path)
     assert "repair" not in first["tags"] and second["tags"]["repair"] == 1
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_without_repair_an_unreadable_answer_fails_the_step(tmp_path):
     with LoopbackLLM(delay_s=0.0, faults=["garbage"], lifetime_s=600) as srv:
         lm = build_lm("vllm", api_base=srv.api_base, cache=False)

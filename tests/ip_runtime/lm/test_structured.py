@@ -24,6 +24,10 @@ from ip_runtime.lm import (  # noqa: E402
 )
 from ip_runtime.lm.structured import plan_for, provider_schema, resolve_mode  # noqa: E402
 
+pytestmark = [
+    pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK),
+]
+
 
 @pytest.fixture(autouse=True)
 def keys(monkeypatch):
@@ -48,7 +52,6 @@ def keywords(schema: Any) -> set[str]:
 def action_of(schema: dict) -> dict:
     return schema["properties"]["action"]
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_openai_gets_strict_json_schema_without_patterns_and_max_completion_tokens(recorder, tmp_path, monkeypatch):
     monkeypatch.setenv("OPENAI_API_BASE", recorder.api_base)  # lm.api_base stays null: OpenAI's own endpoint
     route, body, line, error = call("openai", recorder, tmp_path)
@@ -66,7 +69,6 @@ def test_openai_gets_strict_json_schema_without_patterns_and_max_completion_toke
     # the pattern was not sent, but it is still checked: the recorder's "(done)" is refused on the client
     assert error is not None and "pattern" in str(error)
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_openai_config_pointed_at_a_compatible_server_sends_its_form_and_max_tokens(recorder, tmp_path):
     # llama-cpp-python's server (docs: README "JSON Schema Mode"; llama_cpp/server/types.py,
     # CreateChatCompletionRequest: max_tokens, temperature, seed, response_format {"type": "json_object", "schema"};
@@ -80,7 +82,6 @@ def test_openai_config_pointed_at_a_compatible_server_sends_its_form_and_max_tok
     assert body["temperature"] == TEMPERATURE and body["seed"] == 0
     assert line["structured"]["form"] == "response_format.json_object+schema"
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_vllm_default_sends_the_full_schema_as_json_schema(recorder, tmp_path):
     route, body, line, error = call("vllm", recorder, tmp_path, api_base=recorder.api_base)
     assert error is None and route == "/v1/chat/completions"
@@ -91,14 +92,12 @@ def test_vllm_default_sends_the_full_schema_as_json_schema(recorder, tmp_path):
     assert body["max_tokens"] == CAP and body["temperature"] == TEMPERATURE and body["seed"] == 0
     assert "guided_json" not in body and line["structured"]["mode"] == "json_schema"
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_vllm_guided_json_sends_the_schema_as_the_extra_parameter(recorder, tmp_path):
     route, body, line, error = call("vllm", recorder, tmp_path, api_base=recorder.api_base, structured="guided_json")
     assert error is None and "response_format" not in body
     assert action_of(body["guided_json"])["pattern"] == ACTION
     assert body["max_tokens"] == CAP and line["structured"]["form"] == "extra_body.guided_json"
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_prompt_only_sends_no_schema(recorder, tmp_path):
     route, body, line, error = call("vllm", recorder, tmp_path, api_base=recorder.api_base, structured="prompt_only")
     assert not {"response_format", "guided_json", "format", "structured_outputs"} & set(body)
@@ -106,7 +105,6 @@ def test_prompt_only_sends_no_schema(recorder, tmp_path):
     assert "must adhere to the JSON schema" in system and "pattern" in system  # the schema is in the prompt only
     assert line["structured"] == {"mode": "prompt_only", "form": "prompt"} and "response_format" not in line["config"]
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_free_strings_and_arrays_get_a_cap_for_grammar_servers():
     schema = {"type": "object", "properties": {"reason": {"type": "string"}, "atoms": {"type": "array",
                                                                                          "items": {"type": "string"}}}}
@@ -115,7 +113,6 @@ def test_free_strings_and_arrays_get_a_cap_for_grammar_servers():
     strict, dropped = provider_schema(full, "openai_strict")
     assert "maxLength" not in strict["properties"]["reason"] and dropped == ["maxItems", "maxLength"]
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_ollama_gets_the_schema_as_format_and_options(recorder, tmp_path):
     route, body, line, error = call("ollama", recorder, tmp_path, api_base=recorder.root)
     assert error is None and route == "/api/chat" and body["model"] == "llama3.1" and body["stream"] is False
@@ -128,7 +125,6 @@ def _gen(config: dict, name: str) -> Any:
     snake = "".join(f"_{c.lower()}" if c.isupper() else c for c in name)
     return config.get(name, config.get(snake))
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_gemini_gets_a_response_json_schema_without_patterns(recorder, tmp_path):
     route, body, line, error = call("gemini", recorder, tmp_path, api_base=f"{recorder.root}/v1beta")
     assert route == "/v1beta/models/gemini-2.5-flash-lite:generateContent"
@@ -141,7 +137,6 @@ def test_gemini_gets_a_response_json_schema_without_patterns(recorder, tmp_path)
     assert line["structured"]["dropped"] == ["pattern"]
     assert error is not None and "pattern" in str(error)  # the answer is checked against the full type here
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_vllm_reasoning_sends_the_schema_a_large_cap_and_its_effort_only_when_set(recorder, tmp_path):
     route, body, line, error = call("vllm_reasoning", recorder, tmp_path, api_base=recorder.api_base)
     assert error is None and route == "/v1/chat/completions"
@@ -166,12 +161,10 @@ WIRE_CHECKS = {
     "synthetic": "test_in_process_configs_hand_dspy_s_schema_through",  # tests/test_synthetic.py: its answers
 }
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_every_lm_config_has_a_wire_check():
     assert set(available()) == set(WIRE_CHECKS), "add a request-shape test for the new conf/lm file"
     assert all(callable(globals()[name]) for name in WIRE_CHECKS.values())
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_in_process_configs_hand_dspy_s_schema_through():
     for name in ("embedded", "replay", "synthetic"):
         plan = plan_for(name and "auto", "local/smollm2", name)
@@ -182,14 +175,12 @@ def test_in_process_configs_hand_dspy_s_schema_through():
     stripped, structured = plan_for("prompt_only", "local/smollm2", "embedded").apply({"response_format": fmt})
     assert "response_format" not in stripped and structured.mode == "prompt_only"
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 @pytest.mark.parametrize("model, mode", [("openai/gpt-4o-mini", "json_schema"), ("gemini/x", "json_schema"),
                                          ("hosted_vllm/x", "json_schema"), ("ollama_chat/x", "ollama_format"),
                                          ("ollama/x", "ollama_format"), ("anthropic/x", "json_schema")])
 def test_auto_chooses_by_provider(model, mode):
     assert resolve_mode("auto", model) == mode
 
-@pytest.mark.skipif(not loopback_ok(), reason=NO_LOOPBACK)
 def test_modes_a_backend_cannot_send_are_config_errors():
     with pytest.raises(LMConfigError, match="ollama_format needs an Ollama model"):
         build_lm("vllm", structured="ollama_format")

@@ -18,7 +18,7 @@ from support.execution_runs import symbolic_run  # noqa: F401, F811  (a fixture)
 from support.netutil import NO_LOOPBACK, loopback_ok
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given
 from support.execution_runs import _record
 from support.records import _rec
 
@@ -31,13 +31,7 @@ from ip_runtime.records.episode import (  # noqa: E402
 )
 from ip_runtime.report.tables import load_record_set  # noqa: E402
 
-# ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
-settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
-                          phases=[Phase.explicit, Phase.generate],
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.register_profile("long", max_examples=2000, deadline=None, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
+# hypothesis's profiles (ci, long: $IP_FUZZ_PROFILE) are registered and loaded by support.fuzzing
 from support.disk_faults import _FullDiskOS
 from support.episode_records import fixture_records
 from support.fuzzing import _file, _one_line, _record_lines, inputs

@@ -14,17 +14,11 @@ from ip_runtime.core.errors import InputError
 from ip_runtime.sim.model import DomainModel, ProblemModel, Task
 
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given
 
 from ip_runtime.domains import load_domain
 
-# ci: no shrinking either, so that a failure costs no more time than a pass (the example is printed as found)
-settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None,
-                          phases=[Phase.explicit, Phase.generate],
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.register_profile("long", max_examples=2000, deadline=None, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.load_profile(os.environ.get("IP_FUZZ_PROFILE", "ci"))
+# hypothesis's profiles (ci, long: $IP_FUZZ_PROFILE) are registered and loaded by support.fuzzing
 from support.fuzzing import _domain, _file, _one_line, inputs
 from support.sim_helpers import up_verdict
 from support.validation import BW
