@@ -12,29 +12,18 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 import dspy
 import pytest
 from support.configs import composed
+from support.program_episode import DOMAIN, PROBLEM, SETTINGS, TASK, VOCAB
 from support.scripted import Oracle, scripted_lm
 
 from ip_runtime.core.errors import InputError
-from ip_runtime.domains import load_domain
 from ip_runtime.lm import TranscriptWriter, read_transcript
-from ip_runtime.planning.generators import generate
 from ip_runtime.records.episode import read_jsonl
 from ip_runtime.run.job import run
 from ip_runtime.scoring import score_episode
 from pipelines.config import Schedule, load_method
-from pipelines.program import MethodProgram, ProgramSettings
+from pipelines.program import MethodProgram
 from pipelines.proposers import PROPOSERS, Candidate, Proposer, register_proposer
-from signatures import vocabulary
 
-DOMAIN = load_domain("blocksworld")
-
-PROBLEM = generate(DOMAIN, 3, 1, 0)[0]
-
-TASK = PROBLEM.task(DOMAIN)
-
-VOCAB = vocabulary(DOMAIN, 3)
-
-SETTINGS = ProgramSettings(max_refinements=3, translate=True, translation_attempts=3, execute=False, max_tokens=None)
 
 INVERSE_STEPS = "[verify_state, invert_action, diff_states, verdict, check_goal]"
 
